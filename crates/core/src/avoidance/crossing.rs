@@ -1,0 +1,573 @@
+//! The leader's crossing state machine: when to apply the gap rule of
+//! eqs 16-21, when to command the line formation, and when the crossing is
+//! over (section 4.2), including the cases the paper leaves open.
+//!
+//! - A gap is a pair of obstacles seen by the range sensor, its bottleneck
+//!   the pair of hits found by the paper's d_m search, its path point the
+//!   midpoint of eqs 16-21.
+//! - It is *in the way* when the target lies beyond it and the corridor the
+//!   formation would sweep toward the target touches either obstacle;
+//!   obstacles not in the way are ignored.
+//! - It is *passable* when wider than one robot plus a margin on each side;
+//!   a narrower gap is refused and the leader looks for another way, as it
+//!   does around a lone obstacle: it heads for the free direction nearest
+//!   to the target, wide enough for the formation ([`detour_bearing`]).
+//! - Crossing starts after the gap has been seen in `confirm_scans`
+//!   consecutive scans within `trigger_range_m`; the line formation is
+//!   commanded only if the cruise formation is wider than the gap. The
+//!   leader lines up with the gap's axis and drives through; the crossing
+//!   ends when it and every follower are `exit_clearance_m` past the
+//!   bottleneck. A crossed gap is not crossed again, and no two switches
+//!   come within `hold_s` of each other: the formation does not flicker.
+
+use super::gap::{gap_point, narrowest, PolarHit};
+use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
+use crate::robot::Pose;
+use crate::sensing::Beam;
+use crate::world::ObstacleId;
+
+/// Settings of the crossing rule.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CrossingParams {
+    /// Start crossing when the gap's path point is this near, m.
+    pub trigger_range_m: f64,
+    /// Clearance asked for on each side of a robot in a gap, m.
+    pub margin_m: f64,
+    /// Consecutive scans a gap must be seen in before crossing starts.
+    pub confirm_scans: u32,
+    /// How far past the bottleneck every robot must be to end crossing, m.
+    pub exit_clearance_m: f64,
+    /// Largest angle between the gap and the target direction, rad.
+    pub max_turn_rad: f64,
+    /// Distance of the steering point ahead of the leader, m.
+    pub lookahead_m: f64,
+    /// Least time between two formation switches, s.
+    pub hold_s: f64,
+}
+
+impl Default for CrossingParams {
+    fn default() -> Self {
+        CrossingParams {
+            trigger_range_m: 4.0,
+            margin_m: 0.1,
+            confirm_scans: 3,
+            exit_clearance_m: 1.0,
+            max_turn_rad: 80f64.to_radians(),
+            lookahead_m: 1.0,
+            hold_s: 2.0,
+        }
+    }
+}
+
+/// A gap between two obstacles, in world coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gap {
+    /// The bottleneck's hit on the first obstacle (C_i) and the second (B_j).
+    pub c: Vec2,
+    pub b: Vec2,
+    /// X_1wp of eq 21: the midpoint of C_i and B_j.
+    pub mid: Vec2,
+    /// d_ij, m.
+    pub width: f64,
+    /// Unit normal of the gap, from the leader's side to the far side.
+    pub normal: Vec2,
+    pub obstacles: (ObstacleId, ObstacleId),
+}
+
+/// Where the crossing stands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Tracking the target (or going around what blocks it).
+    Free,
+    /// Heading for a gap's bottleneck.
+    Approach,
+    /// Past the bottleneck, waiting for the followers to be through.
+    Through,
+}
+
+/// What the leader steers for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Goal {
+    Target,
+    /// A steering point with the heading to hold there.
+    Waypoint(Pose),
+}
+
+/// Something worth an entry in the event log.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CrossingEvent {
+    Started { width: f64, mid: Vec2, line: bool },
+    Ended,
+    Refused { width: f64, mid: Vec2 },
+    Detour { bearing: f64 },
+}
+
+/// What the pilot decided this step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    pub goal: Goal,
+    /// Whether the followers should hold the crossing (line) formation.
+    pub crossing_formation: bool,
+    pub gap: Option<Gap>,
+    pub events: Vec<CrossingEvent>,
+}
+
+/// What the leader knows when it plans.
+pub struct PilotInput<'a> {
+    pub t: f64,
+    pub pose: Pose,
+    pub radius: f64,
+    pub scan: &'a [Beam],
+    pub target: Vec2,
+    /// Half the width of the corridor the cruise formation sweeps, m
+    /// (its half-width plus a robot radius and margin).
+    pub corridor_half: f64,
+    /// Followers' positions as they last reported them.
+    pub followers: &'a [Vec2],
+}
+
+/// The leader's crossing memory.
+#[derive(Clone, Debug)]
+pub struct Crossing {
+    pub phase: Phase,
+    gap: Option<Gap>,
+    switched: bool,
+    confirm: u32,
+    candidate: Option<(ObstacleId, ObstacleId)>,
+    crossed: Vec<Vec2>,
+    refused: Vec<(ObstacleId, ObstacleId)>,
+    last_switch_t: f64,
+    detouring: bool,
+}
+
+impl Default for Crossing {
+    fn default() -> Self {
+        Crossing {
+            phase: Phase::Free,
+            gap: None,
+            switched: false,
+            confirm: 0,
+            candidate: None,
+            crossed: Vec::new(),
+            refused: Vec::new(),
+            last_switch_t: f64::NEG_INFINITY,
+            detouring: false,
+        }
+    }
+}
+
+/// A candidate gap with what the leader concluded about it.
+#[derive(Clone, Copy, Debug)]
+struct Seen {
+    gap: Gap,
+    in_way: bool,
+}
+
+/// Every gap between two obstacles in the scan, with eqs 16-21.
+pub fn gaps_in_scan(pose: Pose, scan: &[Beam]) -> Vec<Gap> {
+    let mut ids: Vec<ObstacleId> = scan.iter().filter_map(|b| b.obstacle).collect();
+    ids.sort();
+    ids.dedup();
+    let hits_of = |id: ObstacleId| -> Vec<PolarHit> {
+        scan.iter()
+            .filter(|b| b.obstacle == Some(id))
+            .map(|b| PolarHit {
+                distance: b.distance,
+                bearing: b.bearing,
+            })
+            .collect()
+    };
+    let mut out = Vec::new();
+    for (k, &a) in ids.iter().enumerate() {
+        for &b in &ids[k + 1..] {
+            if let Some(g) = gap_between(pose, &hits_of(a), &hits_of(b), (a, b)) {
+                out.push(g);
+            }
+        }
+    }
+    out
+}
+
+fn gap_between(
+    pose: Pose,
+    cs: &[PolarHit],
+    bs: &[PolarHit],
+    ids: (ObstacleId, ObstacleId),
+) -> Option<Gap> {
+    let (i, j, _) = narrowest(cs, bs)?;
+    let (c, b) = (cs[i], bs[j]);
+    let gp = gap_point(c, b);
+    let to_world = |h: PolarHit| pose.pos + Vec2::from_polar(pose.theta + h.bearing, h.distance);
+    let mid = pose.pos + Vec2::from_polar(pose.theta + gp.bearing, gp.range);
+    let (cw, bw) = (to_world(c), to_world(b));
+    let along = (bw - cw).normalized_or_zero();
+    let mut normal = Vec2::new(-along.y, along.x);
+    if normal.dot(mid - pose.pos) < 0.0 {
+        normal = -normal;
+    }
+    Some(Gap {
+        c: cw,
+        b: bw,
+        mid,
+        width: gp.width,
+        normal,
+        obstacles: ids,
+    })
+}
+
+/// Hit points of the scan in world coordinates.
+fn hit_points(pose: Pose, scan: &[Beam]) -> impl Iterator<Item = (Vec2, ObstacleId)> + '_ {
+    scan.iter().filter_map(move |b| {
+        b.obstacle
+            .map(|id| (pose.pos + Vec2::from_polar(pose.theta + b.bearing, b.distance), id))
+    })
+}
+
+/// Whether the corridor of half-width `half` from `from` to `to` holds any
+/// hit point of obstacle `a` or `b`.
+fn corridor_touches(input: &PilotInput, to: Vec2, half: f64, ids: (ObstacleId, ObstacleId)) -> bool {
+    hit_points(input.pose, input.scan)
+        .filter(|(_, id)| *id == ids.0 || *id == ids.1)
+        .any(|(p, _)| p.distance(nearest_on_segment(p, input.pose.pos, to)) < half)
+}
+
+/// The bearing (from the heading, rad) of the free direction nearest to the
+/// target's, where a corridor of half-width `half` is clear of every hit
+/// for `reach` m; `None` if no direction in the field of view is.
+pub fn detour_bearing(pose: Pose, scan: &[Beam], target: Vec2, half: f64, reach: f64) -> Option<f64> {
+    let want = wrap_angle((target - pose.pos).angle() - pose.theta);
+    let hits: Vec<Vec2> = scan
+        .iter()
+        .filter(|b| b.obstacle.is_some())
+        .map(|b| Vec2::from_polar(b.bearing, b.distance))
+        .collect();
+    let free = |beta: f64| {
+        let d = Vec2::from_angle(beta);
+        hits.iter().all(|h| {
+            let along = h.dot(d);
+            along <= 0.0 || along >= reach || h.cross(d).abs() >= half
+        })
+    };
+    let mut candidates: Vec<f64> = scan.iter().map(|b| b.bearing).collect();
+    candidates.push(want);
+    candidates
+        .into_iter()
+        .filter(|&b| free(b))
+        .min_by(|a, b| {
+            wrap_angle(a - want)
+                .abs()
+                .total_cmp(&wrap_angle(b - want).abs())
+                .then(a.total_cmp(b))
+        })
+}
+
+impl Crossing {
+    /// The gap being crossed, if any.
+    pub fn gap(&self) -> Option<Gap> {
+        self.gap
+    }
+
+    /// One planning step.
+    pub fn plan(&mut self, input: &PilotInput, params: &CrossingParams) -> Plan {
+        let mut events = Vec::new();
+        if self.phase == Phase::Free {
+            self.look_for_gap(input, params, &mut events);
+        }
+        let goal = match self.phase {
+            Phase::Free => self.free_goal(input, params, &mut events),
+            _ => self.crossing_goal(input, params, &mut events),
+        };
+        Plan {
+            goal,
+            crossing_formation: self.phase != Phase::Free && self.switched,
+            gap: self.gap.filter(|_| self.phase != Phase::Free),
+            events,
+        }
+    }
+
+    fn classify(&self, input: &PilotInput, params: &CrossingParams) -> Vec<Seen> {
+        let to_target = input.target - input.pose.pos;
+        gaps_in_scan(input.pose, input.scan)
+            .into_iter()
+            .filter(|g| !self.crossed.iter().any(|m| m.distance(g.mid) < 1.0))
+            .map(|gap| {
+                let beyond = gap.normal.dot(input.target - gap.mid) > 0.0
+                    && gap.normal.dot(input.pose.pos - gap.mid) < 0.0;
+                let turn = wrap_angle((gap.mid - input.pose.pos).angle() - to_target.angle()).abs();
+                let near = gap.mid.distance(input.pose.pos) <= params.trigger_range_m;
+                let in_way = beyond
+                    && near
+                    && turn <= params.max_turn_rad
+                    && corridor_touches(input, input.target, input.corridor_half, gap.obstacles);
+                Seen { gap, in_way }
+            })
+            .collect()
+    }
+
+    fn look_for_gap(&mut self, input: &PilotInput, params: &CrossingParams, events: &mut Vec<CrossingEvent>) {
+        let passable = 2.0 * (input.radius + params.margin_m);
+        let seen = self.classify(input, params);
+        for s in seen.iter().filter(|s| s.in_way && s.gap.width < passable) {
+            if !self.refused.contains(&s.gap.obstacles) {
+                self.refused.push(s.gap.obstacles);
+                events.push(CrossingEvent::Refused {
+                    width: s.gap.width,
+                    mid: s.gap.mid,
+                });
+            }
+        }
+        let to_target = (input.target - input.pose.pos).angle();
+        let best = seen
+            .iter()
+            .filter(|s| s.in_way && s.gap.width >= passable)
+            .min_by(|a, b| {
+                let ta = wrap_angle((a.gap.mid - input.pose.pos).angle() - to_target).abs();
+                let tb = wrap_angle((b.gap.mid - input.pose.pos).angle() - to_target).abs();
+                ta.total_cmp(&tb)
+            });
+        let Some(best) = best else {
+            self.confirm = 0;
+            self.candidate = None;
+            return;
+        };
+        if self.candidate == Some(best.gap.obstacles) {
+            self.confirm += 1;
+        } else {
+            self.candidate = Some(best.gap.obstacles);
+            self.confirm = 1;
+        }
+        if self.confirm >= params.confirm_scans && input.t - self.last_switch_t >= params.hold_s {
+            let line = 2.0 * input.corridor_half > best.gap.width;
+            self.phase = Phase::Approach;
+            self.gap = Some(best.gap);
+            self.switched = line;
+            if line {
+                self.last_switch_t = input.t;
+            }
+            self.detouring = false;
+            events.push(CrossingEvent::Started {
+                width: best.gap.width,
+                mid: best.gap.mid,
+                line,
+            });
+        }
+    }
+
+    fn free_goal(&mut self, input: &PilotInput, params: &CrossingParams, events: &mut Vec<CrossingEvent>) -> Goal {
+        let pose = input.pose;
+        let reach = input.target.distance(pose.pos).min(
+            input
+                .scan
+                .iter()
+                .map(|b| b.distance)
+                .fold(0.0, f64::max),
+        );
+        let want = wrap_angle((input.target - pose.pos).angle() - pose.theta);
+        match detour_bearing(pose, input.scan, input.target, input.corridor_half, reach) {
+            Some(b) if wrap_angle(b - want).abs() < 1e-9 => {
+                self.detouring = false;
+                Goal::Target
+            }
+            Some(b) => {
+                if !self.detouring {
+                    events.push(CrossingEvent::Detour { bearing: b });
+                }
+                self.detouring = true;
+                let heading = pose.theta + b;
+                Goal::Waypoint(Pose {
+                    pos: pose.pos + Vec2::from_angle(heading) * (2.0 * params.lookahead_m),
+                    theta: wrap_angle(heading),
+                })
+            }
+            None => {
+                // Boxed in within the field of view: turn toward the target
+                // on the spot and look again.
+                self.detouring = true;
+                Goal::Waypoint(Pose {
+                    pos: pose.pos,
+                    theta: wrap_angle(pose.theta + want.signum() * std::f64::consts::FRAC_PI_2),
+                })
+            }
+        }
+    }
+
+    fn refresh_gap(&mut self, input: &PilotInput) {
+        let Some(old) = self.gap else { return };
+        if let Some(g) = gaps_in_scan(input.pose, input.scan)
+            .into_iter()
+            .find(|g| g.obstacles == old.obstacles)
+        {
+            // Keep the normal's sense: from the start side to the far side.
+            let normal = if g.normal.dot(old.normal) < 0.0 { -g.normal } else { g.normal };
+            self.gap = Some(Gap { normal, ..g });
+        }
+    }
+
+    fn crossing_goal(&mut self, input: &PilotInput, params: &CrossingParams, events: &mut Vec<CrossingEvent>) -> Goal {
+        if self.phase == Phase::Approach {
+            self.refresh_gap(input);
+        }
+        let gap = self.gap.expect("crossing without a gap");
+        let past = |p: Vec2| gap.normal.dot(p - gap.mid);
+        let s = past(input.pose.pos);
+        if self.phase == Phase::Approach && s > -input.radius {
+            self.phase = Phase::Through;
+        }
+        let clear = params.exit_clearance_m + input.radius;
+        if self.phase == Phase::Through
+            && s > clear
+            && input.followers.iter().all(|&f| past(f) > clear)
+            && (!self.switched || input.t - self.last_switch_t >= params.hold_s)
+        {
+            self.phase = Phase::Free;
+            self.crossed.push(gap.mid);
+            if self.switched {
+                self.last_switch_t = input.t;
+            }
+            events.push(CrossingEvent::Ended);
+            return self.free_goal(input, params, events);
+        }
+        let carrot = gap.mid + gap.normal * (s + params.lookahead_m);
+        Goal::Waypoint(Pose {
+            pos: carrot,
+            theta: gap.normal.angle(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensing::RangeSensor;
+    use crate::world::{Obstacle, World};
+
+    fn two_circles(gap: f64) -> World {
+        let r = 1.0;
+        World::new(vec![
+            Obstacle::Circle {
+                center: Vec2::new(5.0, r + gap / 2.0),
+                radius: r,
+            },
+            Obstacle::Circle {
+                center: Vec2::new(5.0, -r - gap / 2.0),
+                radius: r,
+            },
+        ])
+    }
+
+    fn scan(world: &World, pose: Pose) -> Vec<Beam> {
+        let mut out = Vec::new();
+        RangeSensor {
+            rays: 181,
+            fov: std::f64::consts::PI,
+            max_range: 6.0,
+        }
+        .scan(world, pose, &mut out);
+        out
+    }
+
+    #[test]
+    fn bottleneck_of_two_circles_is_found() {
+        let w = two_circles(0.8);
+        let pose = Pose::new(1.5, 0.3, 0.1);
+        let gaps = gaps_in_scan(pose, &scan(&w, pose));
+        assert_eq!(gaps.len(), 1);
+        let g = gaps[0];
+        // The true bottleneck is 0.8 m wide at (5, 0); rays sample it.
+        assert!((g.width - 0.8).abs() < 0.1, "{g:?}");
+        assert!(g.mid.distance(Vec2::new(5.0, 0.0)) < 0.1, "{g:?}");
+        assert!(g.normal.dot(Vec2::new(1.0, 0.0)) > 0.99);
+        assert!((g.mid - (g.c + g.b) * 0.5).length() < 1e-9);
+    }
+
+    fn input<'a>(pose: Pose, scan: &'a [Beam], t: f64, followers: &'a [Vec2]) -> PilotInput<'a> {
+        PilotInput {
+            t,
+            pose,
+            radius: 0.15,
+            scan,
+            target: Vec2::new(12.0, 0.0),
+            corridor_half: 1.3,
+            followers,
+        }
+    }
+
+    #[test]
+    fn narrow_gap_toward_target_starts_a_line_crossing_after_confirmation() {
+        let w = two_circles(0.8);
+        let pose = Pose::new(2.0, 0.0, 0.0);
+        let s = scan(&w, pose);
+        let mut c = Crossing::default();
+        let p = CrossingParams::default();
+        for k in 0..2 {
+            let plan = c.plan(&input(pose, &s, k as f64 * 0.05, &[]), &p);
+            assert!(!plan.crossing_formation);
+        }
+        let plan = c.plan(&input(pose, &s, 0.1, &[]), &p);
+        assert!(plan.crossing_formation);
+        assert!(matches!(plan.events[..], [CrossingEvent::Started { line: true, .. }]));
+        assert_eq!(c.phase, Phase::Approach);
+    }
+
+    #[test]
+    fn gap_narrower_than_a_robot_is_refused() {
+        let w = two_circles(0.3);
+        let pose = Pose::new(2.0, 0.0, 0.0);
+        let s = scan(&w, pose);
+        let mut c = Crossing::default();
+        let plan = c.plan(&input(pose, &s, 0.0, &[]), &CrossingParams::default());
+        assert!(matches!(plan.events[0], CrossingEvent::Refused { .. }));
+        assert!(matches!(plan.goal, Goal::Waypoint(_)), "must look for another way");
+        assert_eq!(c.phase, Phase::Free);
+    }
+
+    #[test]
+    fn gap_off_to_the_side_is_ignored() {
+        let w = World::new(vec![
+            Obstacle::Circle { center: Vec2::new(4.0, 4.0), radius: 1.0 },
+            Obstacle::Circle { center: Vec2::new(4.0, 6.8), radius: 1.0 },
+        ]);
+        let pose = Pose::new(2.0, 0.0, 0.0);
+        let s = scan(&w, pose);
+        let mut c = Crossing::default();
+        for k in 0..5 {
+            let plan = c.plan(&input(pose, &s, k as f64, &[]), &CrossingParams::default());
+            assert_eq!(plan.goal, Goal::Target);
+            assert!(plan.events.is_empty());
+        }
+    }
+
+    #[test]
+    fn lone_obstacle_in_the_way_gives_a_detour() {
+        let w = World::new(vec![Obstacle::Circle { center: Vec2::new(5.0, 0.0), radius: 1.0 }]);
+        let pose = Pose::new(2.0, 0.0, 0.0);
+        let s = scan(&w, pose);
+        let b = detour_bearing(pose, &s, Vec2::new(12.0, 0.0), 1.3, 6.0).unwrap();
+        // Clear of the circle: the corridor's edge passes outside it.
+        let d = Vec2::from_angle(b);
+        let centre = Vec2::new(3.0, 0.0);
+        assert!(centre.cross(d).abs() >= 1.3 + 1.0 - 0.05, "bearing {b}");
+    }
+
+    #[test]
+    fn crossing_ends_only_when_followers_are_through() {
+        let w = two_circles(0.8);
+        let mut c = Crossing::default();
+        let p = CrossingParams::default();
+        let pose = Pose::new(2.0, 0.0, 0.0);
+        let s = scan(&w, pose);
+        for k in 0..3 {
+            c.plan(&input(pose, &s, k as f64 * 0.05, &[]), &p);
+        }
+        assert_eq!(c.phase, Phase::Approach);
+        let ahead = Pose::new(8.0, 0.0, 0.0);
+        let s2 = scan(&w, ahead);
+        let behind = [Vec2::new(4.0, 0.0)];
+        c.plan(&input(ahead, &s2, 5.0, &behind), &p);
+        assert_eq!(c.phase, Phase::Through);
+        let through = [Vec2::new(7.0, 0.0)];
+        let plan = c.plan(&input(ahead, &s2, 5.1, &through), &p);
+        assert_eq!(c.phase, Phase::Free);
+        assert!(plan.events.contains(&CrossingEvent::Ended));
+    }
+}

@@ -1,0 +1,178 @@
+//! Eqs 16-21: the leader's next path point between two obstacles.
+//!
+//! For a ray hit C_i on one obstacle (distance d_C, bearing φ_C from the
+//! leader's heading) and B_j on the other (d_B, φ_B):
+//!
+//! ```text
+//! α1    = |φ_C − φ_B|                                  angle between the rays
+//! d_ij  = sqrt(d_C² + d_B² − 2 d_C d_B cos α1)          (16)
+//! α2    = acos((d_C − d_B cos α1) / d_ij)               (17)  angle at C_i
+//! r_1wp = sqrt(d_C² + (d_ij/2)² − d_C d_ij cos α2)      (18)  corrected
+//! α3    = acos((d_C − (d_ij/2) cos α2) / r_1wp)         (19)  angle at the leader
+//! θ_1   = φ_C − α3                                      (20)
+//! X_1wp = X_1 + r_1wp (cos θ_1, sin θ_1)                (21)
+//! ```
+//!
+//! Corrections to the paper: eq 18 is printed `d_C² + ½ d_ij² − 2 d_C d_j
+//! cos α2`, which is not the law of cosines in the triangle leader–C–
+//! midpoint; the line above is. The paper writes α1 = |φ_C| + |φ_B|, which
+//! equals |φ_C − φ_B| when the two rays lie on opposite sides of the
+//! heading (its Fig. 6); the difference form also holds when both lie on one
+//! side. Eq 20 as printed holds for C to the left of B (φ_C > φ_B); with the
+//! sides swapped the sign of α3 flips. Angles between rays are wrapped to
+//! (−π, π], so the rule also holds for fields of view wider than 180°. The
+//! point is the midpoint of C_i and B_j, which the tests check.
+
+use crate::geometry::wrap_angle;
+
+/// A range-sensor hit in the leader's polar frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PolarHit {
+    /// m
+    pub distance: f64,
+    /// rad from the heading, left positive
+    pub bearing: f64,
+}
+
+/// The path point of eqs 16-20 in the leader's polar frame, with the
+/// width of the gap.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GapPoint {
+    /// d_ij, the distance between the two hits (m).
+    pub width: f64,
+    /// r_1wp, the distance to the path point (m).
+    pub range: f64,
+    /// θ_1, the bearing of the path point from the heading (rad).
+    pub bearing: f64,
+}
+
+fn acos_clamped(x: f64) -> f64 {
+    x.clamp(-1.0, 1.0).acos()
+}
+
+/// Eq 16: the distance between hits `c` and `b`.
+pub fn hit_distance(c: PolarHit, b: PolarHit) -> f64 {
+    let alpha1 = wrap_angle(c.bearing - b.bearing).abs();
+    let sq = c.distance * c.distance + b.distance * b.distance
+        - 2.0 * c.distance * b.distance * alpha1.cos();
+    sq.max(0.0).sqrt()
+}
+
+/// Eqs 16-20: the point halfway between hits `c` and `b`.
+pub fn gap_point(c: PolarHit, b: PolarHit) -> GapPoint {
+    let alpha1 = wrap_angle(c.bearing - b.bearing).abs();
+    let d_ij = hit_distance(c, b);
+    if d_ij == 0.0 {
+        return GapPoint {
+            width: 0.0,
+            range: c.distance,
+            bearing: c.bearing,
+        };
+    }
+    let (dc, db) = (c.distance, b.distance);
+    let alpha2 = acos_clamped((dc - db * alpha1.cos()) / d_ij);
+    let half = d_ij / 2.0;
+    let r = (dc * dc + half * half - dc * d_ij * alpha2.cos()).max(0.0).sqrt();
+    if r == 0.0 {
+        return GapPoint {
+            width: d_ij,
+            range: 0.0,
+            bearing: c.bearing,
+        };
+    }
+    let alpha3 = acos_clamped((dc - half * alpha2.cos()) / r);
+    let side = if wrap_angle(c.bearing - b.bearing) >= 0.0 { 1.0 } else { -1.0 };
+    GapPoint {
+        width: d_ij,
+        range: r,
+        bearing: c.bearing - side * alpha3,
+    }
+}
+
+/// The paper's search for the bottleneck: over every pair (C_i, B_j), keep
+/// the smallest d_ij/2 in d_m (starting at infinity). Returns the indices
+/// of the pair and d_m, or `None` when either side is empty.
+pub fn narrowest(cs: &[PolarHit], bs: &[PolarHit]) -> Option<(usize, usize, f64)> {
+    let mut d_m = f64::INFINITY;
+    let mut best = None;
+    for (i, c) in cs.iter().enumerate() {
+        for (j, b) in bs.iter().enumerate() {
+            let half = hit_distance(*c, *b) / 2.0;
+            if half < d_m {
+                d_m = half;
+                best = Some((i, j, d_m));
+            }
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Vec2;
+    use crate::rng::Rng;
+    use std::f64::consts::PI;
+
+    fn cart(h: PolarHit) -> Vec2 {
+        Vec2::from_polar(h.bearing, h.distance)
+    }
+
+    fn random_hit(rng: &mut Rng, lo: f64, hi: f64) -> PolarHit {
+        PolarHit {
+            distance: rng.uniform(0.2, 6.0),
+            bearing: rng.uniform(lo, hi),
+        }
+    }
+
+    #[test]
+    fn gap_point_is_the_midpoint_for_random_hits() {
+        let mut rng = Rng::new(42);
+        for case in 0..20_000 {
+            // Opposite sides as in Fig. 6, either way round, and one side.
+            let (c, b) = match case % 3 {
+                0 => (random_hit(&mut rng, 0.0, PI / 2.0), random_hit(&mut rng, -PI / 2.0, 0.0)),
+                1 => (random_hit(&mut rng, -PI / 2.0, 0.0), random_hit(&mut rng, 0.0, PI / 2.0)),
+                // A fan wider than 180°, as a 270° lidar gives.
+                _ => (random_hit(&mut rng, -2.4, 2.4), random_hit(&mut rng, -2.4, 2.4)),
+            };
+            let g = gap_point(c, b);
+            let want = (cart(c) + cart(b)) * 0.5;
+            let got = Vec2::from_polar(g.bearing, g.range);
+            assert!(got.distance(want) < 1e-6 * (1.0 + want.length()), "case {case}: {c:?} {b:?} -> {got:?}, want {want:?}");
+            assert!((g.width - cart(c).distance(cart(b))).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn printed_eq_18_would_miss_the_midpoint() {
+        // Guards the correction: the paper's eq 18 gives another distance.
+        let c = PolarHit { distance: 3.0, bearing: 0.4 };
+        let b = PolarHit { distance: 2.5, bearing: -0.5 };
+        let g = gap_point(c, b);
+        let d = g.width;
+        let alpha1 = 0.9f64;
+        let alpha2 = ((3.0 - 2.5 * alpha1.cos()) / d).acos();
+        let printed = (9.0 + 0.5 * d * d - 2.0 * 3.0 * d * alpha2.cos()).sqrt();
+        let want = ((cart(c) + cart(b)) * 0.5).length();
+        assert!((g.range - want).abs() < 1e-9);
+        assert!((printed - want).abs() > 0.05);
+    }
+
+    #[test]
+    fn narrowest_pair_is_chosen() {
+        let mut rng = Rng::new(9);
+        for _ in 0..500 {
+            let cs: Vec<PolarHit> = (0..8).map(|_| random_hit(&mut rng, 0.1, 1.5)).collect();
+            let bs: Vec<PolarHit> = (0..8).map(|_| random_hit(&mut rng, -1.5, -0.1)).collect();
+            let (i, j, d_m) = narrowest(&cs, &bs).unwrap();
+            let brute = cs
+                .iter()
+                .flat_map(|c| bs.iter().map(move |b| cart(*c).distance(cart(*b))))
+                .fold(f64::INFINITY, f64::min);
+            assert!((2.0 * d_m - brute).abs() < 1e-9);
+            assert!((cart(cs[i]).distance(cart(bs[j])) - brute).abs() < 1e-9);
+        }
+        assert!(narrowest(&[], &[PolarHit { distance: 1.0, bearing: 0.0 }]).is_none());
+    }
+}

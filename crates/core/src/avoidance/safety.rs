@@ -1,0 +1,174 @@
+//! The safety layer: every robot's command passes through it, so no robot
+//! ever overlaps an obstacle or another robot, whatever its controller
+//! asked for.
+//!
+//! A step of the unicycle at turn rate ω moves the robot by `Δ = v·u(ω)`
+//! (the chord of the arc, see [`crate::robot::arc_displacement`]). Each
+//! sensed surface point q (the nearest point of a convex piece of an
+//! obstacle) gives a half-plane constraint on Δ: with `n` the unit vector
+//! from q to the robot and `g` the gap between the robot's disc and q,
+//! `n·Δ ≥ −(g − g_min)`. The convex piece lies behind the line through q
+//! normal to n, so the new gap is at least `g_min`. A neighbour j gives the
+//! same with half the gap, `n·Δ ≥ −(g − g_min)/2`: if both robots keep
+//! their half, the projection of their separation on n, which bounds the
+//! distance from below, cannot shrink under `2r + g_min` (the reciprocal
+//! split of ORCA, without its velocity space). When a gap is already under
+//! g_min, the bound is `n·Δ ≥ 0`: a robot may not close it further.
+//!
+//! Every constraint is linear in v for the chosen ω, and v = 0 meets all of
+//! them, so the filter only ever slows a robot toward zero along its
+//! commanded arc: the result is the feasible speed nearest to the one asked
+//! for, and it is always feasible.
+
+use crate::geometry::Vec2;
+use crate::robot::{arc_displacement, Command, Limits, Pose};
+use crate::sensing::Neighbour;
+use crate::world::SurfacePoint;
+
+/// Settings of the safety layer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SafetyParams {
+    pub enabled: bool,
+    /// The gap kept to obstacles and, split in two, to other robots, m.
+    pub margin_m: f64,
+}
+
+impl Default for SafetyParams {
+    fn default() -> Self {
+        SafetyParams {
+            enabled: true,
+            margin_m: 0.02,
+        }
+    }
+}
+
+/// What the filter did to a command.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Filtered {
+    pub cmd: Command,
+    /// Whether the speed was cut.
+    pub limited: bool,
+}
+
+/// The speed interval [lo, hi] (containing 0) that keeps every constraint
+/// for turn rate `omega`.
+pub fn speed_interval(
+    pose: Pose,
+    radius: f64,
+    omega: f64,
+    dt: f64,
+    g_min: f64,
+    near: &[SurfacePoint],
+    neighbours: &[Neighbour],
+) -> (f64, f64) {
+    let u = arc_displacement(pose.theta, Command::new(1.0, omega), dt);
+    let mut lo = f64::NEG_INFINITY;
+    let mut hi = f64::INFINITY;
+    let mut bound = |n: Vec2, slack: f64| {
+        let a = n.dot(u);
+        if a < 0.0 {
+            hi = hi.min(slack / -a);
+        } else if a > 0.0 {
+            lo = lo.max(-slack / a);
+        }
+    };
+    for s in near {
+        let d = pose.pos - s.point;
+        let dist = d.length();
+        let n = if dist > 0.0 { d * (1.0 / dist) } else { -pose.heading() };
+        bound(n, (dist - radius - g_min).max(0.0));
+    }
+    for nb in neighbours {
+        let d = pose.pos - nb.pos;
+        let dist = d.length();
+        let n = if dist > 0.0 { d * (1.0 / dist) } else { -pose.heading() };
+        bound(n, (dist - 2.0 * radius - g_min).max(0.0) / 2.0);
+    }
+    (lo.min(0.0), hi.max(0.0))
+}
+
+/// The command nearest to `cmd` (already within `limits`) that keeps the
+/// robot clear. With acceleration limits the speed stays reachable from
+/// `prev`; if no reachable speed is safe, the reachable one nearest to the
+/// safe interval is taken, and `limited` says so.
+#[allow(clippy::too_many_arguments)]
+pub fn filter(
+    params: &SafetyParams,
+    pose: Pose,
+    radius: f64,
+    cmd: Command,
+    prev: Command,
+    limits: &Limits,
+    dt: f64,
+    near: &[SurfacePoint],
+    neighbours: &[Neighbour],
+) -> Filtered {
+    if !params.enabled {
+        return Filtered { cmd, limited: false };
+    }
+    // Allow for the arc bulging off its chord between samples.
+    let sagitta = limits.v_max * dt * limits.omega_max * dt / 8.0;
+    let g_min = params.margin_m + sagitta;
+    let (lo, hi) = speed_interval(pose, radius, cmd.omega, dt, g_min, near, neighbours);
+    let (alo, ahi) = limits.v_interval(prev.v, dt);
+    let v = cmd.v.clamp(lo, hi).clamp(alo, ahi);
+    Filtered {
+        cmd: Command::new(v, cmd.omega),
+        limited: v != cmd.v,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::integrate;
+    use crate::rng::Rng;
+    use crate::world::ObstacleId;
+
+    #[test]
+    fn robot_driving_at_a_wall_stops_at_the_margin() {
+        let params = SafetyParams::default();
+        let limits = Limits::default();
+        let mut pose = Pose::new(0.0, 0.0, 0.0);
+        let r = 0.2;
+        for _ in 0..400 {
+            let q = Vec2::new(2.0, pose.pos.y);
+            let near = [SurfacePoint { point: q, obstacle: ObstacleId(0) }];
+            let f = filter(&params, pose, r, Command::new(1.0, 0.0), Command::STOP, &limits, 0.05, &near, &[]);
+            pose = integrate(pose, f.cmd, 0.05);
+            assert!(2.0 - pose.pos.x >= r + params.margin_m - 1e-12);
+        }
+        assert!(2.0 - pose.pos.x < r + 0.03, "stopped too early at {}", pose.pos.x);
+    }
+
+    #[test]
+    fn two_robots_charging_each_other_never_overlap() {
+        let params = SafetyParams::default();
+        let limits = Limits::default();
+        let r = 0.15;
+        let dt = 0.05;
+        let mut rng = Rng::new(1);
+        for _ in 0..200 {
+            let mut a = Pose::new(0.0, 0.0, rng.uniform(-0.5, 0.5));
+            let mut b = Pose::new(rng.uniform(0.4, 2.0), rng.uniform(-0.3, 0.3), std::f64::consts::PI + rng.uniform(-0.5, 0.5));
+            let wa = rng.uniform(-2.0, 2.0);
+            let wb = rng.uniform(-2.0, 2.0);
+            for _ in 0..100 {
+                let na = [Neighbour { id: crate::robot::RobotId(1), pos: b.pos, active: true }];
+                let nb = [Neighbour { id: crate::robot::RobotId(0), pos: a.pos, active: true }];
+                let fa = filter(&params, a, r, Command::new(1.0, wa), Command::STOP, &limits, dt, &[], &na);
+                let fb = filter(&params, b, r, Command::new(1.0, wb), Command::STOP, &limits, dt, &[], &nb);
+                a = integrate(a, fa.cmd, dt);
+                b = integrate(b, fb.cmd, dt);
+                assert!(a.pos.distance(b.pos) >= 2.0 * r + params.margin_m - 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn free_space_leaves_the_command_alone() {
+        let f = filter(&SafetyParams::default(), Pose::new(0.0, 0.0, 0.0), 0.2, Command::new(0.7, 0.3), Command::STOP, &Limits::default(), 0.05, &[], &[]);
+        assert_eq!(f.cmd, Command::new(0.7, 0.3));
+        assert!(!f.limited);
+    }
+}

@@ -1,0 +1,93 @@
+//! The validated description of a run: what the scenario crate builds from
+//! a file, with every default filled in. Nothing here can be malformed by
+//! the time a [`crate::simulation::Simulation`] sees it: the scenario crate
+//! checks it first.
+
+use crate::avoidance::safety::SafetyParams;
+use crate::controller::PaperParams;
+use crate::formation::assignment::Assignment;
+use crate::formation::Formation;
+use crate::robot::{Limits, Pose};
+use crate::sensing::RangeSensor;
+use crate::target::Target;
+use crate::world::Obstacle;
+
+/// The robots' bodies and sensors (all robots alike).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotSpec {
+    /// m
+    pub radius: f64,
+    pub limits: Limits,
+    /// The range sensor the leaders carry.
+    pub sensor: RangeSensor,
+    /// Range of the all-round proximity sensor, m.
+    pub proximity_range_m: f64,
+    /// Range at which robots perceive one another, m.
+    pub neighbour_range_m: f64,
+}
+
+impl Default for RobotSpec {
+    fn default() -> Self {
+        RobotSpec {
+            radius: 0.15,
+            limits: Limits::default(),
+            sensor: RangeSensor::default(),
+            proximity_range_m: 1.0,
+            neighbour_range_m: 1.5,
+        }
+    }
+}
+
+/// A change the scenario commands at time `t`: any of scale, rotation
+/// (rad) and cruise formation (index in the squad's table).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Keyframe {
+    pub t: f64,
+    pub scale: Option<f64>,
+    pub rotation: Option<f64>,
+    pub formation: Option<usize>,
+}
+
+/// One squad: its robots' starting poses, its target and its formations.
+#[derive(Clone, Debug)]
+pub struct SquadSpec {
+    pub name: String,
+    pub start: Vec<Pose>,
+    pub target: Target,
+    /// Every formation the squad may hold, each with a slot per follower.
+    pub formations: Vec<Formation>,
+    /// The formation held away from obstacles at the start.
+    pub cruise: usize,
+    /// The formation for crossing gaps.
+    pub crossing: usize,
+    pub schedule: Vec<Keyframe>,
+    pub assignment: Assignment,
+}
+
+/// Which method every squad runs.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MethodSpec {
+    Paper(PaperParams),
+}
+
+/// Everything a run needs.
+#[derive(Clone, Debug)]
+pub struct SimConfig {
+    /// Control and integration step, s.
+    pub dt: f64,
+    /// Longest simulated time, s.
+    pub duration: f64,
+    pub seed: u64,
+    pub robot: RobotSpec,
+    pub obstacles: Vec<Obstacle>,
+    pub squads: Vec<SquadSpec>,
+    pub method: MethodSpec,
+    pub safety: SafetyParams,
+    /// The leader has caught its target within this distance, m.
+    pub catch_radius: f64,
+    /// End the run once every squad has caught its target.
+    pub stop_on_catch: bool,
+    /// Time after the start and after each formation change that the
+    /// "settled" formation error leaves out, s.
+    pub settle_s: f64,
+}

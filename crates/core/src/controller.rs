@@ -1,0 +1,365 @@
+//! Controllers: what turns a robot's readings and messages into a command.
+//!
+//! A [`Method`] is the whole of a squad's behaviour: [`Method::lead`] is the
+//! leader's decision (where to go, which formation to command),
+//! [`Method::follow`] a follower's. Both see only [`Readings`] (their own
+//! sensors) and messages (the target's state for the leader, the leader's
+//! broadcast for followers), never the world. [`Limited`] and [`Safe`] wrap
+//! any method and are methods themselves, so they compose: the simulation
+//! runs `Safe<Limited<M>>`.
+//!
+//! [`Paper`] is the method of the paper: the gradient-descent slot update
+//! (eqs 11-15), posture-error tracking (eqs 4-6) and the leader's gap rule
+//! (eqs 16-21) with the formation switch of section 4.2.2.
+
+use crate::avoidance::crossing::{Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput};
+use crate::avoidance::safety::{self, SafetyParams};
+use crate::drive::{drive, DriveMode, DriveParams};
+use crate::formation::gradient;
+use crate::formation::{Formation, Slot};
+use crate::geometry::{wrap_angle, Vec2};
+use crate::robot::{Command, Limits, Pose};
+use crate::sensing::{Beam, Neighbour};
+use crate::target::TargetState;
+use crate::tracking::{lyapunov, Gains, PostureError, Reference};
+use crate::world::SurfacePoint;
+
+/// What a robot's own sensors give it this step.
+#[derive(Clone, Copy, Debug)]
+pub struct Readings<'a> {
+    /// Its pose, as its localisation reports it.
+    pub pose: Pose,
+    /// The command it carried out last step.
+    pub prev_cmd: Command,
+    /// Range-sensor rays (empty for a robot without one).
+    pub scan: &'a [Beam],
+    /// Nearest obstacle surface points within the proximity range.
+    pub near: &'a [SurfacePoint],
+    /// Robots within the neighbour range.
+    pub neighbours: &'a [Neighbour],
+}
+
+/// The robot's own body, as its controller knows it.
+#[derive(Clone, Copy, Debug)]
+pub struct Body {
+    /// m
+    pub radius: f64,
+    pub limits: Limits,
+    /// s
+    pub dt: f64,
+}
+
+/// The leader's broadcast to its followers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LeaderMsg {
+    pub leader: Pose,
+    /// The leader's last command, its velocity.
+    pub leader_cmd: Command,
+    /// Index of the formation to hold in the squad's table.
+    pub formation: usize,
+    /// Scale of the slots' ranges.
+    pub scale: f64,
+    /// Rotation of the slots' bearings, rad.
+    pub rotation: f64,
+    /// Time the message was sent, s.
+    pub t: f64,
+}
+
+/// A follower's report to its leader.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Report {
+    pub pos: Vec2,
+    /// Distance to its commanded slot point, m.
+    pub slot_error: f64,
+}
+
+/// The squad's formations and what the scenario commands of them now.
+#[derive(Clone, Copy, Debug)]
+pub struct FormationPlan<'a> {
+    pub table: &'a [Formation],
+    /// Formation held away from obstacles (index into `table`).
+    pub cruise: usize,
+    /// Formation for crossing gaps.
+    pub crossing: usize,
+    pub scale: f64,
+    pub rotation: f64,
+}
+
+/// What the leader knows when it decides.
+#[derive(Clone, Copy, Debug)]
+pub struct LeaderView<'a> {
+    pub t: f64,
+    pub body: Body,
+    pub readings: Readings<'a>,
+    pub target: TargetState,
+    pub reports: &'a [Report],
+    pub plan: FormationPlan<'a>,
+}
+
+/// What a follower knows when it decides.
+#[derive(Clone, Copy, Debug)]
+pub struct FollowerView<'a> {
+    pub t: f64,
+    pub body: Body,
+    pub readings: Readings<'a>,
+    /// The last broadcast it received, if any.
+    pub msg: Option<&'a LeaderMsg>,
+    pub formations: &'a [Formation],
+    /// Its slot in every formation of the squad.
+    pub slot_index: usize,
+}
+
+/// The leader's decision.
+#[derive(Clone, Debug)]
+pub struct LeaderDecision {
+    pub cmd: Command,
+    /// What it tracks (for the posture error and V).
+    pub reference: Reference,
+    pub error: PostureError,
+    pub lyapunov: f64,
+    /// Formation it commands (index in the squad's table).
+    pub formation: usize,
+    pub gap: Option<Gap>,
+    pub events: Vec<CrossingEvent>,
+}
+
+/// A follower's decision.
+#[derive(Clone, Copy, Debug)]
+pub struct FollowerDecision {
+    pub cmd: Command,
+    /// Its desired pose of eq 15, if it knows its leader.
+    pub desired: Option<Pose>,
+    /// The commanded slot point (η*, θ*), if it knows its leader.
+    pub goal: Option<Vec2>,
+    pub error: PostureError,
+    pub lyapunov: f64,
+}
+
+/// A leader's memory between steps.
+#[derive(Clone, Debug, Default)]
+pub struct LeaderMemory {
+    pub crossing: Crossing,
+    pub drive: DriveMode,
+}
+
+/// A follower's memory between steps.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FollowerMemory {
+    /// Its current (η, θ), moved by eqs 11-14.
+    pub slot: Option<Slot>,
+    /// Its desired pose last step, for the reference velocities.
+    pub prev_desired: Option<Pose>,
+    pub drive: DriveMode,
+}
+
+/// A formation-control method: the paper's, or a baseline.
+pub trait Method: Send + Sync {
+    fn name(&self) -> &str;
+    fn lead(&self, mem: &mut LeaderMemory, view: &LeaderView) -> LeaderDecision;
+    fn follow(&self, mem: &mut FollowerMemory, view: &FollowerView) -> FollowerDecision;
+}
+
+/// Settings of the paper's method.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PaperParams {
+    /// Learning rate α of eqs 12 and 14, per step.
+    pub alpha: f64,
+    pub drive: DriveParams,
+    pub crossing: CrossingParams,
+    /// The leader's speed when the formation is held, m/s.
+    pub cruise_speed: f64,
+    /// Slot error (m) up to which the leader keeps its cruise speed.
+    pub wait_error_m: f64,
+    /// Slot error (m) at which the leader slows to `min_speed_factor`.
+    pub stop_error_m: f64,
+    pub min_speed_factor: f64,
+}
+
+impl Default for PaperParams {
+    fn default() -> Self {
+        PaperParams {
+            alpha: 0.05,
+            drive: DriveParams::default(),
+            crossing: CrossingParams::default(),
+            cruise_speed: 0.6,
+            wait_error_m: 0.3,
+            stop_error_m: 1.2,
+            min_speed_factor: 0.1,
+        }
+    }
+}
+
+/// The paper's method.
+#[derive(Clone, Debug, Default)]
+pub struct Paper {
+    pub params: PaperParams,
+}
+
+impl Paper {
+    /// The leader waits for a formation that has fallen apart.
+    fn governed_speed(&self, reports: &[Report]) -> f64 {
+        let p = &self.params;
+        let worst = reports.iter().map(|r| r.slot_error).fold(0.0, f64::max);
+        let f = 1.0 - (worst - p.wait_error_m) / (p.stop_error_m - p.wait_error_m);
+        p.cruise_speed * f.clamp(p.min_speed_factor, 1.0)
+    }
+
+    fn corridor_half(&self, view: &LeaderView) -> f64 {
+        let f = &view.plan.table[view.plan.cruise];
+        f.half_width() * view.plan.scale + view.body.radius + self.params.crossing.margin_m
+    }
+}
+
+impl Method for Paper {
+    fn name(&self) -> &str {
+        "paper"
+    }
+
+    fn lead(&self, mem: &mut LeaderMemory, view: &LeaderView) -> LeaderDecision {
+        let pose = view.readings.pose;
+        let followers: Vec<Vec2> = view.reports.iter().map(|r| r.pos).collect();
+        let input = PilotInput {
+            t: view.t,
+            pose,
+            radius: view.body.radius,
+            scan: view.readings.scan,
+            target: view.target.pose.pos,
+            corridor_half: self.corridor_half(view),
+            followers: &followers,
+        };
+        let plan = mem.crossing.plan(&input, &self.params.crossing);
+        let speed = self.governed_speed(view.reports);
+        let reference = match plan.goal {
+            Goal::Target => Reference {
+                pose: view.target.pose,
+                v: view.target.v.min(speed),
+                omega: view.target.omega,
+            },
+            Goal::Waypoint(p) => Reference {
+                pose: p,
+                v: speed,
+                omega: 0.0,
+            },
+        };
+        let (cmd, error) = drive(&mut mem.drive, pose, &reference, speed, &self.params.drive);
+        LeaderDecision {
+            cmd,
+            reference,
+            error,
+            lyapunov: lyapunov(error, self.params.drive.gains),
+            formation: if plan.crossing_formation {
+                view.plan.crossing
+            } else {
+                view.plan.cruise
+            },
+            gap: plan.gap,
+            events: plan.events,
+        }
+    }
+
+    fn follow(&self, mem: &mut FollowerMemory, view: &FollowerView) -> FollowerDecision {
+        let pose = view.readings.pose;
+        let Some(msg) = view.msg else {
+            return idle(self.params.drive.gains);
+        };
+        let base = view.formations[msg.formation].slots[view.slot_index];
+        let goal_slot = gradient::commanded(base, msg.scale, msg.rotation);
+        let current = mem.slot.unwrap_or_else(|| gradient::slot_of(msg.leader, pose.pos));
+        let slot = gradient::step(current, goal_slot, self.params.alpha);
+        mem.slot = Some(slot);
+        let desired = Pose {
+            pos: gradient::desired_point(msg.leader, slot),
+            theta: msg.leader.theta,
+        };
+        let reference = reference_of(desired, mem.prev_desired, msg.leader_cmd, view.body.dt);
+        mem.prev_desired = Some(desired);
+        let (cmd, error) = drive(&mut mem.drive, pose, &reference, view.body.limits.v_max, &self.params.drive);
+        FollowerDecision {
+            cmd,
+            desired: Some(desired),
+            goal: Some(gradient::desired_point(msg.leader, goal_slot)),
+            error,
+            lyapunov: lyapunov(error, self.params.drive.gains),
+        }
+    }
+}
+
+/// A follower that has not heard from a leader stands still.
+fn idle(gains: Gains) -> FollowerDecision {
+    let error = PostureError::default();
+    FollowerDecision {
+        cmd: Command::STOP,
+        desired: None,
+        goal: None,
+        error,
+        lyapunov: lyapunov(error, gains),
+    }
+}
+
+/// The reference velocities of a moving desired pose, by finite
+/// difference; the leader's own on the first step.
+fn reference_of(desired: Pose, prev: Option<Pose>, leader_cmd: Command, dt: f64) -> Reference {
+    let (v, omega) = match prev {
+        Some(p) => (
+            (desired.pos - p.pos).dot(desired.heading()) / dt,
+            wrap_angle(desired.theta - p.theta) / dt,
+        ),
+        None => (leader_cmd.v, leader_cmd.omega),
+    };
+    Reference {
+        pose: desired,
+        v,
+        omega,
+    }
+}
+
+/// Clamps a method's commands to the robot's speed and turn limits.
+pub struct Limited<M>(pub M);
+
+impl<M: Method> Method for Limited<M> {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+
+    fn lead(&self, mem: &mut LeaderMemory, view: &LeaderView) -> LeaderDecision {
+        let mut d = self.0.lead(mem, view);
+        d.cmd = view.body.limits.clamp(d.cmd, view.readings.prev_cmd, view.body.dt);
+        d
+    }
+
+    fn follow(&self, mem: &mut FollowerMemory, view: &FollowerView) -> FollowerDecision {
+        let mut d = self.0.follow(mem, view);
+        d.cmd = view.body.limits.clamp(d.cmd, view.readings.prev_cmd, view.body.dt);
+        d
+    }
+}
+
+/// Passes a method's commands through the safety layer.
+pub struct Safe<M> {
+    pub inner: M,
+    pub params: SafetyParams,
+}
+
+impl<M> Safe<M> {
+    fn filter(&self, cmd: Command, body: &Body, r: &Readings) -> Command {
+        safety::filter(&self.params, r.pose, body.radius, cmd, r.prev_cmd, &body.limits, body.dt, r.near, r.neighbours).cmd
+    }
+}
+
+impl<M: Method> Method for Safe<M> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    fn lead(&self, mem: &mut LeaderMemory, view: &LeaderView) -> LeaderDecision {
+        let mut d = self.inner.lead(mem, view);
+        d.cmd = self.filter(d.cmd, &view.body, &view.readings);
+        d
+    }
+
+    fn follow(&self, mem: &mut FollowerMemory, view: &FollowerView) -> FollowerDecision {
+        let mut d = self.inner.follow(mem, view);
+        d.cmd = self.filter(d.cmd, &view.body, &view.readings);
+        d
+    }
+}

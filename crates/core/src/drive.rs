@@ -1,0 +1,88 @@
+//! Reaching a moving reference: far away, steer straight for it (pure
+//! pursuit); near it, track it with the law of eq 5 ([`crate::tracking`]).
+//!
+//! Kanayama's law is stable for small errors but backs up when the
+//! reference is behind and barely corrects a lateral error when v_r = 0;
+//! robots that start metres from their slot first drive to it. The switch
+//! has hysteresis: tracking starts inside `track_radius_m` and stops beyond
+//! twice that.
+
+use crate::geometry::wrap_angle;
+use crate::robot::{Command, Pose};
+use crate::tracking::{kanayama, posture_error, Gains, PostureError, Reference};
+
+/// Settings of the drive law.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveParams {
+    pub gains: Gains,
+    /// Within this distance of the reference the tracking law takes over, m.
+    pub track_radius_m: f64,
+    /// Turn-rate gain while steering for the reference, 1/s.
+    pub heading_gain: f64,
+}
+
+impl Default for DriveParams {
+    fn default() -> Self {
+        DriveParams {
+            gains: Gains::default(),
+            track_radius_m: 0.3,
+            heading_gain: 3.0,
+        }
+    }
+}
+
+/// Which of the two laws is in force.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum DriveMode {
+    #[default]
+    Approach,
+    Track,
+}
+
+/// The command to reach `r` from `pose`, at most `v_cap` m/s forward, and
+/// the posture error it was computed from.
+pub fn drive(mode: &mut DriveMode, pose: Pose, r: &Reference, v_cap: f64, p: &DriveParams) -> (Command, PostureError) {
+    let e = posture_error(pose, r.pose);
+    let rho = (r.pose.pos - pose.pos).length();
+    *mode = match *mode {
+        DriveMode::Approach if rho < p.track_radius_m => DriveMode::Track,
+        DriveMode::Track if rho > 2.0 * p.track_radius_m => DriveMode::Approach,
+        m => m,
+    };
+    let cmd = match *mode {
+        DriveMode::Track => kanayama(e, r.v, r.omega, p.gains),
+        DriveMode::Approach => {
+            let psi = if rho > 1e-9 {
+                wrap_angle((r.pose.pos - pose.pos).angle() - pose.theta)
+            } else {
+                e.theta
+            };
+            let v = (r.v.max(0.0) + p.gains.kx * rho) * psi.cos().max(0.0);
+            Command::new(v, p.heading_gain * psi)
+        }
+    };
+    (Command::new(cmd.v.min(v_cap), cmd.omega), e)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::integrate;
+
+    #[test]
+    fn reaches_a_point_behind_it_without_reversing() {
+        let mut pose = Pose::new(0.0, 0.0, 0.0);
+        let r = Reference {
+            pose: Pose::new(-3.0, 1.0, 0.0),
+            v: 0.0,
+            omega: 0.0,
+        };
+        let mut mode = DriveMode::default();
+        for _ in 0..2000 {
+            let (cmd, _) = drive(&mut mode, pose, &r, 1.0, &DriveParams::default());
+            assert!(cmd.v >= 0.0 || mode == DriveMode::Track);
+            pose = integrate(pose, Command::new(cmd.v.clamp(-1.0, 1.0), cmd.omega.clamp(-2.0, 2.0)), 0.05);
+        }
+        assert!(pose.pos.distance(r.pose.pos) < 0.05, "{pose:?}");
+    }
+}

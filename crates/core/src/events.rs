@@ -1,0 +1,46 @@
+//! The event log: what happened, when, to whom.
+
+use crate::robot::{RobotId, SquadId};
+
+/// Kinds of event, written as their snake-case names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum EventKind {
+    LeaderElected,
+    SlotAssigned,
+    CrossingStarted,
+    CrossingEnded,
+    GapRefused,
+    Detour,
+    FormationSwitched,
+    ScheduleApplied,
+    Caught,
+    Collision,
+}
+
+impl EventKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            EventKind::LeaderElected => "leader_elected",
+            EventKind::SlotAssigned => "slot_assigned",
+            EventKind::CrossingStarted => "crossing_started",
+            EventKind::CrossingEnded => "crossing_ended",
+            EventKind::GapRefused => "gap_refused",
+            EventKind::Detour => "detour",
+            EventKind::FormationSwitched => "formation_switched",
+            EventKind::ScheduleApplied => "schedule_applied",
+            EventKind::Caught => "caught",
+            EventKind::Collision => "collision",
+        }
+    }
+}
+
+/// One entry of the log.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Event {
+    /// s
+    pub t: f64,
+    pub squad: SquadId,
+    pub robot: Option<RobotId>,
+    pub kind: EventKind,
+    pub detail: String,
+}

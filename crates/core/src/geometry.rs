@@ -1,0 +1,313 @@
+//! Plane geometry: vectors, angles, and the ray and distance queries the
+//! sensors and the safety layer are built on.
+//!
+//! Written here rather than taken from a crate: the whole simulation needs a
+//! handful of primitives (ray against circle and segment, nearest point on a
+//! segment, point in polygon), and owning them keeps the core free of
+//! dependencies whose APIs churn.
+
+use std::f64::consts::PI;
+use std::ops::{Add, AddAssign, Mul, Neg, Sub};
+
+/// A point or vector in the plane, metres.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Vec2 {
+    pub x: f64,
+    pub y: f64,
+}
+
+impl Vec2 {
+    pub const ZERO: Vec2 = Vec2 { x: 0.0, y: 0.0 };
+
+    pub const fn new(x: f64, y: f64) -> Self {
+        Vec2 { x, y }
+    }
+
+    /// Unit vector at angle `theta` (rad) from the x axis.
+    pub fn from_angle(theta: f64) -> Self {
+        let (s, c) = theta.sin_cos();
+        Vec2::new(c, s)
+    }
+
+    /// Cartesian point of a polar pair, MATLAB's `pol2cart(theta, r)`.
+    pub fn from_polar(theta: f64, r: f64) -> Self {
+        Vec2::from_angle(theta) * r
+    }
+
+    pub fn dot(self, o: Vec2) -> f64 {
+        self.x * o.x + self.y * o.y
+    }
+
+    /// z component of the 3-D cross product.
+    pub fn cross(self, o: Vec2) -> f64 {
+        self.x * o.y - self.y * o.x
+    }
+
+    pub fn length(self) -> f64 {
+        self.x.hypot(self.y)
+    }
+
+    pub fn length_squared(self) -> f64 {
+        self.dot(self)
+    }
+
+    pub fn distance(self, o: Vec2) -> f64 {
+        (self - o).length()
+    }
+
+    pub fn angle(self) -> f64 {
+        self.y.atan2(self.x)
+    }
+
+    /// Rotated counter-clockwise by `theta` (rad).
+    pub fn rotated(self, theta: f64) -> Vec2 {
+        let (s, c) = theta.sin_cos();
+        Vec2::new(c * self.x - s * self.y, s * self.x + c * self.y)
+    }
+
+    /// This vector divided by its length; zero stays zero.
+    pub fn normalized_or_zero(self) -> Vec2 {
+        let l = self.length();
+        if l > 0.0 {
+            self * (1.0 / l)
+        } else {
+            Vec2::ZERO
+        }
+    }
+
+    pub fn is_finite(self) -> bool {
+        self.x.is_finite() && self.y.is_finite()
+    }
+
+    pub fn lerp(self, o: Vec2, t: f64) -> Vec2 {
+        self + (o - self) * t
+    }
+}
+
+impl Add for Vec2 {
+    type Output = Vec2;
+    fn add(self, o: Vec2) -> Vec2 {
+        Vec2::new(self.x + o.x, self.y + o.y)
+    }
+}
+
+impl AddAssign for Vec2 {
+    fn add_assign(&mut self, o: Vec2) {
+        self.x += o.x;
+        self.y += o.y;
+    }
+}
+
+impl Sub for Vec2 {
+    type Output = Vec2;
+    fn sub(self, o: Vec2) -> Vec2 {
+        Vec2::new(self.x - o.x, self.y - o.y)
+    }
+}
+
+impl Mul<f64> for Vec2 {
+    type Output = Vec2;
+    fn mul(self, k: f64) -> Vec2 {
+        Vec2::new(self.x * k, self.y * k)
+    }
+}
+
+impl Neg for Vec2 {
+    type Output = Vec2;
+    fn neg(self) -> Vec2 {
+        Vec2::new(-self.x, -self.y)
+    }
+}
+
+/// Wraps an angle to (−π, π], so that differences take the short way round.
+pub fn wrap_angle(a: f64) -> f64 {
+    if a > -PI && a <= PI {
+        return a;
+    }
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w <= -PI {
+        w + 2.0 * PI
+    } else {
+        w
+    }
+}
+
+/// A ray from `origin` along the unit vector `dir`.
+#[derive(Clone, Copy, Debug)]
+pub struct Ray {
+    pub origin: Vec2,
+    pub dir: Vec2,
+}
+
+/// Distance along the ray to the first crossing of the circle's boundary,
+/// or `None`. A ray starting inside the circle hits it at distance 0.
+pub fn ray_circle(ray: &Ray, center: Vec2, radius: f64) -> Option<f64> {
+    let m = ray.origin - center;
+    let c = m.length_squared() - radius * radius;
+    if c <= 0.0 {
+        return Some(0.0);
+    }
+    let b = m.dot(ray.dir);
+    if b > 0.0 {
+        return None;
+    }
+    let disc = b * b - c;
+    if disc < 0.0 {
+        return None;
+    }
+    Some(-b - disc.sqrt())
+}
+
+/// Distance along the ray to the segment `a`–`b`, or `None`.
+pub fn ray_segment(ray: &Ray, a: Vec2, b: Vec2) -> Option<f64> {
+    let e = b - a;
+    let denom = ray.dir.cross(e);
+    if denom.abs() < 1e-15 {
+        return None;
+    }
+    let w = a - ray.origin;
+    let t = w.cross(e) / denom;
+    let u = w.cross(ray.dir) / denom;
+    if t >= 0.0 && (0.0..=1.0).contains(&u) {
+        Some(t)
+    } else {
+        None
+    }
+}
+
+/// The point of segment `a`–`b` nearest to `p`.
+pub fn nearest_on_segment(p: Vec2, a: Vec2, b: Vec2) -> Vec2 {
+    let e = b - a;
+    let l2 = e.length_squared();
+    if l2 == 0.0 {
+        return a;
+    }
+    let t = ((p - a).dot(e) / l2).clamp(0.0, 1.0);
+    a + e * t
+}
+
+/// Whether `p` lies inside the closed polygon `pts` (either vertex order,
+/// convex or not), by the even-odd crossing rule.
+pub fn point_in_polygon(p: Vec2, pts: &[Vec2]) -> bool {
+    let mut inside = false;
+    let n = pts.len();
+    for i in 0..n {
+        let a = pts[i];
+        let b = pts[(i + 1) % n];
+        if (a.y > p.y) != (b.y > p.y) {
+            let x = a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y);
+            if p.x < x {
+                inside = !inside;
+            }
+        }
+    }
+    inside
+}
+
+/// Twice the signed area of a polygon: positive when counter-clockwise.
+pub fn signed_area2(pts: &[Vec2]) -> f64 {
+    let n = pts.len();
+    (0..n).map(|i| pts[i].cross(pts[(i + 1) % n])).sum()
+}
+
+/// Axis-aligned bounding box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    pub min: Vec2,
+    pub max: Vec2,
+}
+
+impl Aabb {
+    pub fn around(points: impl IntoIterator<Item = Vec2>) -> Aabb {
+        let mut bb = Aabb {
+            min: Vec2::new(f64::INFINITY, f64::INFINITY),
+            max: Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
+        };
+        for p in points {
+            bb.min = Vec2::new(bb.min.x.min(p.x), bb.min.y.min(p.y));
+            bb.max = Vec2::new(bb.max.x.max(p.x), bb.max.y.max(p.y));
+        }
+        bb
+    }
+
+    pub fn grown(self, m: f64) -> Aabb {
+        Aabb {
+            min: self.min - Vec2::new(m, m),
+            max: self.max + Vec2::new(m, m),
+        }
+    }
+
+    /// Distance from `p` to the box (0 inside).
+    pub fn distance(&self, p: Vec2) -> f64 {
+        let dx = (self.min.x - p.x).max(0.0).max(p.x - self.max.x);
+        let dy = (self.min.y - p.y).max(0.0).max(p.y - self.max.y);
+        dx.hypot(dy)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_takes_the_short_way() {
+        assert!((wrap_angle(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
+        assert!((wrap_angle(-3.0 * PI / 2.0) - PI / 2.0).abs() < 1e-12);
+        assert_eq!(wrap_angle(PI), PI);
+        assert_eq!(wrap_angle(-PI), PI);
+        assert!((wrap_angle(7.0) - (7.0 - 2.0 * PI)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ray_hits_circle_front_surface() {
+        let r = Ray {
+            origin: Vec2::new(0.0, 0.0),
+            dir: Vec2::new(1.0, 0.0),
+        };
+        assert!((ray_circle(&r, Vec2::new(5.0, 0.0), 1.0).unwrap() - 4.0).abs() < 1e-12);
+        assert!(ray_circle(&r, Vec2::new(-5.0, 0.0), 1.0).is_none());
+        assert!(ray_circle(&r, Vec2::new(5.0, 1.5), 1.0).is_none());
+    }
+
+    #[test]
+    fn ray_hits_segment_within_its_ends() {
+        let r = Ray {
+            origin: Vec2::new(0.0, 0.0),
+            dir: Vec2::new(0.0, 1.0),
+        };
+        let t = ray_segment(&r, Vec2::new(-1.0, 2.0), Vec2::new(1.0, 2.0)).unwrap();
+        assert!((t - 2.0).abs() < 1e-12);
+        assert!(ray_segment(&r, Vec2::new(0.5, 2.0), Vec2::new(1.0, 2.0)).is_none());
+        assert!(ray_segment(&r, Vec2::new(-1.0, -2.0), Vec2::new(1.0, -2.0)).is_none());
+    }
+
+    #[test]
+    fn point_in_nonconvex_polygon_either_order() {
+        // A U shape.
+        let mut u = vec![
+            Vec2::new(0.0, 0.0),
+            Vec2::new(3.0, 0.0),
+            Vec2::new(3.0, 3.0),
+            Vec2::new(2.0, 3.0),
+            Vec2::new(2.0, 1.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(1.0, 3.0),
+            Vec2::new(0.0, 3.0),
+        ];
+        for _ in 0..2 {
+            assert!(point_in_polygon(Vec2::new(0.5, 2.0), &u));
+            assert!(!point_in_polygon(Vec2::new(1.5, 2.0), &u));
+            assert!(point_in_polygon(Vec2::new(1.5, 0.5), &u));
+            u.reverse();
+        }
+    }
+
+    #[test]
+    fn nearest_point_clamps_to_segment_ends() {
+        let a = Vec2::new(0.0, 0.0);
+        let b = Vec2::new(2.0, 0.0);
+        assert_eq!(nearest_on_segment(Vec2::new(1.0, 3.0), a, b), Vec2::new(1.0, 0.0));
+        assert_eq!(nearest_on_segment(Vec2::new(-1.0, 3.0), a, b), a);
+        assert_eq!(nearest_on_segment(Vec2::new(5.0, -3.0), a, b), b);
+    }
+}

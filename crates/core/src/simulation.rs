@@ -1,0 +1,751 @@
+//! The simulation loop. One step is the paper's loop as a list of phases:
+//! apply the schedule, sense, decide (leaders), communicate, control
+//! (followers), integrate, advance the targets, measure.
+//!
+//! Only this module sees the whole world; controllers get readings.
+//! Recording happens outside: after each step, [`Simulation::samples`]
+//! holds one row per robot for the time the step started at.
+
+use crate::avoidance::crossing::{CrossingEvent, Gap};
+use crate::config::{MethodSpec, SimConfig, SquadSpec};
+use crate::controller::{
+    Body as CtlBody, FollowerMemory, FollowerView, FormationPlan, LeaderMemory, LeaderMsg,
+    LeaderView, Limited, Method, Paper, Readings, Report, Safe,
+};
+use crate::events::{Event, EventKind};
+use crate::formation::assignment::assign;
+use crate::formation::gradient;
+use crate::formation::Formation;
+use crate::geometry::Vec2;
+use crate::metrics::{Metrics, Summary};
+use crate::robot::{integrate, Body, Command, Pose, RobotId, SquadId};
+use crate::sensing::{Beam, Neighbour, RobotGrid};
+use crate::target::{Target, TargetState};
+use crate::tracking::PostureError;
+use crate::world::{SurfacePoint, World};
+
+/// What a robot is in its squad.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    Leader,
+    Follower,
+    /// Out of action: a static obstacle to the others.
+    Lost,
+}
+
+impl Role {
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Leader => "leader",
+            Role::Follower => "follower",
+            Role::Lost => "lost",
+        }
+    }
+}
+
+/// One robot at one sampled time: a row of the trace.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotSample {
+    /// s
+    pub t: f64,
+    pub id: RobotId,
+    pub squad: SquadId,
+    pub role: Role,
+    pub pose: Pose,
+    /// The command carried out from `t` to `t + dt`.
+    pub cmd: Command,
+    /// Index of the formation held, in the squad's table.
+    pub formation: usize,
+    /// The desired point of eq 15 (followers only).
+    pub slot: Option<Vec2>,
+    /// The commanded slot point (η*, θ*) (followers only).
+    pub goal: Option<Vec2>,
+    pub error: PostureError,
+    pub lyapunov: f64,
+}
+
+struct Robot {
+    id: RobotId,
+    squad: SquadId,
+    role: Role,
+    body: Body,
+    slot_index: usize,
+    memory: FollowerMemory,
+    inbox: Option<LeaderMsg>,
+}
+
+/// A squad's state.
+pub struct Squad {
+    pub id: SquadId,
+    pub name: String,
+    pub members: Vec<RobotId>,
+    pub leader: Option<RobotId>,
+    pub target: Target,
+    pub formations: Vec<Formation>,
+    pub cruise: usize,
+    pub crossing: usize,
+    /// The formation commanded now.
+    pub active: usize,
+    pub scale: f64,
+    pub rotation: f64,
+    pub caught_at: Option<f64>,
+    /// The gap the leader is crossing, if any.
+    pub gap: Option<Gap>,
+    schedule: Vec<crate::config::Keyframe>,
+    next_keyframe: usize,
+    memory: LeaderMemory,
+    broadcast: Option<LeaderMsg>,
+    reports: Vec<Report>,
+    last_change_t: f64,
+}
+
+/// Per-robot sensor buffers, reused every step.
+#[derive(Default)]
+struct SenseBuffers {
+    positions: Vec<Vec2>,
+    grid: RobotGrid,
+    scans: Vec<Vec<Beam>>,
+    near: Vec<Vec<SurfacePoint>>,
+    neighbours: Vec<Vec<Neighbour>>,
+}
+
+/// A running simulation.
+pub struct Simulation {
+    cfg: SimConfig,
+    world: World,
+    method: Box<dyn Method>,
+    t: f64,
+    steps: u64,
+    robots: Vec<Robot>,
+    squads: Vec<Squad>,
+    sense: SenseBuffers,
+    samples: Vec<RobotSample>,
+    targets: Vec<TargetState>,
+    events: Vec<Event>,
+    metrics: Metrics,
+    crossings: u64,
+    switches: u64,
+}
+
+fn make_method(spec: &MethodSpec, safety: crate::avoidance::safety::SafetyParams) -> Box<dyn Method> {
+    match spec {
+        MethodSpec::Paper(p) => Box::new(Safe {
+            inner: Limited(Paper { params: *p }),
+            params: safety,
+        }),
+    }
+}
+
+impl Simulation {
+    /// Sets up the run: robots at their starting poses, leaders elected
+    /// (step B), followers assigned to slots (step C).
+    pub fn new(cfg: SimConfig) -> Simulation {
+        let world = World::new(cfg.obstacles.clone());
+        let method = make_method(&cfg.method, cfg.safety);
+        let mut sim = Simulation {
+            world,
+            method,
+            t: 0.0,
+            steps: 0,
+            robots: Vec::new(),
+            squads: Vec::new(),
+            sense: SenseBuffers::default(),
+            samples: Vec::new(),
+            targets: Vec::new(),
+            events: Vec::new(),
+            metrics: Metrics::new(0),
+            crossings: 0,
+            switches: 0,
+            cfg,
+        };
+        let specs = sim.cfg.squads.clone();
+        for spec in &specs {
+            sim.add_squad(spec);
+        }
+        sim.metrics = Metrics::new(sim.robots.len());
+        for s in 0..sim.squads.len() {
+            sim.elect_and_assign(s);
+        }
+        sim
+    }
+
+    fn add_squad(&mut self, spec: &SquadSpec) {
+        let id = SquadId(self.squads.len() as u32);
+        let mut members = Vec::new();
+        for pose in &spec.start {
+            let rid = RobotId(self.robots.len() as u32);
+            members.push(rid);
+            self.robots.push(Robot {
+                id: rid,
+                squad: id,
+                role: Role::Follower,
+                body: Body {
+                    pose: *pose,
+                    cmd: Command::STOP,
+                },
+                slot_index: 0,
+                memory: FollowerMemory::default(),
+                inbox: None,
+            });
+        }
+        let mut schedule = spec.schedule.clone();
+        schedule.sort_by(|a, b| a.t.total_cmp(&b.t));
+        self.squads.push(Squad {
+            id,
+            name: spec.name.clone(),
+            members,
+            leader: None,
+            target: spec.target.clone(),
+            formations: spec.formations.clone(),
+            cruise: spec.cruise,
+            crossing: spec.crossing,
+            active: spec.cruise,
+            scale: 1.0,
+            rotation: 0.0,
+            caught_at: None,
+            gap: None,
+            schedule,
+            next_keyframe: 0,
+            memory: LeaderMemory::default(),
+            broadcast: None,
+            reports: Vec::new(),
+            last_change_t: 0.0,
+        });
+        let _ = spec.assignment;
+    }
+
+    fn event(&mut self, squad: SquadId, robot: Option<RobotId>, kind: EventKind, detail: String) {
+        self.events.push(Event {
+            t: self.t,
+            squad,
+            robot,
+            kind,
+            detail,
+        });
+    }
+
+    /// Step B: the leader is the living robot nearest the target (the
+    /// lowest id among equals). Step C: the others take the slots of the
+    /// cruise formation by the squad's assignment rule.
+    fn elect_and_assign(&mut self, s: usize) {
+        let target = self.squads[s].target.state().pose.pos;
+        let alive: Vec<RobotId> = self.squads[s]
+            .members
+            .iter()
+            .copied()
+            .filter(|r| self.robots[r.index()].role != Role::Lost)
+            .collect();
+        let Some(leader) = alive.iter().copied().min_by(|a, b| {
+            let da = self.robots[a.index()].body.pose.pos.distance(target);
+            let db = self.robots[b.index()].body.pose.pos.distance(target);
+            da.total_cmp(&db).then(a.cmp(b))
+        }) else {
+            return;
+        };
+        self.robots[leader.index()].role = Role::Leader;
+        self.squads[s].leader = Some(leader);
+        let sid = self.squads[s].id;
+        let d = self.robots[leader.index()].body.pose.pos.distance(target);
+        self.event(sid, Some(leader), EventKind::LeaderElected, format!("distance to target {d:.3} m"));
+        let followers: Vec<RobotId> = alive.into_iter().filter(|&r| r != leader).collect();
+        let lp = self.robots[leader.index()].body.pose;
+        let squad = &self.squads[s];
+        let (scale, rotation) = (squad.scale, squad.rotation);
+        let slots = squad.formations[squad.cruise].slots.clone();
+        let cost: Vec<Vec<f64>> = followers
+            .iter()
+            .map(|f| {
+                let p = self.robots[f.index()].body.pose.pos;
+                slots
+                    .iter()
+                    .map(|sl| p.distance(gradient::desired_point(lp, gradient::commanded(*sl, scale, rotation))))
+                    .collect()
+            })
+            .collect();
+        let rule = self.cfg.squads[s].assignment;
+        let chosen = assign(rule, &cost);
+        for (f, k) in followers.iter().zip(chosen) {
+            let r = &mut self.robots[f.index()];
+            r.role = Role::Follower;
+            r.slot_index = k;
+            r.memory = FollowerMemory::default();
+            let sl = slots[k];
+            let detail = format!("slot {k} (range {:.3} m, bearing {:.1} deg)", sl.range, sl.bearing.to_degrees());
+            self.event(sid, Some(*f), EventKind::SlotAssigned, detail);
+        }
+    }
+
+    /// Advances the run by one step of `dt`.
+    pub fn step(&mut self) {
+        self.samples.clear();
+        self.apply_schedule();
+        self.sense();
+        self.decide();
+        self.communicate();
+        self.control();
+        self.integrate();
+        self.advance_targets();
+        self.t += self.cfg.dt;
+        self.steps += 1;
+        self.measure();
+    }
+
+    fn apply_schedule(&mut self) {
+        for s in 0..self.squads.len() {
+            loop {
+                let sq = &mut self.squads[s];
+                let Some(kf) = sq.schedule.get(sq.next_keyframe).copied() else { break };
+                if kf.t > self.t + 1e-9 {
+                    break;
+                }
+                sq.next_keyframe += 1;
+                sq.scale = kf.scale.unwrap_or(sq.scale);
+                sq.rotation = kf.rotation.unwrap_or(sq.rotation);
+                sq.cruise = kf.formation.unwrap_or(sq.cruise);
+                sq.last_change_t = self.t;
+                let detail = format!(
+                    "scale {:.3}, rotation {:.1} deg, cruise {}",
+                    sq.scale,
+                    sq.rotation.to_degrees(),
+                    sq.formations[sq.cruise].name
+                );
+                let id = sq.id;
+                self.event(id, None, EventKind::ScheduleApplied, detail);
+            }
+        }
+    }
+
+    /// Sense: every robot's proximity and neighbour readings; leaders also
+    /// scan with their range sensor.
+    fn sense(&mut self) {
+        let n = self.robots.len();
+        let b = &mut self.sense;
+        b.positions.clear();
+        b.positions.extend(self.robots.iter().map(|r| r.body.pose.pos));
+        b.scans.resize_with(n, Vec::new);
+        b.near.resize_with(n, Vec::new);
+        b.neighbours.resize_with(n, Vec::new);
+        let spec = &self.cfg.robot;
+        b.grid.rebuild(&b.positions, spec.neighbour_range_m);
+        for (i, r) in self.robots.iter().enumerate() {
+            let pose = r.body.pose;
+            if r.role == Role::Leader {
+                spec.sensor.scan(&self.world, pose, &mut b.scans[i]);
+            } else {
+                b.scans[i].clear();
+            }
+            self.world.surface_near(pose.pos, spec.proximity_range_m, &mut b.near[i]);
+            let out = &mut b.neighbours[i];
+            out.clear();
+            b.grid.for_each_near(&b.positions, pose.pos, spec.neighbour_range_m, |k| {
+                if k != i {
+                    out.push(Neighbour {
+                        id: RobotId(k as u32),
+                        pos: b.positions[k],
+                        active: self.robots[k].role != Role::Lost,
+                    });
+                }
+            });
+        }
+    }
+
+    fn readings(&self, i: usize) -> Readings<'_> {
+        let r = &self.robots[i];
+        Readings {
+            pose: r.body.pose,
+            prev_cmd: r.body.cmd,
+            scan: &self.sense.scans[i],
+            near: &self.sense.near[i],
+            neighbours: &self.sense.neighbours[i],
+        }
+    }
+
+    fn ctl_body(&self) -> CtlBody {
+        CtlBody {
+            radius: self.cfg.robot.radius,
+            limits: self.cfg.robot.limits,
+            dt: self.cfg.dt,
+        }
+    }
+
+    /// Decide: each leader plans (gap rule, formation switch) and chooses
+    /// its own command.
+    fn decide(&mut self) {
+        for s in 0..self.squads.len() {
+            let Some(leader) = self.squads[s].leader else { continue };
+            let li = leader.index();
+            let mut memory = std::mem::take(&mut self.squads[s].memory);
+            let sq = &self.squads[s];
+            let view = LeaderView {
+                t: self.t,
+                body: self.ctl_body(),
+                readings: self.readings(li),
+                target: sq.target.state(),
+                reports: &sq.reports,
+                plan: FormationPlan {
+                    table: &sq.formations,
+                    cruise: sq.cruise,
+                    crossing: sq.crossing,
+                    scale: sq.scale,
+                    rotation: sq.rotation,
+                },
+            };
+            let d = self.method.lead(&mut memory, &view);
+            self.squads[s].memory = memory;
+            self.log_crossing(s, leader, &d.events);
+            self.switch_formation(s, leader, d.formation);
+            let sq = &mut self.squads[s];
+            sq.gap = d.gap;
+            let r = &mut self.robots[li];
+            r.body.cmd = d.cmd;
+            sq.broadcast = Some(LeaderMsg {
+                leader: r.body.pose,
+                leader_cmd: d.cmd,
+                formation: sq.active,
+                scale: sq.scale,
+                rotation: sq.rotation,
+                t: self.t,
+            });
+            self.samples.push(RobotSample {
+                t: self.t,
+                id: leader,
+                squad: sq.id,
+                role: Role::Leader,
+                pose: r.body.pose,
+                cmd: d.cmd,
+                formation: sq.active,
+                slot: None,
+                goal: None,
+                error: d.error,
+                lyapunov: d.lyapunov,
+            });
+        }
+    }
+
+    fn log_crossing(&mut self, s: usize, leader: RobotId, events: &[CrossingEvent]) {
+        let sid = self.squads[s].id;
+        for e in events {
+            let (kind, detail) = match e {
+                CrossingEvent::Started { width, mid, line } => {
+                    self.crossings += 1;
+                    (
+                        EventKind::CrossingStarted,
+                        format!("gap {width:.3} m at ({:.3}, {:.3}), line {line}", mid.x, mid.y),
+                    )
+                }
+                CrossingEvent::Ended => (EventKind::CrossingEnded, String::new()),
+                CrossingEvent::Refused { width, mid } => (
+                    EventKind::GapRefused,
+                    format!("gap {width:.3} m at ({:.3}, {:.3}) too narrow", mid.x, mid.y),
+                ),
+                CrossingEvent::Detour { bearing } => (
+                    EventKind::Detour,
+                    format!("bearing {:.1} deg", bearing.to_degrees()),
+                ),
+            };
+            self.event(sid, Some(leader), kind, detail);
+        }
+    }
+
+    fn switch_formation(&mut self, s: usize, leader: RobotId, formation: usize) {
+        let sq = &mut self.squads[s];
+        if formation == sq.active {
+            return;
+        }
+        let detail = format!("{} -> {}", sq.formations[sq.active].name, sq.formations[formation].name);
+        sq.active = formation;
+        sq.last_change_t = self.t;
+        let id = sq.id;
+        self.switches += 1;
+        self.event(id, Some(leader), EventKind::FormationSwitched, detail);
+    }
+
+    /// Communicate: every follower receives its leader's broadcast.
+    fn communicate(&mut self) {
+        for r in &mut self.robots {
+            if r.role == Role::Follower {
+                if let Some(m) = self.squads[r.squad.index()].broadcast {
+                    r.inbox = Some(m);
+                }
+            }
+        }
+    }
+
+    /// Control: every follower runs its method on its readings and inbox;
+    /// it reports its position and slot error to its leader.
+    fn control(&mut self) {
+        for sq in &mut self.squads {
+            sq.reports.clear();
+        }
+        let body = self.ctl_body();
+        let mut sq_err: Vec<(f64, u32)> = vec![(0.0, 0); self.squads.len()];
+        for i in 0..self.robots.len() {
+            if self.robots[i].role != Role::Follower {
+                continue;
+            }
+            let r = &self.robots[i];
+            let sq = &self.squads[r.squad.index()];
+            let view = FollowerView {
+                t: self.t,
+                body,
+                readings: self.readings(i),
+                msg: r.inbox.as_ref(),
+                formations: &sq.formations,
+                slot_index: r.slot_index,
+            };
+            let mut memory = r.memory;
+            let d = self.method.follow(&mut memory, &view);
+            let pos = r.body.pose.pos;
+            let slot_error = d.goal.map_or(0.0, |g| g.distance(pos));
+            let s = r.squad.index();
+            sq_err[s].0 += slot_error * slot_error;
+            sq_err[s].1 += 1;
+            let formation = r.inbox.map_or(sq.active, |m| m.formation);
+            self.squads[s].reports.push(Report { pos, slot_error });
+            let r = &mut self.robots[i];
+            r.memory = memory;
+            r.body.cmd = d.cmd;
+            self.samples.push(RobotSample {
+                t: self.t,
+                id: r.id,
+                squad: r.squad,
+                role: Role::Follower,
+                pose: r.body.pose,
+                cmd: d.cmd,
+                formation,
+                slot: d.desired.map(|p| p.pos),
+                goal: d.goal,
+                error: d.error,
+                lyapunov: d.lyapunov,
+            });
+        }
+        for (s, (sum, n)) in sq_err.into_iter().enumerate() {
+            if n > 0 {
+                let settled = self.t - self.squads[s].last_change_t >= self.cfg.settle_s;
+                self.metrics.formation_sample((sum / n as f64).sqrt(), settled);
+            }
+        }
+        self.samples.sort_by_key(|s| s.id);
+    }
+
+    /// Integrate: exact arcs, within the physical limits whatever was asked.
+    fn integrate(&mut self) {
+        let dt = self.cfg.dt;
+        let limits = self.cfg.robot.limits;
+        for (i, r) in self.robots.iter_mut().enumerate() {
+            if r.role == Role::Lost {
+                r.body.cmd = Command::STOP;
+                continue;
+            }
+            let cmd = Command::new(
+                r.body.cmd.v.clamp(-limits.v_max, limits.v_max),
+                r.body.cmd.omega.clamp(-limits.omega_max, limits.omega_max),
+            );
+            let before = r.body.pose.pos;
+            r.body.pose = integrate(r.body.pose, cmd, dt);
+            r.body.cmd = cmd;
+            self.metrics.path_length[i] += r.body.pose.pos.distance(before);
+            self.metrics.control_effort += (cmd.v * cmd.v + cmd.omega * cmd.omega) * dt;
+        }
+    }
+
+    fn advance_targets(&mut self) {
+        self.targets.clear();
+        for sq in &mut self.squads {
+            self.targets.push(sq.target.state());
+            sq.target.advance(self.cfg.dt);
+        }
+    }
+
+    /// Measure: catches, contacts, clearances.
+    fn measure(&mut self) {
+        self.measure_catch();
+        self.measure_contacts();
+    }
+
+    fn measure_catch(&mut self) {
+        for s in 0..self.squads.len() {
+            let sq = &self.squads[s];
+            let (Some(l), None) = (sq.leader, sq.caught_at) else { continue };
+            let d = self.robots[l.index()].body.pose.pos.distance(sq.target.state().pose.pos);
+            if d <= self.cfg.catch_radius {
+                self.squads[s].caught_at = Some(self.t);
+                let id = self.squads[s].id;
+                self.event(id, Some(l), EventKind::Caught, format!("distance {d:.3} m"));
+            }
+        }
+    }
+
+    fn measure_contacts(&mut self) {
+        let r = self.cfg.robot.radius;
+        let reach = (2.0 * r).max(self.cfg.robot.neighbour_range_m);
+        let positions: Vec<Vec2> = self.robots.iter().map(|r| r.body.pose.pos).collect();
+        let mut grid = RobotGrid::default();
+        grid.rebuild(&positions, reach);
+        let mut new_contacts = Vec::new();
+        for i in 0..positions.len() {
+            let p = positions[i];
+            let clearance = self.world.clearance_within(p, reach) - r;
+            self.metrics.min_obstacle_clearance = self.metrics.min_obstacle_clearance.min(clearance);
+            if self.metrics.contact((i as u32, u32::MAX), clearance < 0.0) {
+                new_contacts.push((i, None));
+            }
+            let mut near = Vec::new();
+            grid.for_each_near(&positions, p, reach, |k| {
+                if k > i {
+                    near.push(k);
+                }
+            });
+            for k in near {
+                let d = p.distance(positions[k]);
+                self.metrics.min_separation = self.metrics.min_separation.min(d);
+                if self.metrics.contact((i as u32, k as u32), d < 2.0 * r) {
+                    new_contacts.push((i, Some(k)));
+                }
+            }
+        }
+        for (i, other) in new_contacts {
+            let sq = self.robots[i].squad;
+            let detail = match other {
+                Some(k) => format!("with robot {k}"),
+                None => "with an obstacle".to_string(),
+            };
+            self.event(sq, Some(RobotId(i as u32)), EventKind::Collision, detail);
+        }
+    }
+
+    /// Whether the run is over: out of time, or every target caught.
+    pub fn done(&self) -> bool {
+        self.t >= self.cfg.duration - 1e-9
+            || (self.cfg.stop_on_catch && self.squads.iter().all(|s| s.caught_at.is_some()))
+    }
+
+    /// The rows of the last step, one per robot (lost robots included),
+    /// for the time the step started at.
+    pub fn samples(&self) -> &[RobotSample] {
+        &self.samples
+    }
+
+    /// Every robot's state now, with the commands of the last step: the
+    /// closing rows of a trace.
+    pub fn final_samples(&self) -> Vec<RobotSample> {
+        let mut out: Vec<RobotSample> = self.samples.clone();
+        for s in &mut out {
+            let r = &self.robots[s.id.index()];
+            s.t = self.t;
+            s.pose = r.body.pose;
+            s.role = r.role;
+        }
+        out
+    }
+
+    /// The targets' states at the time the last step started.
+    pub fn target_samples(&self) -> &[TargetState] {
+        &self.targets
+    }
+
+    /// The targets' states now.
+    pub fn target_states(&self) -> Vec<TargetState> {
+        self.squads.iter().map(|s| s.target.state()).collect()
+    }
+
+    /// Takes the events logged since the last call.
+    pub fn drain_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn squads(&self) -> &[Squad] {
+        &self.squads
+    }
+
+    pub fn method_name(&self) -> &str {
+        self.method.name()
+    }
+
+    /// The robots' poses now, by id.
+    pub fn poses(&self) -> Vec<Pose> {
+        self.robots.iter().map(|r| r.body.pose).collect()
+    }
+
+    /// Each robot's role now, by id.
+    pub fn roles(&self) -> Vec<Role> {
+        self.robots.iter().map(|r| r.role).collect()
+    }
+
+    pub fn metrics(&self) -> &Metrics {
+        &self.metrics
+    }
+
+    /// The outcome so far.
+    pub fn summary(&self) -> Summary {
+        let m = &self.metrics;
+        let times: Vec<Option<f64>> = self.squads.iter().map(|s| s.caught_at).collect();
+        let caught = times.iter().all(Option::is_some);
+        Summary {
+            caught,
+            catch_time: if caught {
+                times.iter().flatten().copied().reduce(f64::max)
+            } else {
+                None
+            },
+            squad_catch_times: times,
+            collisions: m.collisions,
+            min_obstacle_clearance: m.min_obstacle_clearance,
+            min_separation: m.min_separation,
+            formation_rms: m.formation_rms(),
+            formation_rms_settled: m.formation_rms_settled(),
+            max_settled_rms: m.max_settled_rms,
+            path_length_total: m.path_length.iter().sum(),
+            path_length: m.path_length.clone(),
+            control_effort: m.control_effort,
+            steps: self.steps,
+            sim_time: self.t,
+            crossings: self.crossings,
+            formation_switches: self.switches,
+        }
+    }
+}
+
+/// Receives what a run produces, at the edge of the core.
+pub trait Recorder {
+    /// One sampled time: a row per robot and a state per target.
+    fn frame(&mut self, robots: &[RobotSample], targets: &[TargetState]);
+    fn event(&mut self, event: &Event);
+}
+
+/// Runs to the end, handing every `every`-th step (and the last state) to
+/// `rec`; `progress` is called after each step with the simulated time.
+pub fn run(sim: &mut Simulation, rec: &mut dyn Recorder, every: u64, mut progress: impl FnMut(f64)) -> Summary {
+    let every = every.max(1);
+    for e in sim.drain_events() {
+        rec.event(&e);
+    }
+    while !sim.done() {
+        sim.step();
+        if (sim.steps() - 1) % every == 0 {
+            rec.frame(sim.samples(), sim.target_samples());
+        }
+        for e in sim.drain_events() {
+            rec.event(&e);
+        }
+        progress(sim.time());
+    }
+    rec.frame(&sim.final_samples(), &sim.target_states());
+    sim.summary()
+}

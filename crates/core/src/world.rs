@@ -1,0 +1,397 @@
+//! The world: static obstacles (circles, polygons, wall segments) and the
+//! queries only the simulation may ask of them. Controllers never see this
+//! type; they get sensor readings made from it (`sensing`).
+//!
+//! Polygons (either vertex order, convex or not) are kept as their edges,
+//! so every query reduces to circles and segments. A uniform grid over the
+//! primitives keeps ray casts and proximity queries independent of how many
+//! obstacles lie out of range.
+
+use crate::geometry::{
+    nearest_on_segment, point_in_polygon, ray_circle, ray_segment, Aabb, Ray, Vec2,
+};
+
+/// Index of an obstacle in the scenario's list.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ObstacleId(pub u32);
+
+/// One obstacle as the scenario gives it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Obstacle {
+    Circle { center: Vec2, radius: f64 },
+    /// A closed polygon, filled.
+    Polygon { points: Vec<Vec2> },
+    /// A thin wall from `a` to `b`.
+    Segment { a: Vec2, b: Vec2 },
+}
+
+impl Obstacle {
+    pub fn aabb(&self) -> Aabb {
+        match self {
+            Obstacle::Circle { center, radius } => Aabb::around([*center]).grown(*radius),
+            Obstacle::Polygon { points } => Aabb::around(points.iter().copied()),
+            Obstacle::Segment { a, b } => Aabb::around([*a, *b]),
+        }
+    }
+
+    /// Whether `p` is inside the obstacle's filled area.
+    pub fn contains(&self, p: Vec2) -> bool {
+        match self {
+            Obstacle::Circle { center, radius } => p.distance(*center) < *radius,
+            Obstacle::Polygon { points } => point_in_polygon(p, points),
+            Obstacle::Segment { .. } => false,
+        }
+    }
+
+    /// Distance from `p` to the obstacle's surface, negative inside.
+    pub fn signed_distance(&self, p: Vec2) -> f64 {
+        match self {
+            Obstacle::Circle { center, radius } => p.distance(*center) - radius,
+            Obstacle::Polygon { points } => {
+                let d = edges(points)
+                    .map(|(a, b)| p.distance(nearest_on_segment(p, a, b)))
+                    .fold(f64::INFINITY, f64::min);
+                if point_in_polygon(p, points) {
+                    -d
+                } else {
+                    d
+                }
+            }
+            Obstacle::Segment { a, b } => p.distance(nearest_on_segment(p, *a, *b)),
+        }
+    }
+}
+
+fn edges(points: &[Vec2]) -> impl Iterator<Item = (Vec2, Vec2)> + '_ {
+    let n = points.len();
+    (0..n).map(move |i| (points[i], points[(i + 1) % n]))
+}
+
+/// A convex piece of an obstacle's surface: what queries work on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Primitive {
+    Circle { center: Vec2, radius: f64 },
+    Segment { a: Vec2, b: Vec2 },
+}
+
+impl Primitive {
+    fn aabb(&self) -> Aabb {
+        match *self {
+            Primitive::Circle { center, radius } => Aabb::around([center]).grown(radius),
+            Primitive::Segment { a, b } => Aabb::around([a, b]),
+        }
+    }
+
+    /// The point of this piece's surface nearest to `p`.
+    pub fn nearest(&self, p: Vec2) -> Vec2 {
+        match *self {
+            Primitive::Circle { center, radius } => {
+                let d = p - center;
+                let l = d.length();
+                if l == 0.0 {
+                    center + Vec2::new(radius, 0.0)
+                } else {
+                    center + d * (radius / l)
+                }
+            }
+            Primitive::Segment { a, b } => nearest_on_segment(p, a, b),
+        }
+    }
+
+    fn ray(&self, ray: &Ray) -> Option<f64> {
+        match *self {
+            Primitive::Circle { center, radius } => ray_circle(ray, center, radius),
+            Primitive::Segment { a, b } => ray_segment(ray, a, b),
+        }
+    }
+}
+
+/// The first surface a ray meets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayHit {
+    pub distance: f64,
+    pub obstacle: ObstacleId,
+}
+
+/// A surface point near a query point: the nearest point of one convex
+/// piece, with the obstacle it belongs to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfacePoint {
+    pub point: Vec2,
+    pub obstacle: ObstacleId,
+}
+
+/// Uniform grid over primitive bounding boxes.
+#[derive(Clone, Debug, Default)]
+struct Grid {
+    origin: Vec2,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    /// Start of each cell's run in `items` (`nx·ny + 1` entries).
+    starts: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Grid {
+    fn build(prims: &[(Primitive, ObstacleId)], cell: f64) -> Grid {
+        if prims.is_empty() {
+            return Grid::default();
+        }
+        let bb = Aabb::around(prims.iter().flat_map(|(p, _)| {
+            let b = p.aabb();
+            [b.min, b.max]
+        }));
+        let nx = (((bb.max.x - bb.min.x) / cell).floor() as usize + 1).min(4096);
+        let ny = (((bb.max.y - bb.min.y) / cell).floor() as usize + 1).min(4096);
+        let cell = cell
+            .max((bb.max.x - bb.min.x) / nx as f64)
+            .max((bb.max.y - bb.min.y) / ny as f64)
+            * (1.0 + 1e-9);
+        let mut g = Grid {
+            origin: bb.min,
+            cell,
+            nx,
+            ny,
+            starts: vec![0; nx * ny + 1],
+            items: Vec::new(),
+        };
+        let mut cells: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
+        for (k, (p, _)) in prims.iter().enumerate() {
+            let b = p.aabb();
+            let (x0, y0) = g.cell_of(b.min);
+            let (x1, y1) = g.cell_of(b.max);
+            for cy in y0..=y1 {
+                for cx in x0..=x1 {
+                    cells[cy * nx + cx].push(k as u32);
+                }
+            }
+        }
+        for (c, list) in cells.iter().enumerate() {
+            g.starts[c] = g.items.len() as u32;
+            g.items.extend_from_slice(list);
+        }
+        g.starts[nx * ny] = g.items.len() as u32;
+        g
+    }
+
+    fn cell_of(&self, p: Vec2) -> (usize, usize) {
+        let cx = ((p.x - self.origin.x) / self.cell).floor();
+        let cy = ((p.y - self.origin.y) / self.cell).floor();
+        (
+            (cx.max(0.0) as usize).min(self.nx - 1),
+            (cy.max(0.0) as usize).min(self.ny - 1),
+        )
+    }
+
+    /// Calls `f` with every primitive whose box may meet `bb` (a primitive
+    /// spanning several cells may be given more than once).
+    fn for_each_in(&self, bb: Aabb, mut f: impl FnMut(u32)) {
+        if self.nx == 0 {
+            return;
+        }
+        let gmax = self.origin + Vec2::new(self.nx as f64, self.ny as f64) * self.cell;
+        if bb.max.x < self.origin.x || bb.max.y < self.origin.y || bb.min.x > gmax.x || bb.min.y > gmax.y
+        {
+            return;
+        }
+        let (x0, y0) = self.cell_of(bb.min);
+        let (x1, y1) = self.cell_of(bb.max);
+        for cy in y0..=y1 {
+            for cx in x0..=x1 {
+                let c = cy * self.nx + cx;
+                for &k in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
+                    f(k);
+                }
+            }
+        }
+    }
+}
+
+/// The obstacles of a scenario, indexed for queries.
+#[derive(Clone, Debug, Default)]
+pub struct World {
+    obstacles: Vec<Obstacle>,
+    prims: Vec<(Primitive, ObstacleId)>,
+    grid: Grid,
+}
+
+/// Default grid cell, m: about a sensor range.
+const GRID_CELL_M: f64 = 2.0;
+
+impl World {
+    pub fn new(obstacles: Vec<Obstacle>) -> World {
+        let mut prims = Vec::new();
+        for (i, o) in obstacles.iter().enumerate() {
+            let id = ObstacleId(i as u32);
+            match o {
+                Obstacle::Circle { center, radius } => prims.push((
+                    Primitive::Circle {
+                        center: *center,
+                        radius: *radius,
+                    },
+                    id,
+                )),
+                Obstacle::Polygon { points } => {
+                    prims.extend(edges(points).map(|(a, b)| (Primitive::Segment { a, b }, id)))
+                }
+                Obstacle::Segment { a, b } => prims.push((Primitive::Segment { a: *a, b: *b }, id)),
+            }
+        }
+        let grid = Grid::build(&prims, GRID_CELL_M);
+        World {
+            obstacles,
+            prims,
+            grid,
+        }
+    }
+
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    /// The first obstacle surface along `ray` within `max_range` m.
+    pub fn cast_ray(&self, ray: &Ray, max_range: f64) -> Option<RayHit> {
+        let end = ray.origin + ray.dir * max_range;
+        let mut best: Option<RayHit> = None;
+        self.grid.for_each_in(Aabb::around([ray.origin, end]), |k| {
+            let (p, id) = self.prims[k as usize];
+            if let Some(t) = p.ray(ray) {
+                if t <= max_range && best.is_none_or(|b| t < b.distance) {
+                    best = Some(RayHit {
+                        distance: t,
+                        obstacle: id,
+                    });
+                }
+            }
+        });
+        best
+    }
+
+    /// Nearest surface points of every convex piece within `radius` m of
+    /// `p`, appended to `out` (cleared first). Each convex piece lies in the
+    /// half-plane behind its nearest point, which is what the safety layer
+    /// relies on.
+    pub fn surface_near(&self, p: Vec2, radius: f64, out: &mut Vec<SurfacePoint>) {
+        out.clear();
+        let bb = Aabb::around([p]).grown(radius);
+        self.grid.for_each_in(bb, |k| {
+            let (prim, id) = self.prims[k as usize];
+            let q = prim.nearest(p);
+            if q.distance(p) <= radius && !out.iter().any(|s| s.point == q) {
+                out.push(SurfacePoint {
+                    point: q,
+                    obstacle: id,
+                });
+            }
+        });
+    }
+
+    /// Signed distance from `p` to the nearest obstacle (negative inside).
+    pub fn clearance(&self, p: Vec2) -> f64 {
+        self.obstacles
+            .iter()
+            .map(|o| o.signed_distance(p))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Like [`World::clearance`], looking only within `radius` m: beyond
+    /// it the answer is `radius` or more.
+    pub fn clearance_within(&self, p: Vec2, radius: f64) -> f64 {
+        let mut ids: Vec<ObstacleId> = Vec::new();
+        let bb = Aabb::around([p]).grown(radius);
+        self.grid.for_each_in(bb, |k| {
+            let id = self.prims[k as usize].1;
+            if !ids.contains(&id) {
+                ids.push(id);
+            }
+        });
+        ids.iter()
+            .map(|id| self.obstacles[id.0 as usize].signed_distance(p))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square(c: Vec2, h: f64) -> Obstacle {
+        Obstacle::Polygon {
+            points: vec![
+                c + Vec2::new(-h, -h),
+                c + Vec2::new(h, -h),
+                c + Vec2::new(h, h),
+                c + Vec2::new(-h, h),
+            ],
+        }
+    }
+
+    #[test]
+    fn ray_hits_nearest_of_several_obstacles() {
+        let w = World::new(vec![
+            Obstacle::Circle {
+                center: Vec2::new(10.0, 0.0),
+                radius: 1.0,
+            },
+            square(Vec2::new(5.0, 0.0), 0.5),
+            Obstacle::Segment {
+                a: Vec2::new(20.0, -1.0),
+                b: Vec2::new(20.0, 1.0),
+            },
+        ]);
+        let ray = Ray {
+            origin: Vec2::ZERO,
+            dir: Vec2::new(1.0, 0.0),
+        };
+        let hit = w.cast_ray(&ray, 30.0).unwrap();
+        assert_eq!(hit.obstacle, ObstacleId(1));
+        assert!((hit.distance - 4.5).abs() < 1e-12);
+        assert!(w.cast_ray(&ray, 4.0).is_none());
+    }
+
+    #[test]
+    fn grid_agrees_with_brute_force_on_random_rays() {
+        let mut rng = crate::rng::Rng::new(7);
+        let obstacles: Vec<Obstacle> = (0..60)
+            .map(|i| {
+                let c = Vec2::new(rng.uniform(-30.0, 30.0), rng.uniform(-30.0, 30.0));
+                if i % 2 == 0 {
+                    Obstacle::Circle {
+                        center: c,
+                        radius: rng.uniform(0.2, 3.0),
+                    }
+                } else {
+                    square(c, rng.uniform(0.2, 3.0))
+                }
+            })
+            .collect();
+        let w = World::new(obstacles);
+        for _ in 0..2000 {
+            let ray = Ray {
+                origin: Vec2::new(rng.uniform(-35.0, 35.0), rng.uniform(-35.0, 35.0)),
+                dir: Vec2::from_angle(rng.uniform(-3.2, 3.2)),
+            };
+            let brute = w
+                .prims
+                .iter()
+                .filter_map(|(p, _)| p.ray(&ray))
+                .filter(|&t| t <= 12.0)
+                .fold(f64::INFINITY, f64::min);
+            let got = w.cast_ray(&ray, 12.0).map_or(f64::INFINITY, |h| h.distance);
+            assert_eq!(got, brute);
+            let p = ray.origin;
+            let c = w.clearance(p);
+            if c < 5.0 {
+                assert!((w.clearance_within(p, 5.0) - c).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn signed_distance_is_negative_inside() {
+        let s = square(Vec2::ZERO, 1.0);
+        assert!((s.signed_distance(Vec2::new(0.5, 0.0)) + 0.5).abs() < 1e-12);
+        assert!((s.signed_distance(Vec2::new(3.0, 0.0)) - 2.0).abs() < 1e-12);
+    }
+}
