@@ -14,7 +14,7 @@
 
 use crate::avoidance::crossing::{Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput};
 use crate::avoidance::safety::{self, SafetyParams};
-use crate::drive::{drive, DriveMode, DriveParams};
+use crate::drive::{drive, DriveMode, DriveParams, Surroundings};
 use crate::formation::gradient;
 use crate::formation::{Formation, Slot};
 use crate::geometry::{wrap_angle, Vec2};
@@ -241,7 +241,11 @@ impl Method for Paper {
                 omega: 0.0,
             },
         };
-        let (cmd, error) = drive(&mut mem.drive, pose, &reference, speed, &self.params.drive);
+        let env = Surroundings {
+            radius: view.body.radius,
+            near: view.readings.near,
+        };
+        let (cmd, error) = drive(&mut mem.drive, pose, &reference, speed, &env, &self.params.drive);
         LeaderDecision {
             cmd,
             reference,
@@ -273,7 +277,11 @@ impl Method for Paper {
         };
         let reference = reference_of(desired, mem.prev_desired, msg.leader_cmd, view.body.dt);
         mem.prev_desired = Some(desired);
-        let (cmd, error) = drive(&mut mem.drive, pose, &reference, view.body.limits.v_max, &self.params.drive);
+        let env = Surroundings {
+            radius: view.body.radius,
+            near: view.readings.near,
+        };
+        let (cmd, error) = drive(&mut mem.drive, pose, &reference, view.body.limits.v_max, &env, &self.params.drive);
         FollowerDecision {
             cmd,
             desired: Some(desired),

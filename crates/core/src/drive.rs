@@ -5,11 +5,15 @@
 //! reference is behind and barely corrects a lateral error when v_r = 0;
 //! robots that start metres from their slot first drive to it. The switch
 //! has hysteresis: tracking starts inside `track_radius_m` and stops beyond
-//! twice that.
+//! twice that. While steering for the reference, a robot near an obstacle
+//! surface drops the part of its heading that points into it and slides
+//! along it instead ("any individual may ... avoid an obstacle without
+//! affecting the formation structure").
 
-use crate::geometry::wrap_angle;
+use crate::geometry::{wrap_angle, Vec2};
 use crate::robot::{Command, Pose};
 use crate::tracking::{kanayama, posture_error, Gains, PostureError, Reference};
+use crate::world::SurfacePoint;
 
 /// Settings of the drive law.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -19,6 +23,8 @@ pub struct DriveParams {
     pub track_radius_m: f64,
     /// Turn-rate gain while steering for the reference, 1/s.
     pub heading_gain: f64,
+    /// Gap to an obstacle under which a robot starts sliding along it, m.
+    pub slide_range_m: f64,
 }
 
 impl Default for DriveParams {
@@ -27,6 +33,7 @@ impl Default for DriveParams {
             gains: Gains::default(),
             track_radius_m: 0.3,
             heading_gain: 3.0,
+            slide_range_m: 0.5,
         }
     }
 }
@@ -39,9 +46,43 @@ pub enum DriveMode {
     Track,
 }
 
+/// The robot's surroundings, for sliding along obstacles.
+#[derive(Clone, Copy, Debug)]
+pub struct Surroundings<'a> {
+    pub radius: f64,
+    pub near: &'a [SurfacePoint],
+}
+
+/// `dir` with the part that points into nearby surfaces taken out, the
+/// more the closer the surface.
+fn slide(dir: Vec2, pos: Vec2, env: &Surroundings, range: f64) -> Vec2 {
+    let mut d = dir;
+    for s in env.near {
+        let n = (pos - s.point).normalized_or_zero();
+        let gap = pos.distance(s.point) - env.radius;
+        let into = d.dot(n);
+        if gap < range && into < 0.0 {
+            let w = (1.0 - gap / range).clamp(0.0, 1.0);
+            d = d - n * (into * w);
+        }
+    }
+    if d.length() < 1e-9 {
+        Vec2::new(-dir.y, dir.x)
+    } else {
+        d
+    }
+}
+
 /// The command to reach `r` from `pose`, at most `v_cap` m/s forward, and
 /// the posture error it was computed from.
-pub fn drive(mode: &mut DriveMode, pose: Pose, r: &Reference, v_cap: f64, p: &DriveParams) -> (Command, PostureError) {
+pub fn drive(
+    mode: &mut DriveMode,
+    pose: Pose,
+    r: &Reference,
+    v_cap: f64,
+    env: &Surroundings,
+    p: &DriveParams,
+) -> (Command, PostureError) {
     let e = posture_error(pose, r.pose);
     let rho = (r.pose.pos - pose.pos).length();
     *mode = match *mode {
@@ -53,7 +94,8 @@ pub fn drive(mode: &mut DriveMode, pose: Pose, r: &Reference, v_cap: f64, p: &Dr
         DriveMode::Track => kanayama(e, r.v, r.omega, p.gains),
         DriveMode::Approach => {
             let psi = if rho > 1e-9 {
-                wrap_angle((r.pose.pos - pose.pos).angle() - pose.theta)
+                let dir = slide((r.pose.pos - pose.pos) * (1.0 / rho), pose.pos, env, p.slide_range_m);
+                wrap_angle(dir.angle() - pose.theta)
             } else {
                 e.theta
             };
@@ -79,7 +121,8 @@ mod tests {
         };
         let mut mode = DriveMode::default();
         for _ in 0..2000 {
-            let (cmd, _) = drive(&mut mode, pose, &r, 1.0, &DriveParams::default());
+            let env = Surroundings { radius: 0.1, near: &[] };
+            let (cmd, _) = drive(&mut mode, pose, &r, 1.0, &env, &DriveParams::default());
             assert!(cmd.v >= 0.0 || mode == DriveMode::Track);
             pose = integrate(pose, Command::new(cmd.v.clamp(-1.0, 1.0), cmd.omega.clamp(-2.0, 2.0)), 0.05);
         }

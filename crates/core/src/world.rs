@@ -98,12 +98,72 @@ impl Primitive {
         }
     }
 
+    /// The interval of t over which `p + t·u` lies within `inflate` m of
+    /// this piece (empty: `None`). The piece grown by a radius is convex, so
+    /// the set is one interval.
+    pub fn line_interval(&self, p: Vec2, u: Vec2, inflate: f64) -> Option<(f64, f64)> {
+        match *self {
+            Primitive::Circle { center, radius } => disc_interval(p - center, u, radius + inflate),
+            Primitive::Segment { a, b } => {
+                let parts = [
+                    disc_interval(p - a, u, inflate),
+                    disc_interval(p - b, u, inflate),
+                    slab_interval(p, u, a, b, inflate),
+                ];
+                parts.into_iter().flatten().reduce(|x, y| (x.0.min(y.0), x.1.max(y.1)))
+            }
+        }
+    }
+
     fn ray(&self, ray: &Ray) -> Option<f64> {
         match *self {
             Primitive::Circle { center, radius } => ray_circle(ray, center, radius),
             Primitive::Segment { a, b } => ray_segment(ray, a, b),
         }
     }
+}
+
+/// Where the line `m + t·u` (m relative to the centre) is inside a disc.
+fn disc_interval(m: Vec2, u: Vec2, r: f64) -> Option<(f64, f64)> {
+    let a = u.length_squared();
+    if a == 0.0 {
+        return (m.length() <= r).then_some((f64::NEG_INFINITY, f64::INFINITY));
+    }
+    let b = m.dot(u);
+    let c = m.length_squared() - r * r;
+    let disc = b * b - a * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let s = disc.sqrt();
+    Some(((-b - s) / a, (-b + s) / a))
+}
+
+/// Where `p + t·u` is inside the rectangle swept by segment a-b grown
+/// sideways by `w` (ends not rounded).
+fn slab_interval(p: Vec2, u: Vec2, a: Vec2, b: Vec2, w: f64) -> Option<(f64, f64)> {
+    let e = b - a;
+    let len = e.length();
+    if len == 0.0 {
+        return None;
+    }
+    let ax = e * (1.0 / len);
+    let ay = Vec2::new(-ax.y, ax.x);
+    let rel = p - a;
+    let mut lo = f64::NEG_INFINITY;
+    let mut hi = f64::INFINITY;
+    for (x0, dx, min, max) in [(rel.dot(ax), u.dot(ax), 0.0, len), (rel.dot(ay), u.dot(ay), -w, w)] {
+        if dx == 0.0 {
+            if x0 < min || x0 > max {
+                return None;
+            }
+        } else {
+            let (t1, t2) = ((min - x0) / dx, (max - x0) / dx);
+            lo = lo.max(t1.min(t2));
+            hi = hi.min(t1.max(t2));
+        }
+    }
+    (lo <= hi).then_some((lo, hi))
 }
 
 /// The first surface a ray meets.
@@ -113,12 +173,14 @@ pub struct RayHit {
     pub obstacle: ObstacleId,
 }
 
-/// A surface point near a query point: the nearest point of one convex
-/// piece, with the obstacle it belongs to.
+/// A piece of obstacle surface near a query point, as a short-range
+/// sensor maps it: the convex piece, its point nearest to the query, and
+/// the obstacle it belongs to.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfacePoint {
     pub point: Vec2,
     pub obstacle: ObstacleId,
+    pub piece: Primitive,
 }
 
 /// Uniform grid over primitive bounding boxes.
@@ -282,6 +344,7 @@ impl World {
                 out.push(SurfacePoint {
                     point: q,
                     obstacle: id,
+                    piece: prim,
                 });
             }
         });

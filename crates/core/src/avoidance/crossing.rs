@@ -5,8 +5,9 @@
 //! - A gap is a pair of obstacles seen by the range sensor, its bottleneck
 //!   the pair of hits found by the paper's d_m search, its path point the
 //!   midpoint of eqs 16-21.
-//! - It is *in the way* when the target lies beyond it and the corridor the
-//!   formation would sweep toward the target touches either obstacle;
+//! - It is *in the way* when the target is further along the gap's axis
+//!   than the leader (beyond the gap, or heading into it) and the corridor
+//!   the formation would sweep toward the target touches either obstacle;
 //!   obstacles not in the way are ignored.
 //! - It is *passable* when wider than one robot plus a margin on each side;
 //!   a narrower gap is refused and the leader looks for another way, as it
@@ -291,11 +292,13 @@ impl Crossing {
             .into_iter()
             .filter(|g| !self.crossed.iter().any(|m| m.distance(g.mid) < 1.0))
             .map(|gap| {
-                let beyond = gap.normal.dot(input.target - gap.mid) > 0.0
+                // The target is further along the gap's axis than the
+                // leader: beyond the gap, or heading into it.
+                let ahead = gap.normal.dot(input.target - input.pose.pos) > 0.0
                     && gap.normal.dot(input.pose.pos - gap.mid) < 0.0;
                 let turn = wrap_angle((gap.mid - input.pose.pos).angle() - to_target.angle()).abs();
                 let near = gap.mid.distance(input.pose.pos) <= params.trigger_range_m;
-                let in_way = beyond
+                let in_way = ahead
                     && near
                     && turn <= params.max_turn_rad
                     && corridor_touches(input, input.target, input.corridor_half, gap.obstacles);

@@ -4,11 +4,13 @@
 //!
 //! A step of the unicycle at turn rate ω moves the robot by `Δ = v·u(ω)`
 //! (the chord of the arc, see [`crate::robot::arc_displacement`]). Each
-//! sensed surface point q (the nearest point of a convex piece of an
-//! obstacle) gives a half-plane constraint on Δ: with `n` the unit vector
-//! from q to the robot and `g` the gap between the robot's disc and q,
-//! `n·Δ ≥ −(g − g_min)`. The convex piece lies behind the line through q
-//! normal to n, so the new gap is at least `g_min`. A neighbour j gives the
+//! sensed convex piece of obstacle surface, grown by the robot's radius
+//! plus `g_min`, is convex, so the speeds whose chord ends inside it form
+//! one interval `(t1, t2)`; the robot may go as far as its near end and no
+//! further, which still lets it slide along a surface it touches. A piece it
+//! is already too close to gives the half-plane `n·Δ ≥ 0` instead (`n` the
+//! unit vector from the piece's nearest point to the robot): it may not get
+//! closer. A neighbour j gives the
 //! same with half the gap, `n·Δ ≥ −(g − g_min)/2`: if both robots keep
 //! their half, the projection of their separation on n, which bounds the
 //! distance from below, cannot shrink under `2r + g_min` (the reciprocal
@@ -50,6 +52,34 @@ pub struct Filtered {
     pub limited: bool,
 }
 
+/// Speeds allowed so far: a closed interval containing 0.
+struct Speeds {
+    lo: f64,
+    hi: f64,
+}
+
+impl Speeds {
+    /// Adds the half-plane `n·(v·u) ≥ −slack` (slack ≥ 0).
+    fn half_plane(&mut self, n: Vec2, u: Vec2, slack: f64) {
+        let a = n.dot(u);
+        if a < 0.0 {
+            self.hi = self.hi.min(slack / -a);
+        } else if a > 0.0 {
+            self.lo = self.lo.max(-slack / a);
+        }
+    }
+}
+
+fn away(from: Vec2, pose: Pose) -> Vec2 {
+    let d = pose.pos - from;
+    let dist = d.length();
+    if dist > 0.0 {
+        d * (1.0 / dist)
+    } else {
+        -pose.heading()
+    }
+}
+
 /// The speed interval [lo, hi] (containing 0) that keeps every constraint
 /// for turn rate `omega`.
 pub fn speed_interval(
@@ -62,29 +92,23 @@ pub fn speed_interval(
     neighbours: &[Neighbour],
 ) -> (f64, f64) {
     let u = arc_displacement(pose.theta, Command::new(1.0, omega), dt);
-    let mut lo = f64::NEG_INFINITY;
-    let mut hi = f64::INFINITY;
-    let mut bound = |n: Vec2, slack: f64| {
-        let a = n.dot(u);
-        if a < 0.0 {
-            hi = hi.min(slack / -a);
-        } else if a > 0.0 {
-            lo = lo.max(-slack / a);
-        }
+    let mut sp = Speeds {
+        lo: f64::NEG_INFINITY,
+        hi: f64::INFINITY,
     };
     for s in near {
-        let d = pose.pos - s.point;
-        let dist = d.length();
-        let n = if dist > 0.0 { d * (1.0 / dist) } else { -pose.heading() };
-        bound(n, (dist - radius - g_min).max(0.0));
+        match s.piece.line_interval(pose.pos, u, radius + g_min) {
+            Some((t1, _)) if t1 >= 0.0 => sp.hi = sp.hi.min(t1),
+            Some((_, t2)) if t2 <= 0.0 => sp.lo = sp.lo.max(t2),
+            Some(_) => sp.half_plane(away(s.point, pose), u, 0.0),
+            None => {}
+        }
     }
     for nb in neighbours {
-        let d = pose.pos - nb.pos;
-        let dist = d.length();
-        let n = if dist > 0.0 { d * (1.0 / dist) } else { -pose.heading() };
-        bound(n, (dist - 2.0 * radius - g_min).max(0.0) / 2.0);
+        let dist = pose.pos.distance(nb.pos);
+        sp.half_plane(away(nb.pos, pose), u, (dist - 2.0 * radius - g_min).max(0.0) / 2.0);
     }
-    (lo.min(0.0), hi.max(0.0))
+    (sp.lo.min(0.0), sp.hi.max(0.0))
 }
 
 /// The command nearest to `cmd` (already within `limits`) that keeps the
@@ -133,7 +157,8 @@ mod tests {
         let r = 0.2;
         for _ in 0..400 {
             let q = Vec2::new(2.0, pose.pos.y);
-            let near = [SurfacePoint { point: q, obstacle: ObstacleId(0) }];
+            let piece = crate::world::Primitive::Segment { a: Vec2::new(2.0, -50.0), b: Vec2::new(2.0, 50.0) };
+            let near = [SurfacePoint { point: q, obstacle: ObstacleId(0), piece }];
             let f = filter(&params, pose, r, Command::new(1.0, 0.0), Command::STOP, &limits, 0.05, &near, &[]);
             pose = integrate(pose, f.cmd, 0.05);
             assert!(2.0 - pose.pos.x >= r + params.margin_m - 1e-12);
@@ -162,6 +187,36 @@ mod tests {
                 b = integrate(b, fb.cmd, dt);
                 assert!(a.pos.distance(b.pos) >= 2.0 * r + params.margin_m - 1e-9);
             }
+        }
+    }
+
+    #[test]
+    fn robot_may_slide_along_a_circle_it_touches() {
+        let params = SafetyParams::default();
+        let limits = Limits::default();
+        let r = 0.2;
+        let piece = crate::world::Primitive::Circle { center: Vec2::ZERO, radius: 1.0 };
+        let gap = r + params.margin_m + limits.v_max * 0.05 * limits.omega_max * 0.05 / 8.0;
+        // Touching the grown circle at (1 + gap, 0), facing along the tangent.
+        let pose = Pose::new(1.0 + gap, 0.0, std::f64::consts::FRAC_PI_2);
+        let q = Vec2::new(1.0, 0.0);
+        let near = [SurfacePoint { point: q, obstacle: ObstacleId(0), piece }];
+        let f = filter(&params, pose, r, Command::new(0.5, 0.0), Command::STOP, &limits, 0.05, &near, &[]);
+        assert_eq!(f.cmd.v, 0.5, "tangent motion must be allowed");
+        let inward = Pose::new(1.0 + gap, 0.0, std::f64::consts::PI * 0.9);
+        let f = filter(&params, inward, r, Command::new(0.5, 0.0), Command::STOP, &limits, 0.05, &near, &[]);
+        assert!(f.cmd.v < 1e-9, "inward motion must be stopped: {}", f.cmd.v);
+        // Random commands near the circle never end inside it.
+        let mut rng = Rng::new(4);
+        for _ in 0..5000 {
+            let p = Vec2::from_polar(rng.uniform(-3.2, 3.2), 1.0 + gap + rng.uniform(0.0, 0.3));
+            let pose = Pose::new(p.x, p.y, rng.uniform(-3.2, 3.2));
+            let q = p * (1.0 / p.length());
+            let near = [SurfacePoint { point: q, obstacle: ObstacleId(0), piece }];
+            let cmd = Command::new(rng.uniform(-1.0, 1.0), rng.uniform(-2.0, 2.0));
+            let f = filter(&params, pose, r, cmd, Command::STOP, &limits, 0.05, &near, &[]);
+            let next = integrate(pose, f.cmd, 0.05);
+            assert!(next.pos.length() >= 1.0 + r + params.margin_m - 1e-9);
         }
     }
 

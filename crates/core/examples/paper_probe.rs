@@ -1,0 +1,64 @@
+//! Runs the paper's scenario built in code and prints its events and summary.
+use formica_core::avoidance::safety::SafetyParams;
+use formica_core::config::*;
+use formica_core::controller::PaperParams;
+use formica_core::formation::assignment::Assignment;
+use formica_core::formation::{Formation, Shape};
+use formica_core::geometry::Vec2;
+use formica_core::rng::Rng;
+use formica_core::simulation::{run, Recorder, RobotSample};
+use formica_core::target::{Path, Target, TargetState};
+use formica_core::world::{Obstacle, World};
+
+struct Print(f64);
+impl Recorder for Print {
+    fn frame(&mut self, r: &[RobotSample], t: &[TargetState]) {
+        if r[0].t >= self.0 {
+            self.0 += 5.0;
+            let line: Vec<String> = r.iter().map(|s| format!("{}:({:.2},{:.2}){:.2}", s.id.0, s.pose.pos.x, s.pose.pos.y, s.goal.map_or(0.0, |g| g.distance(s.pose.pos)))).collect();
+            println!("t={:.1} T=({:.2},{:.2}) {}", r[0].t, t[0].pose.pos.x, t[0].pose.pos.y, line.join(" "));
+        }
+    }
+    fn event(&mut self, e: &formica_core::events::Event) {
+        println!("  {:.2} {:?} {} {}", e.t, e.robot.map(|r| r.0), e.kind.name(), e.detail);
+    }
+}
+
+fn main() {
+    let seed: u64 = std::env::args().nth(1).map_or(1, |s| s.parse().unwrap());
+    let robot = RobotSpec::default();
+    let obstacles = vec![
+        Obstacle::Circle { center: Vec2::new(7.7, 0.5 + 0.45 + 1.0), radius: 1.0 },
+        Obstacle::Circle { center: Vec2::new(7.7, 0.5 - 0.45 - 1.0), radius: 1.0 },
+    ];
+    let world = World::new(obstacles.clone());
+    let mut rng = Rng::stream(seed, 0);
+    let start = formica_core::spawn::random_poses(&mut rng, 6, Vec2::new(-6.0, -2.0), Vec2::new(-2.0, 2.0), robot.radius, 0.3, &world, &[]).unwrap();
+    let tri = Formation::build("triangle", &Shape::Triangle, 5, 1.0);
+    let line = Formation::build("line", &Shape::Line, 5, 1.0);
+    let cfg = SimConfig {
+        dt: 0.05,
+        duration: 150.0,
+        seed,
+        robot,
+        obstacles,
+        squads: vec![SquadSpec {
+            name: "paper".into(),
+            start,
+            target: Target::new(Path::paper(0.05, 5.0 * std::f64::consts::PI), 0.45, 0.0),
+            formations: vec![tri, line],
+            cruise: 0,
+            crossing: 1,
+            schedule: vec![],
+            assignment: Assignment::Greedy,
+        }],
+        method: MethodSpec::Paper(PaperParams::default()),
+        safety: SafetyParams::default(),
+        catch_radius: 0.3,
+        stop_on_catch: true,
+        settle_s: 5.0,
+    };
+    let mut sim = formica_core::simulation::Simulation::new(cfg);
+    let s = run(&mut sim, &mut Print(0.0), 1, |_| {});
+    println!("{s:#?}");
+}
