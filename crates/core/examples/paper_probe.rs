@@ -15,12 +15,35 @@ impl Recorder for Print {
     fn frame(&mut self, r: &[RobotSample], t: &[TargetState]) {
         if r[0].t >= self.0 {
             self.0 += 5.0;
-            let line: Vec<String> = r.iter().map(|s| format!("{}:({:.2},{:.2}){:.2}", s.id.0, s.pose.pos.x, s.pose.pos.y, s.goal.map_or(0.0, |g| g.distance(s.pose.pos)))).collect();
-            println!("t={:.1} T=({:.2},{:.2}) {}", r[0].t, t[0].pose.pos.x, t[0].pose.pos.y, line.join(" "));
+            let line: Vec<String> = r
+                .iter()
+                .map(|s| {
+                    format!(
+                        "{}:({:.2},{:.2}){:.2}",
+                        s.id.0,
+                        s.pose.pos.x,
+                        s.pose.pos.y,
+                        s.goal.map_or(0.0, |g| g.distance(s.pose.pos))
+                    )
+                })
+                .collect();
+            println!(
+                "t={:.1} T=({:.2},{:.2}) {}",
+                r[0].t,
+                t[0].pose.pos.x,
+                t[0].pose.pos.y,
+                line.join(" ")
+            );
         }
     }
     fn event(&mut self, e: &formica_core::events::Event) {
-        println!("  {:.2} {:?} {} {}", e.t, e.robot.map(|r| r.0), e.kind.name(), e.detail);
+        println!(
+            "  {:.2} {:?} {} {}",
+            e.t,
+            e.robot.map(|r| r.0),
+            e.kind.name(),
+            e.detail
+        );
     }
 }
 
@@ -28,12 +51,30 @@ fn main() {
     let seed: u64 = std::env::args().nth(1).map_or(1, |s| s.parse().unwrap());
     let robot = RobotSpec::default();
     let obstacles = vec![
-        Obstacle::Circle { center: Vec2::new(7.7, 0.5 + 0.45 + 1.0), radius: 1.0 },
-        Obstacle::Circle { center: Vec2::new(7.7, 0.5 - 0.45 - 1.0), radius: 1.0 },
+        Obstacle::Circle {
+            center: Vec2::new(7.7, 0.5 + 0.45 + 1.0),
+            radius: 1.0,
+        },
+        Obstacle::Circle {
+            center: Vec2::new(7.7, 0.5 - 0.45 - 1.0),
+            radius: 1.0,
+        },
     ];
     let world = World::new(obstacles.clone());
     let mut rng = Rng::stream(seed, 0);
-    let start = formica_core::spawn::random_poses(&mut rng, 6, Vec2::new(-6.0, -2.0), Vec2::new(-2.0, 2.0), robot.radius, 0.3, &world, &[]).unwrap();
+    let start = formica_core::spawn::random_poses(
+        &mut rng,
+        6,
+        &formica_core::spawn::Region {
+            min: Vec2::new(-6.0, -2.0),
+            max: Vec2::new(-2.0, 2.0),
+            radius: robot.radius,
+            gap: 0.3,
+        },
+        &world,
+        &[],
+    )
+    .unwrap();
     let tri = Formation::build("triangle", &Shape::Triangle, 5, 1.0);
     let line = Formation::build("line", &Shape::Line, 5, 1.0);
     let cfg = SimConfig {

@@ -245,7 +245,14 @@ impl Method for Paper {
             radius: view.body.radius,
             near: view.readings.near,
         };
-        let (cmd, error) = drive(&mut mem.drive, pose, &reference, speed, &env, &self.params.drive);
+        let (cmd, error) = drive(
+            &mut mem.drive,
+            pose,
+            &reference,
+            speed,
+            &env,
+            &self.params.drive,
+        );
         LeaderDecision {
             cmd,
             reference,
@@ -268,7 +275,9 @@ impl Method for Paper {
         };
         let base = view.formations[msg.formation].slots[view.slot_index];
         let goal_slot = gradient::commanded(base, msg.scale, msg.rotation);
-        let current = mem.slot.unwrap_or_else(|| gradient::slot_of(msg.leader, pose.pos));
+        let current = mem
+            .slot
+            .unwrap_or_else(|| gradient::slot_of(msg.leader, pose.pos));
         let slot = gradient::step(current, goal_slot, self.params.alpha);
         mem.slot = Some(slot);
         let desired = Pose {
@@ -281,7 +290,14 @@ impl Method for Paper {
             radius: view.body.radius,
             near: view.readings.near,
         };
-        let (cmd, error) = drive(&mut mem.drive, pose, &reference, view.body.limits.v_max, &env, &self.params.drive);
+        let (cmd, error) = drive(
+            &mut mem.drive,
+            pose,
+            &reference,
+            view.body.limits.v_max,
+            &env,
+            &self.params.drive,
+        );
         FollowerDecision {
             cmd,
             desired: Some(desired),
@@ -331,13 +347,19 @@ impl<M: Method> Method for Limited<M> {
 
     fn lead(&self, mem: &mut LeaderMemory, view: &LeaderView) -> LeaderDecision {
         let mut d = self.0.lead(mem, view);
-        d.cmd = view.body.limits.clamp(d.cmd, view.readings.prev_cmd, view.body.dt);
+        d.cmd = view
+            .body
+            .limits
+            .clamp(d.cmd, view.readings.prev_cmd, view.body.dt);
         d
     }
 
     fn follow(&self, mem: &mut FollowerMemory, view: &FollowerView) -> FollowerDecision {
         let mut d = self.0.follow(mem, view);
-        d.cmd = view.body.limits.clamp(d.cmd, view.readings.prev_cmd, view.body.dt);
+        d.cmd = view
+            .body
+            .limits
+            .clamp(d.cmd, view.readings.prev_cmd, view.body.dt);
         d
     }
 }
@@ -350,7 +372,16 @@ pub struct Safe<M> {
 
 impl<M> Safe<M> {
     fn filter(&self, cmd: Command, body: &Body, r: &Readings) -> Command {
-        safety::filter(&self.params, r.pose, body.radius, cmd, r.prev_cmd, &body.limits, body.dt, r.near, r.neighbours).cmd
+        let at = safety::Situation {
+            pose: r.pose,
+            radius: body.radius,
+            prev: r.prev_cmd,
+            limits: &body.limits,
+            dt: body.dt,
+            near: r.near,
+            neighbours: r.neighbours,
+        };
+        safety::filter(&self.params, &at, cmd).cmd
     }
 }
 

@@ -94,7 +94,12 @@ pub fn drive(
         DriveMode::Track => kanayama(e, r.v, r.omega, p.gains),
         DriveMode::Approach => {
             let psi = if rho > 1e-9 {
-                let dir = slide((r.pose.pos - pose.pos) * (1.0 / rho), pose.pos, env, p.slide_range_m);
+                let dir = slide(
+                    (r.pose.pos - pose.pos) * (1.0 / rho),
+                    pose.pos,
+                    env,
+                    p.slide_range_m,
+                );
                 wrap_angle(dir.angle() - pose.theta)
             } else {
                 e.theta
@@ -121,10 +126,17 @@ mod tests {
         };
         let mut mode = DriveMode::default();
         for _ in 0..2000 {
-            let env = Surroundings { radius: 0.1, near: &[] };
+            let env = Surroundings {
+                radius: 0.1,
+                near: &[],
+            };
             let (cmd, _) = drive(&mut mode, pose, &r, 1.0, &env, &DriveParams::default());
             assert!(cmd.v >= 0.0 || mode == DriveMode::Track);
-            pose = integrate(pose, Command::new(cmd.v.clamp(-1.0, 1.0), cmd.omega.clamp(-2.0, 2.0)), 0.05);
+            pose = integrate(
+                pose,
+                Command::new(cmd.v.clamp(-1.0, 1.0), cmd.omega.clamp(-2.0, 2.0)),
+                0.05,
+            );
         }
         assert!(pose.pos.distance(r.pose.pos) < 0.05, "{pose:?}");
     }

@@ -306,7 +306,10 @@ mod tests {
     fn nearest_point_clamps_to_segment_ends() {
         let a = Vec2::new(0.0, 0.0);
         let b = Vec2::new(2.0, 0.0);
-        assert_eq!(nearest_on_segment(Vec2::new(1.0, 3.0), a, b), Vec2::new(1.0, 0.0));
+        assert_eq!(
+            nearest_on_segment(Vec2::new(1.0, 3.0), a, b),
+            Vec2::new(1.0, 0.0)
+        );
         assert_eq!(nearest_on_segment(Vec2::new(-1.0, 3.0), a, b), a);
         assert_eq!(nearest_on_segment(Vec2::new(5.0, -3.0), a, b), b);
     }

@@ -134,7 +134,11 @@ impl Limits {
         let (vlo, vhi) = self.v_interval(prev.v, dt);
         let (wlo, whi) = self.omega_interval(prev.omega, dt);
         let v = if cmd.v.is_finite() { cmd.v } else { 0.0 };
-        let w = if cmd.omega.is_finite() { cmd.omega } else { 0.0 };
+        let w = if cmd.omega.is_finite() {
+            cmd.omega
+        } else {
+            0.0
+        };
         Command::new(v.clamp(vlo, vhi), w.clamp(wlo, whi))
     }
 }

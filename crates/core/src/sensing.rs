@@ -118,7 +118,9 @@ impl RobotGrid {
         // Cap the cell count near the robot count: memory stays linear.
         let span = (hi - lo) * (1.0 / cell);
         let max_cells = (4 * n).max(16) as f64;
-        let scale = ((span.x + 1.0) * (span.y + 1.0) / max_cells).sqrt().max(1.0);
+        let scale = ((span.x + 1.0) * (span.y + 1.0) / max_cells)
+            .sqrt()
+            .max(1.0);
         self.cell = cell * scale;
         self.nx = ((hi.x - lo.x) / self.cell) as usize + 1;
         self.ny = ((hi.y - lo.y) / self.cell) as usize + 1;
@@ -136,7 +138,8 @@ impl RobotGrid {
         self.order.clear();
         self.order.resize(n, 0);
         self.fill.clear();
-        self.fill.extend_from_slice(&self.starts[..self.nx * self.ny]);
+        self.fill
+            .extend_from_slice(&self.starts[..self.nx * self.ny]);
         for (i, &c) in self.cell_of.iter().enumerate() {
             self.order[self.fill[c as usize] as usize] = i as u32;
             self.fill[c as usize] += 1;
@@ -159,7 +162,13 @@ impl RobotGrid {
 
     /// Calls `f` with the index of every robot within `radius` m of `p`
     /// (the caller filters out itself), in a fixed order.
-    pub fn for_each_near(&self, positions: &[Vec2], p: Vec2, radius: f64, mut f: impl FnMut(usize)) {
+    pub fn for_each_near(
+        &self,
+        positions: &[Vec2],
+        p: Vec2,
+        radius: f64,
+        mut f: impl FnMut(usize),
+    ) {
         if self.nx == 0 {
             return;
         }
@@ -204,7 +213,9 @@ mod tests {
             assert_eq!(b.obstacle, Some(ObstacleId(0)));
         }
         s.scan(&w, Pose::new(0.0, 0.0, std::f64::consts::PI), &mut out);
-        assert!(out.iter().all(|b| b.obstacle.is_none() && b.distance == 5.0));
+        assert!(out
+            .iter()
+            .all(|b| b.obstacle.is_none() && b.distance == 5.0));
     }
 
     #[test]
@@ -219,7 +230,9 @@ mod tests {
             let mut got = Vec::new();
             g.for_each_near(&pos, *q, 4.0, |k| got.push(k));
             got.sort();
-            let want: Vec<usize> = (0..pos.len()).filter(|&k| pos[k].distance(*q) <= 4.0).collect();
+            let want: Vec<usize> = (0..pos.len())
+                .filter(|&k| pos[k].distance(*q) <= 4.0)
+                .collect();
             assert_eq!(got, want);
         }
     }

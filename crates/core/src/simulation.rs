@@ -127,7 +127,10 @@ pub struct Simulation {
     switches: u64,
 }
 
-fn make_method(spec: &MethodSpec, safety: crate::avoidance::safety::SafetyParams) -> Box<dyn Method> {
+fn make_method(
+    spec: &MethodSpec,
+    safety: crate::avoidance::safety::SafetyParams,
+) -> Box<dyn Method> {
     match spec {
         MethodSpec::Paper(p) => Box::new(Safe {
             inner: Limited(Paper { params: *p }),
@@ -246,7 +249,12 @@ impl Simulation {
         self.squads[s].leader = Some(leader);
         let sid = self.squads[s].id;
         let d = self.robots[leader.index()].body.pose.pos.distance(target);
-        self.event(sid, Some(leader), EventKind::LeaderElected, format!("distance to target {d:.3} m"));
+        self.event(
+            sid,
+            Some(leader),
+            EventKind::LeaderElected,
+            format!("distance to target {d:.3} m"),
+        );
         let followers: Vec<RobotId> = alive.into_iter().filter(|&r| r != leader).collect();
         let lp = self.robots[leader.index()].body.pose;
         let squad = &self.squads[s];
@@ -258,7 +266,12 @@ impl Simulation {
                 let p = self.robots[f.index()].body.pose.pos;
                 slots
                     .iter()
-                    .map(|sl| p.distance(gradient::desired_point(lp, gradient::commanded(*sl, scale, rotation))))
+                    .map(|sl| {
+                        p.distance(gradient::desired_point(
+                            lp,
+                            gradient::commanded(*sl, scale, rotation),
+                        ))
+                    })
                     .collect()
             })
             .collect();
@@ -270,7 +283,11 @@ impl Simulation {
             r.slot_index = k;
             r.memory = FollowerMemory::default();
             let sl = slots[k];
-            let detail = format!("slot {k} (range {:.3} m, bearing {:.1} deg)", sl.range, sl.bearing.to_degrees());
+            let detail = format!(
+                "slot {k} (range {:.3} m, bearing {:.1} deg)",
+                sl.range,
+                sl.bearing.to_degrees()
+            );
             self.event(sid, Some(*f), EventKind::SlotAssigned, detail);
         }
     }
@@ -294,7 +311,9 @@ impl Simulation {
         for s in 0..self.squads.len() {
             loop {
                 let sq = &mut self.squads[s];
-                let Some(kf) = sq.schedule.get(sq.next_keyframe).copied() else { break };
+                let Some(kf) = sq.schedule.get(sq.next_keyframe).copied() else {
+                    break;
+                };
                 if kf.t > self.t + 1e-9 {
                     break;
                 }
@@ -321,7 +340,8 @@ impl Simulation {
         let n = self.robots.len();
         let b = &mut self.sense;
         b.positions.clear();
-        b.positions.extend(self.robots.iter().map(|r| r.body.pose.pos));
+        b.positions
+            .extend(self.robots.iter().map(|r| r.body.pose.pos));
         b.scans.resize_with(n, Vec::new);
         b.near.resize_with(n, Vec::new);
         b.neighbours.resize_with(n, Vec::new);
@@ -334,18 +354,20 @@ impl Simulation {
             } else {
                 b.scans[i].clear();
             }
-            self.world.surface_near(pose.pos, spec.proximity_range_m, &mut b.near[i]);
+            self.world
+                .surface_near(pose.pos, spec.proximity_range_m, &mut b.near[i]);
             let out = &mut b.neighbours[i];
             out.clear();
-            b.grid.for_each_near(&b.positions, pose.pos, spec.neighbour_range_m, |k| {
-                if k != i {
-                    out.push(Neighbour {
-                        id: RobotId(k as u32),
-                        pos: b.positions[k],
-                        active: self.robots[k].role != Role::Lost,
-                    });
-                }
-            });
+            b.grid
+                .for_each_near(&b.positions, pose.pos, spec.neighbour_range_m, |k| {
+                    if k != i {
+                        out.push(Neighbour {
+                            id: RobotId(k as u32),
+                            pos: b.positions[k],
+                            active: self.robots[k].role != Role::Lost,
+                        });
+                    }
+                });
         }
     }
 
@@ -372,7 +394,9 @@ impl Simulation {
     /// its own command.
     fn decide(&mut self) {
         for s in 0..self.squads.len() {
-            let Some(leader) = self.squads[s].leader else { continue };
+            let Some(leader) = self.squads[s].leader else {
+                continue;
+            };
             let li = leader.index();
             let mut memory = std::mem::take(&mut self.squads[s].memory);
             let sq = &self.squads[s];
@@ -430,13 +454,19 @@ impl Simulation {
                     self.crossings += 1;
                     (
                         EventKind::CrossingStarted,
-                        format!("gap {width:.3} m at ({:.3}, {:.3}), line {line}", mid.x, mid.y),
+                        format!(
+                            "gap {width:.3} m at ({:.3}, {:.3}), line {line}",
+                            mid.x, mid.y
+                        ),
                     )
                 }
                 CrossingEvent::Ended => (EventKind::CrossingEnded, String::new()),
                 CrossingEvent::Refused { width, mid } => (
                     EventKind::GapRefused,
-                    format!("gap {width:.3} m at ({:.3}, {:.3}) too narrow", mid.x, mid.y),
+                    format!(
+                        "gap {width:.3} m at ({:.3}, {:.3}) too narrow",
+                        mid.x, mid.y
+                    ),
                 ),
                 CrossingEvent::Detour { bearing } => (
                     EventKind::Detour,
@@ -452,7 +482,10 @@ impl Simulation {
         if formation == sq.active {
             return;
         }
-        let detail = format!("{} -> {}", sq.formations[sq.active].name, sq.formations[formation].name);
+        let detail = format!(
+            "{} -> {}",
+            sq.formations[sq.active].name, sq.formations[formation].name
+        );
         sq.active = formation;
         sq.last_change_t = self.t;
         let id = sq.id;
@@ -522,7 +555,8 @@ impl Simulation {
         for (s, (sum, n)) in sq_err.into_iter().enumerate() {
             if n > 0 {
                 let settled = self.t - self.squads[s].last_change_t >= self.cfg.settle_s;
-                self.metrics.formation_sample((sum / n as f64).sqrt(), settled);
+                self.metrics
+                    .formation_sample((sum / n as f64).sqrt(), settled);
             }
         }
         self.samples.sort_by_key(|s| s.id);
@@ -566,8 +600,14 @@ impl Simulation {
     fn measure_catch(&mut self) {
         for s in 0..self.squads.len() {
             let sq = &self.squads[s];
-            let (Some(l), None) = (sq.leader, sq.caught_at) else { continue };
-            let d = self.robots[l.index()].body.pose.pos.distance(sq.target.state().pose.pos);
+            let (Some(l), None) = (sq.leader, sq.caught_at) else {
+                continue;
+            };
+            let d = self.robots[l.index()]
+                .body
+                .pose
+                .pos
+                .distance(sq.target.state().pose.pos);
             if d <= self.cfg.catch_radius {
                 self.squads[s].caught_at = Some(self.t);
                 let id = self.squads[s].id;
@@ -586,7 +626,8 @@ impl Simulation {
         for i in 0..positions.len() {
             let p = positions[i];
             let clearance = self.world.clearance_within(p, reach) - r;
-            self.metrics.min_obstacle_clearance = self.metrics.min_obstacle_clearance.min(clearance);
+            self.metrics.min_obstacle_clearance =
+                self.metrics.min_obstacle_clearance.min(clearance);
             if self.metrics.contact((i as u32, u32::MAX), clearance < 0.0) {
                 new_contacts.push((i, None));
             }
@@ -731,14 +772,19 @@ pub trait Recorder {
 
 /// Runs to the end, handing every `every`-th step (and the last state) to
 /// `rec`; `progress` is called after each step with the simulated time.
-pub fn run(sim: &mut Simulation, rec: &mut dyn Recorder, every: u64, mut progress: impl FnMut(f64)) -> Summary {
+pub fn run(
+    sim: &mut Simulation,
+    rec: &mut dyn Recorder,
+    every: u64,
+    mut progress: impl FnMut(f64),
+) -> Summary {
     let every = every.max(1);
     for e in sim.drain_events() {
         rec.event(&e);
     }
     while !sim.done() {
         sim.step();
-        if (sim.steps() - 1) % every == 0 {
+        if (sim.steps() - 1).is_multiple_of(every) {
             rec.frame(sim.samples(), sim.target_samples());
         }
         for e in sim.drain_events() {

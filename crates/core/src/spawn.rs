@@ -13,19 +13,33 @@ pub struct SpawnError {
     pub wanted: usize,
 }
 
-/// `n` poses drawn uniformly in the box `min`–`max` with headings in
-/// [−π, π), each at least `gap` m from the others' discs and from
-/// obstacles. Gives up after a bounded number of draws.
+/// Where and how robots are placed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Region {
+    pub min: Vec2,
+    pub max: Vec2,
+    /// Robot radius, m.
+    pub radius: f64,
+    /// Least gap between a robot's disc and anything else, m.
+    pub gap: f64,
+}
+
+/// `n` poses drawn uniformly in the region with headings in [−π, π),
+/// each at least `gap` m from the others' discs (and those at `taken`) and
+/// from obstacles. Gives up after a bounded number of draws.
 pub fn random_poses(
     rng: &mut Rng,
     n: usize,
-    min: Vec2,
-    max: Vec2,
-    radius: f64,
-    gap: f64,
+    region: &Region,
     world: &World,
     taken: &[Vec2],
 ) -> Result<Vec<Pose>, SpawnError> {
+    let Region {
+        min,
+        max,
+        radius,
+        gap,
+    } = *region;
     let mut out: Vec<Pose> = Vec::with_capacity(n);
     let mut tries = 0usize;
     let budget = 1000 * n.max(1);

@@ -104,7 +104,11 @@ impl Path {
             } => {
                 let p = *center + Vec2::from_polar(u, *radius);
                 let sign = if *ccw { 1.0 } else { -1.0 };
-                (p, wrap_angle(u + sign * std::f64::consts::FRAC_PI_2), sign / radius)
+                (
+                    p,
+                    wrap_angle(u + sign * std::f64::consts::FRAC_PI_2),
+                    sign / radius,
+                )
             }
             Path::Polyline { points, .. } => polyline_sample(points, u),
             Path::Graph { f, x0, x1, .. } => {
@@ -190,7 +194,11 @@ fn polyline_sample(points: &[Vec2], u: f64) -> (Vec2, f64, f64) {
         let b = points[(i + 1) % n];
         let l = a.distance(b);
         if (left <= l && l > 0.0) || i + 2 == n {
-            let t = if l > 0.0 { (left / l).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if l > 0.0 {
+                (left / l).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             return (a.lerp(b, t), (b - a).angle(), 0.0);
         }
         left -= l;

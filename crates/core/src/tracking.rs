@@ -116,8 +116,16 @@ mod tests {
     fn error_rate_matches_finite_difference_of_eq_4() {
         let mut r = crate::rng::Rng::new(11);
         for _ in 0..200 {
-            let c = Pose::new(r.uniform(-3.0, 3.0), r.uniform(-3.0, 3.0), r.uniform(-3.0, 3.0));
-            let d = Pose::new(r.uniform(-3.0, 3.0), r.uniform(-3.0, 3.0), r.uniform(-3.0, 3.0));
+            let c = Pose::new(
+                r.uniform(-3.0, 3.0),
+                r.uniform(-3.0, 3.0),
+                r.uniform(-3.0, 3.0),
+            );
+            let d = Pose::new(
+                r.uniform(-3.0, 3.0),
+                r.uniform(-3.0, 3.0),
+                r.uniform(-3.0, 3.0),
+            );
             let cmd = Command::new(r.uniform(-1.0, 1.0), r.uniform(-2.0, 2.0));
             let (vr, wr) = (r.uniform(0.0, 1.0), r.uniform(-1.0, 1.0));
             let h = 1e-6;
@@ -133,7 +141,11 @@ mod tests {
     #[test]
     fn lyapunov_rate_is_the_derivative_along_eq_5() {
         let g = Gains::default();
-        let e = PostureError { x: 0.3, y: -0.7, theta: 0.9 };
+        let e = PostureError {
+            x: 0.3,
+            y: -0.7,
+            theta: 0.9,
+        };
         let (vr, wr) = (0.6, 0.2);
         let cmd = kanayama(e, vr, wr, g);
         let de = error_rate(e, cmd, vr, wr);

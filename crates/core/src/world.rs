@@ -18,11 +18,19 @@ pub struct ObstacleId(pub u32);
 /// One obstacle as the scenario gives it.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Obstacle {
-    Circle { center: Vec2, radius: f64 },
+    Circle {
+        center: Vec2,
+        radius: f64,
+    },
     /// A closed polygon, filled.
-    Polygon { points: Vec<Vec2> },
+    Polygon {
+        points: Vec<Vec2>,
+    },
     /// A thin wall from `a` to `b`.
-    Segment { a: Vec2, b: Vec2 },
+    Segment {
+        a: Vec2,
+        b: Vec2,
+    },
 }
 
 impl Obstacle {
@@ -110,7 +118,10 @@ impl Primitive {
                     disc_interval(p - b, u, inflate),
                     slab_interval(p, u, a, b, inflate),
                 ];
-                parts.into_iter().flatten().reduce(|x, y| (x.0.min(y.0), x.1.max(y.1)))
+                parts
+                    .into_iter()
+                    .flatten()
+                    .reduce(|x, y| (x.0.min(y.0), x.1.max(y.1)))
             }
         }
     }
@@ -152,7 +163,10 @@ fn slab_interval(p: Vec2, u: Vec2, a: Vec2, b: Vec2, w: f64) -> Option<(f64, f64
     let rel = p - a;
     let mut lo = f64::NEG_INFINITY;
     let mut hi = f64::INFINITY;
-    for (x0, dx, min, max) in [(rel.dot(ax), u.dot(ax), 0.0, len), (rel.dot(ay), u.dot(ay), -w, w)] {
+    for (x0, dx, min, max) in [
+        (rel.dot(ax), u.dot(ax), 0.0, len),
+        (rel.dot(ay), u.dot(ay), -w, w),
+    ] {
         if dx == 0.0 {
             if x0 < min || x0 > max {
                 return None;
@@ -253,7 +267,10 @@ impl Grid {
             return;
         }
         let gmax = self.origin + Vec2::new(self.nx as f64, self.ny as f64) * self.cell;
-        if bb.max.x < self.origin.x || bb.max.y < self.origin.y || bb.min.x > gmax.x || bb.min.y > gmax.y
+        if bb.max.x < self.origin.x
+            || bb.max.y < self.origin.y
+            || bb.min.x > gmax.x
+            || bb.min.y > gmax.y
         {
             return;
         }

@@ -219,14 +219,23 @@ fn gap_between(
 /// Hit points of the scan in world coordinates.
 fn hit_points(pose: Pose, scan: &[Beam]) -> impl Iterator<Item = (Vec2, ObstacleId)> + '_ {
     scan.iter().filter_map(move |b| {
-        b.obstacle
-            .map(|id| (pose.pos + Vec2::from_polar(pose.theta + b.bearing, b.distance), id))
+        b.obstacle.map(|id| {
+            (
+                pose.pos + Vec2::from_polar(pose.theta + b.bearing, b.distance),
+                id,
+            )
+        })
     })
 }
 
 /// Whether the corridor of half-width `half` from `from` to `to` holds any
 /// hit point of obstacle `a` or `b`.
-fn corridor_touches(input: &PilotInput, to: Vec2, half: f64, ids: (ObstacleId, ObstacleId)) -> bool {
+fn corridor_touches(
+    input: &PilotInput,
+    to: Vec2,
+    half: f64,
+    ids: (ObstacleId, ObstacleId),
+) -> bool {
     hit_points(input.pose, input.scan)
         .filter(|(_, id)| *id == ids.0 || *id == ids.1)
         .any(|(p, _)| p.distance(nearest_on_segment(p, input.pose.pos, to)) < half)
@@ -235,7 +244,13 @@ fn corridor_touches(input: &PilotInput, to: Vec2, half: f64, ids: (ObstacleId, O
 /// The bearing (from the heading, rad) of the free direction nearest to the
 /// target's, where a corridor of half-width `half` is clear of every hit
 /// for `reach` m; `None` if no direction in the field of view is.
-pub fn detour_bearing(pose: Pose, scan: &[Beam], target: Vec2, half: f64, reach: f64) -> Option<f64> {
+pub fn detour_bearing(
+    pose: Pose,
+    scan: &[Beam],
+    target: Vec2,
+    half: f64,
+    reach: f64,
+) -> Option<f64> {
     let want = wrap_angle((target - pose.pos).angle() - pose.theta);
     let hits: Vec<Vec2> = scan
         .iter()
@@ -251,15 +266,12 @@ pub fn detour_bearing(pose: Pose, scan: &[Beam], target: Vec2, half: f64, reach:
     };
     let mut candidates: Vec<f64> = scan.iter().map(|b| b.bearing).collect();
     candidates.push(want);
-    candidates
-        .into_iter()
-        .filter(|&b| free(b))
-        .min_by(|a, b| {
-            wrap_angle(a - want)
-                .abs()
-                .total_cmp(&wrap_angle(b - want).abs())
-                .then(a.total_cmp(b))
-        })
+    candidates.into_iter().filter(|&b| free(b)).min_by(|a, b| {
+        wrap_angle(a - want)
+            .abs()
+            .total_cmp(&wrap_angle(b - want).abs())
+            .then(a.total_cmp(b))
+    })
 }
 
 impl Crossing {
@@ -307,7 +319,12 @@ impl Crossing {
             .collect()
     }
 
-    fn look_for_gap(&mut self, input: &PilotInput, params: &CrossingParams, events: &mut Vec<CrossingEvent>) {
+    fn look_for_gap(
+        &mut self,
+        input: &PilotInput,
+        params: &CrossingParams,
+        events: &mut Vec<CrossingEvent>,
+    ) {
         let passable = 2.0 * (input.radius + params.margin_m);
         let seen = self.classify(input, params);
         for s in seen.iter().filter(|s| s.in_way && s.gap.width < passable) {
@@ -356,15 +373,17 @@ impl Crossing {
         }
     }
 
-    fn free_goal(&mut self, input: &PilotInput, params: &CrossingParams, events: &mut Vec<CrossingEvent>) -> Goal {
+    fn free_goal(
+        &mut self,
+        input: &PilotInput,
+        params: &CrossingParams,
+        events: &mut Vec<CrossingEvent>,
+    ) -> Goal {
         let pose = input.pose;
-        let reach = input.target.distance(pose.pos).min(
-            input
-                .scan
-                .iter()
-                .map(|b| b.distance)
-                .fold(0.0, f64::max),
-        );
+        let reach = input
+            .target
+            .distance(pose.pos)
+            .min(input.scan.iter().map(|b| b.distance).fold(0.0, f64::max));
         let want = wrap_angle((input.target - pose.pos).angle() - pose.theta);
         match detour_bearing(pose, input.scan, input.target, input.corridor_half, reach) {
             Some(b) if wrap_angle(b - want).abs() < 1e-9 => {
@@ -401,12 +420,21 @@ impl Crossing {
             .find(|g| g.obstacles == old.obstacles)
         {
             // Keep the normal's sense: from the start side to the far side.
-            let normal = if g.normal.dot(old.normal) < 0.0 { -g.normal } else { g.normal };
+            let normal = if g.normal.dot(old.normal) < 0.0 {
+                -g.normal
+            } else {
+                g.normal
+            };
             self.gap = Some(Gap { normal, ..g });
         }
     }
 
-    fn crossing_goal(&mut self, input: &PilotInput, params: &CrossingParams, events: &mut Vec<CrossingEvent>) -> Goal {
+    fn crossing_goal(
+        &mut self,
+        input: &PilotInput,
+        params: &CrossingParams,
+        events: &mut Vec<CrossingEvent>,
+    ) -> Goal {
         if self.phase == Phase::Approach {
             self.refresh_gap(input);
         }
@@ -508,7 +536,10 @@ mod tests {
         }
         let plan = c.plan(&input(pose, &s, 0.1, &[]), &p);
         assert!(plan.crossing_formation);
-        assert!(matches!(plan.events[..], [CrossingEvent::Started { line: true, .. }]));
+        assert!(matches!(
+            plan.events[..],
+            [CrossingEvent::Started { line: true, .. }]
+        ));
         assert_eq!(c.phase, Phase::Approach);
     }
 
@@ -520,15 +551,24 @@ mod tests {
         let mut c = Crossing::default();
         let plan = c.plan(&input(pose, &s, 0.0, &[]), &CrossingParams::default());
         assert!(matches!(plan.events[0], CrossingEvent::Refused { .. }));
-        assert!(matches!(plan.goal, Goal::Waypoint(_)), "must look for another way");
+        assert!(
+            matches!(plan.goal, Goal::Waypoint(_)),
+            "must look for another way"
+        );
         assert_eq!(c.phase, Phase::Free);
     }
 
     #[test]
     fn gap_off_to_the_side_is_ignored() {
         let w = World::new(vec![
-            Obstacle::Circle { center: Vec2::new(4.0, 4.0), radius: 1.0 },
-            Obstacle::Circle { center: Vec2::new(4.0, 6.8), radius: 1.0 },
+            Obstacle::Circle {
+                center: Vec2::new(4.0, 4.0),
+                radius: 1.0,
+            },
+            Obstacle::Circle {
+                center: Vec2::new(4.0, 6.8),
+                radius: 1.0,
+            },
         ]);
         let pose = Pose::new(2.0, 0.0, 0.0);
         let s = scan(&w, pose);
@@ -542,7 +582,10 @@ mod tests {
 
     #[test]
     fn lone_obstacle_in_the_way_gives_a_detour() {
-        let w = World::new(vec![Obstacle::Circle { center: Vec2::new(5.0, 0.0), radius: 1.0 }]);
+        let w = World::new(vec![Obstacle::Circle {
+            center: Vec2::new(5.0, 0.0),
+            radius: 1.0,
+        }]);
         let pose = Pose::new(2.0, 0.0, 0.0);
         let s = scan(&w, pose);
         let b = detour_bearing(pose, &s, Vec2::new(12.0, 0.0), 1.3, 6.0).unwrap();

@@ -72,7 +72,9 @@ pub fn gap_point(c: PolarHit, b: PolarHit) -> GapPoint {
     let (dc, db) = (c.distance, b.distance);
     let alpha2 = acos_clamped((dc - db * alpha1.cos()) / d_ij);
     let half = d_ij / 2.0;
-    let r = (dc * dc + half * half - dc * d_ij * alpha2.cos()).max(0.0).sqrt();
+    let r = (dc * dc + half * half - dc * d_ij * alpha2.cos())
+        .max(0.0)
+        .sqrt();
     if r == 0.0 {
         return GapPoint {
             width: d_ij,
@@ -81,7 +83,11 @@ pub fn gap_point(c: PolarHit, b: PolarHit) -> GapPoint {
         };
     }
     let alpha3 = acos_clamped((dc - half * alpha2.cos()) / r);
-    let side = if wrap_angle(c.bearing - b.bearing) >= 0.0 { 1.0 } else { -1.0 };
+    let side = if wrap_angle(c.bearing - b.bearing) >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    };
     GapPoint {
         width: d_ij,
         range: r,
@@ -131,15 +137,27 @@ mod tests {
         for case in 0..20_000 {
             // Opposite sides as in Fig. 6, either way round, and one side.
             let (c, b) = match case % 3 {
-                0 => (random_hit(&mut rng, 0.0, PI / 2.0), random_hit(&mut rng, -PI / 2.0, 0.0)),
-                1 => (random_hit(&mut rng, -PI / 2.0, 0.0), random_hit(&mut rng, 0.0, PI / 2.0)),
+                0 => (
+                    random_hit(&mut rng, 0.0, PI / 2.0),
+                    random_hit(&mut rng, -PI / 2.0, 0.0),
+                ),
+                1 => (
+                    random_hit(&mut rng, -PI / 2.0, 0.0),
+                    random_hit(&mut rng, 0.0, PI / 2.0),
+                ),
                 // A fan wider than 180°, as a 270° lidar gives.
-                _ => (random_hit(&mut rng, -2.4, 2.4), random_hit(&mut rng, -2.4, 2.4)),
+                _ => (
+                    random_hit(&mut rng, -2.4, 2.4),
+                    random_hit(&mut rng, -2.4, 2.4),
+                ),
             };
             let g = gap_point(c, b);
             let want = (cart(c) + cart(b)) * 0.5;
             let got = Vec2::from_polar(g.bearing, g.range);
-            assert!(got.distance(want) < 1e-6 * (1.0 + want.length()), "case {case}: {c:?} {b:?} -> {got:?}, want {want:?}");
+            assert!(
+                got.distance(want) < 1e-6 * (1.0 + want.length()),
+                "case {case}: {c:?} {b:?} -> {got:?}, want {want:?}"
+            );
             assert!((g.width - cart(c).distance(cart(b))).abs() < 1e-9);
         }
     }
@@ -147,8 +165,14 @@ mod tests {
     #[test]
     fn printed_eq_18_would_miss_the_midpoint() {
         // Guards the correction: the paper's eq 18 gives another distance.
-        let c = PolarHit { distance: 3.0, bearing: 0.4 };
-        let b = PolarHit { distance: 2.5, bearing: -0.5 };
+        let c = PolarHit {
+            distance: 3.0,
+            bearing: 0.4,
+        };
+        let b = PolarHit {
+            distance: 2.5,
+            bearing: -0.5,
+        };
         let g = gap_point(c, b);
         let d = g.width;
         let alpha1 = 0.9f64;
@@ -173,6 +197,13 @@ mod tests {
             assert!((2.0 * d_m - brute).abs() < 1e-9);
             assert!((cart(cs[i]).distance(cart(bs[j])) - brute).abs() < 1e-9);
         }
-        assert!(narrowest(&[], &[PolarHit { distance: 1.0, bearing: 0.0 }]).is_none());
+        assert!(narrowest(
+            &[],
+            &[PolarHit {
+                distance: 1.0,
+                bearing: 0.0
+            }]
+        )
+        .is_none());
     }
 }

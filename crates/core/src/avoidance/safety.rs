@@ -106,29 +106,49 @@ pub fn speed_interval(
     }
     for nb in neighbours {
         let dist = pose.pos.distance(nb.pos);
-        sp.half_plane(away(nb.pos, pose), u, (dist - 2.0 * radius - g_min).max(0.0) / 2.0);
+        sp.half_plane(
+            away(nb.pos, pose),
+            u,
+            (dist - 2.0 * radius - g_min).max(0.0) / 2.0,
+        );
     }
     (sp.lo.min(0.0), sp.hi.max(0.0))
 }
 
-/// The command nearest to `cmd` (already within `limits`) that keeps the
-/// robot clear. With acceleration limits the speed stays reachable from
-/// `prev`; if no reachable speed is safe, the reachable one nearest to the
-/// safe interval is taken, and `limited` says so.
-#[allow(clippy::too_many_arguments)]
-pub fn filter(
-    params: &SafetyParams,
-    pose: Pose,
-    radius: f64,
-    cmd: Command,
-    prev: Command,
-    limits: &Limits,
-    dt: f64,
-    near: &[SurfacePoint],
-    neighbours: &[Neighbour],
-) -> Filtered {
+/// A robot's situation as the filter needs it.
+#[derive(Clone, Copy, Debug)]
+pub struct Situation<'a> {
+    pub pose: Pose,
+    /// m
+    pub radius: f64,
+    /// The command carried out last step.
+    pub prev: Command,
+    pub limits: &'a Limits,
+    /// s
+    pub dt: f64,
+    pub near: &'a [SurfacePoint],
+    pub neighbours: &'a [Neighbour],
+}
+
+/// The command nearest to `cmd` (already within the limits) that keeps the
+/// robot clear. With acceleration limits the speed stays reachable from the
+/// last one; if no reachable speed is safe, the reachable one nearest to
+/// the safe interval is taken (the robot cannot brake harder).
+pub fn filter(params: &SafetyParams, at: &Situation, cmd: Command) -> Filtered {
+    let Situation {
+        pose,
+        radius,
+        prev,
+        limits,
+        dt,
+        near,
+        neighbours,
+    } = *at;
     if !params.enabled {
-        return Filtered { cmd, limited: false };
+        return Filtered {
+            cmd,
+            limited: false,
+        };
     }
     // Allow for the arc bulging off its chord between samples.
     let sagitta = limits.v_max * dt * limits.omega_max * dt / 8.0;
@@ -144,9 +164,10 @@ pub fn filter(
 
 #[cfg(test)]
 mod tests {
+    use super::Situation;
     use super::*;
-    use crate::robot::integrate;
     use crate::rng::Rng;
+    use crate::robot::integrate;
     use crate::world::ObstacleId;
 
     #[test]
@@ -157,13 +178,36 @@ mod tests {
         let r = 0.2;
         for _ in 0..400 {
             let q = Vec2::new(2.0, pose.pos.y);
-            let piece = crate::world::Primitive::Segment { a: Vec2::new(2.0, -50.0), b: Vec2::new(2.0, 50.0) };
-            let near = [SurfacePoint { point: q, obstacle: ObstacleId(0), piece }];
-            let f = filter(&params, pose, r, Command::new(1.0, 0.0), Command::STOP, &limits, 0.05, &near, &[]);
+            let piece = crate::world::Primitive::Segment {
+                a: Vec2::new(2.0, -50.0),
+                b: Vec2::new(2.0, 50.0),
+            };
+            let near = [SurfacePoint {
+                point: q,
+                obstacle: ObstacleId(0),
+                piece,
+            }];
+            let f = filter(
+                &params,
+                &Situation {
+                    pose,
+                    radius: r,
+                    prev: Command::STOP,
+                    limits: &limits,
+                    dt: 0.05,
+                    near: &near,
+                    neighbours: &[],
+                },
+                Command::new(1.0, 0.0),
+            );
             pose = integrate(pose, f.cmd, 0.05);
             assert!(2.0 - pose.pos.x >= r + params.margin_m - 1e-12);
         }
-        assert!(2.0 - pose.pos.x < r + 0.03, "stopped too early at {}", pose.pos.x);
+        assert!(
+            2.0 - pose.pos.x < r + 0.03,
+            "stopped too early at {}",
+            pose.pos.x
+        );
     }
 
     #[test]
@@ -175,14 +219,50 @@ mod tests {
         let mut rng = Rng::new(1);
         for _ in 0..200 {
             let mut a = Pose::new(0.0, 0.0, rng.uniform(-0.5, 0.5));
-            let mut b = Pose::new(rng.uniform(0.4, 2.0), rng.uniform(-0.3, 0.3), std::f64::consts::PI + rng.uniform(-0.5, 0.5));
+            let mut b = Pose::new(
+                rng.uniform(0.4, 2.0),
+                rng.uniform(-0.3, 0.3),
+                std::f64::consts::PI + rng.uniform(-0.5, 0.5),
+            );
             let wa = rng.uniform(-2.0, 2.0);
             let wb = rng.uniform(-2.0, 2.0);
             for _ in 0..100 {
-                let na = [Neighbour { id: crate::robot::RobotId(1), pos: b.pos, active: true }];
-                let nb = [Neighbour { id: crate::robot::RobotId(0), pos: a.pos, active: true }];
-                let fa = filter(&params, a, r, Command::new(1.0, wa), Command::STOP, &limits, dt, &[], &na);
-                let fb = filter(&params, b, r, Command::new(1.0, wb), Command::STOP, &limits, dt, &[], &nb);
+                let na = [Neighbour {
+                    id: crate::robot::RobotId(1),
+                    pos: b.pos,
+                    active: true,
+                }];
+                let nb = [Neighbour {
+                    id: crate::robot::RobotId(0),
+                    pos: a.pos,
+                    active: true,
+                }];
+                let fa = filter(
+                    &params,
+                    &Situation {
+                        pose: a,
+                        radius: r,
+                        prev: Command::STOP,
+                        limits: &limits,
+                        dt,
+                        near: &[],
+                        neighbours: &na,
+                    },
+                    Command::new(1.0, wa),
+                );
+                let fb = filter(
+                    &params,
+                    &Situation {
+                        pose: b,
+                        radius: r,
+                        prev: Command::STOP,
+                        limits: &limits,
+                        dt,
+                        near: &[],
+                        neighbours: &nb,
+                    },
+                    Command::new(1.0, wb),
+                );
                 a = integrate(a, fa.cmd, dt);
                 b = integrate(b, fb.cmd, dt);
                 assert!(a.pos.distance(b.pos) >= 2.0 * r + params.margin_m - 1e-9);
@@ -195,16 +275,47 @@ mod tests {
         let params = SafetyParams::default();
         let limits = Limits::default();
         let r = 0.2;
-        let piece = crate::world::Primitive::Circle { center: Vec2::ZERO, radius: 1.0 };
+        let piece = crate::world::Primitive::Circle {
+            center: Vec2::ZERO,
+            radius: 1.0,
+        };
         let gap = r + params.margin_m + limits.v_max * 0.05 * limits.omega_max * 0.05 / 8.0;
         // Touching the grown circle at (1 + gap, 0), facing along the tangent.
         let pose = Pose::new(1.0 + gap, 0.0, std::f64::consts::FRAC_PI_2);
         let q = Vec2::new(1.0, 0.0);
-        let near = [SurfacePoint { point: q, obstacle: ObstacleId(0), piece }];
-        let f = filter(&params, pose, r, Command::new(0.5, 0.0), Command::STOP, &limits, 0.05, &near, &[]);
+        let near = [SurfacePoint {
+            point: q,
+            obstacle: ObstacleId(0),
+            piece,
+        }];
+        let f = filter(
+            &params,
+            &Situation {
+                pose,
+                radius: r,
+                prev: Command::STOP,
+                limits: &limits,
+                dt: 0.05,
+                near: &near,
+                neighbours: &[],
+            },
+            Command::new(0.5, 0.0),
+        );
         assert_eq!(f.cmd.v, 0.5, "tangent motion must be allowed");
         let inward = Pose::new(1.0 + gap, 0.0, std::f64::consts::PI * 0.9);
-        let f = filter(&params, inward, r, Command::new(0.5, 0.0), Command::STOP, &limits, 0.05, &near, &[]);
+        let f = filter(
+            &params,
+            &Situation {
+                pose: inward,
+                radius: r,
+                prev: Command::STOP,
+                limits: &limits,
+                dt: 0.05,
+                near: &near,
+                neighbours: &[],
+            },
+            Command::new(0.5, 0.0),
+        );
         assert!(f.cmd.v < 1e-9, "inward motion must be stopped: {}", f.cmd.v);
         // Random commands near the circle never end inside it.
         let mut rng = Rng::new(4);
@@ -212,9 +323,25 @@ mod tests {
             let p = Vec2::from_polar(rng.uniform(-3.2, 3.2), 1.0 + gap + rng.uniform(0.0, 0.3));
             let pose = Pose::new(p.x, p.y, rng.uniform(-3.2, 3.2));
             let q = p * (1.0 / p.length());
-            let near = [SurfacePoint { point: q, obstacle: ObstacleId(0), piece }];
+            let near = [SurfacePoint {
+                point: q,
+                obstacle: ObstacleId(0),
+                piece,
+            }];
             let cmd = Command::new(rng.uniform(-1.0, 1.0), rng.uniform(-2.0, 2.0));
-            let f = filter(&params, pose, r, cmd, Command::STOP, &limits, 0.05, &near, &[]);
+            let f = filter(
+                &params,
+                &Situation {
+                    pose,
+                    radius: r,
+                    prev: Command::STOP,
+                    limits: &limits,
+                    dt: 0.05,
+                    near: &near,
+                    neighbours: &[],
+                },
+                cmd,
+            );
             let next = integrate(pose, f.cmd, 0.05);
             assert!(next.pos.length() >= 1.0 + r + params.margin_m - 1e-9);
         }
@@ -222,7 +349,19 @@ mod tests {
 
     #[test]
     fn free_space_leaves_the_command_alone() {
-        let f = filter(&SafetyParams::default(), Pose::new(0.0, 0.0, 0.0), 0.2, Command::new(0.7, 0.3), Command::STOP, &Limits::default(), 0.05, &[], &[]);
+        let f = filter(
+            &SafetyParams::default(),
+            &Situation {
+                pose: Pose::new(0.0, 0.0, 0.0),
+                radius: 0.2,
+                prev: Command::STOP,
+                limits: &Limits::default(),
+                dt: 0.05,
+                near: &[],
+                neighbours: &[],
+            },
+            Command::new(0.7, 0.3),
+        );
         assert_eq!(f.cmd, Command::new(0.7, 0.3));
         assert!(!f.limited);
     }

@@ -168,7 +168,10 @@ mod tests {
                 greedy_worse += 1;
             }
         }
-        assert!(greedy_worse > 0, "greedy was never worse: the test is too easy");
+        assert!(
+            greedy_worse > 0,
+            "greedy was never worse: the test is too easy"
+        );
     }
 
     #[test]

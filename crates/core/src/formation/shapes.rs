@@ -68,7 +68,9 @@ impl Formation {
     pub fn build(name: &str, shape: &Shape, followers: usize, d: f64) -> Formation {
         let offsets: Vec<Vec2> = match shape {
             Shape::Triangle => triangle(followers),
-            Shape::Line => (1..=followers).map(|k| Vec2::new(-(k as f64), 0.0)).collect(),
+            Shape::Line => (1..=followers)
+                .map(|k| Vec2::new(-(k as f64), 0.0))
+                .collect(),
             Shape::Wedge { half_angle } => wedge(followers, *half_angle),
             Shape::Columns => columns(followers),
             Shape::Ring => ring(followers),
@@ -77,7 +79,10 @@ impl Formation {
         };
         Formation {
             name: name.to_string(),
-            slots: offsets.into_iter().map(|p| Slot::from_offset(p * d)).collect(),
+            slots: offsets
+                .into_iter()
+                .map(|p| Slot::from_offset(p * d))
+                .collect(),
         }
     }
 
@@ -97,15 +102,15 @@ impl Formation {
 fn triangle(n: usize) -> Vec<Vec2> {
     let mut out = Vec::with_capacity(n);
     let back = (PI / 6.0).cos();
-    let mut k = 1;
+    let mut k: usize = 1;
     while out.len() < n {
         let half = k as f64 / 2.0;
         let mut lateral = Vec::new();
-        for j in 0..(k + 1) / 2 {
+        for j in 0..k.div_ceil(2) {
             lateral.push(half - j as f64);
             lateral.push(-(half - j as f64));
         }
-        if k % 2 == 0 {
+        if k.is_multiple_of(2) {
             lateral.push(0.0);
         }
         for y in lateral.into_iter().take(n - out.len()) {
