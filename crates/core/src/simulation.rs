@@ -56,6 +56,9 @@ pub struct RobotSample {
     pub cmd: Command,
     /// Index of the formation held, in the squad's table.
     pub formation: usize,
+    /// Scale and rotation (rad) of the formation held.
+    pub scale: f64,
+    pub rotation: f64,
     /// The desired point of eq 15 (followers only).
     pub slot: Option<Vec2>,
     /// The commanded slot point (η*, θ*) (followers only).
@@ -302,8 +305,9 @@ impl Simulation {
         self.control();
         self.integrate();
         self.advance_targets();
-        self.t += self.cfg.dt;
         self.steps += 1;
+        // From the step count, so that time does not drift by rounding.
+        self.t = self.steps as f64 * self.cfg.dt;
         self.measure();
     }
 
@@ -438,6 +442,8 @@ impl Simulation {
                 pose: r.body.pose,
                 cmd: d.cmd,
                 formation: sq.active,
+                scale: sq.scale,
+                rotation: sq.rotation,
                 slot: None,
                 goal: None,
                 error: d.error,
@@ -533,7 +539,10 @@ impl Simulation {
             let s = r.squad.index();
             sq_err[s].0 += slot_error * slot_error;
             sq_err[s].1 += 1;
-            let formation = r.inbox.map_or(sq.active, |m| m.formation);
+            let (formation, scale, rotation) =
+                r.inbox.map_or((sq.active, sq.scale, sq.rotation), |m| {
+                    (m.formation, m.scale, m.rotation)
+                });
             self.squads[s].reports.push(Report { pos, slot_error });
             let r = &mut self.robots[i];
             r.memory = memory;
@@ -546,6 +555,8 @@ impl Simulation {
                 pose: r.body.pose,
                 cmd: d.cmd,
                 formation,
+                scale,
+                rotation,
                 slot: d.desired.map(|p| p.pos),
                 goal: d.goal,
                 error: d.error,

@@ -1,0 +1,260 @@
+//! The output contract: `trace.csv`, `target.csv`, `events.csv`,
+//! `world.json` and `summary.json` in a run folder.
+//!
+//! Nothing half-written ever looks complete: each file is written under a
+//! `.tmp` name and renamed when whole, and `summary.json`, written last, is
+//! removed first when a run starts in an existing folder. A folder without
+//! `summary.json` holds an unfinished run.
+
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use formica_core::events::Event;
+use formica_core::simulation::{Recorder, RobotSample, Simulation};
+use formica_core::target::TargetState;
+use formica_core::world::Obstacle;
+use serde_json::{json, Value};
+
+/// A file written under a temporary name and renamed into place.
+pub struct AtomicFile {
+    tmp: PathBuf,
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl AtomicFile {
+    pub fn create(path: &Path) -> Result<AtomicFile> {
+        let tmp = path.with_extension(format!(
+            "{}.tmp",
+            path.extension().and_then(|e| e.to_str()).unwrap_or("")
+        ));
+        let f = File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        Ok(AtomicFile {
+            tmp,
+            path: path.to_path_buf(),
+            out: BufWriter::new(f),
+        })
+    }
+
+    pub fn writer(&mut self) -> &mut BufWriter<File> {
+        &mut self.out
+    }
+
+    /// Flushes, syncs and renames the file into place.
+    pub fn commit(self) -> Result<()> {
+        let f = self
+            .out
+            .into_inner()
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {}", self.tmp.display(), e.error()))?;
+        f.sync_all().ok();
+        fs::rename(&self.tmp, &self.path).with_context(|| {
+            format!(
+                "cannot rename {} to {}",
+                self.tmp.display(),
+                self.path.display()
+            )
+        })
+    }
+}
+
+/// Writes `value` as pretty JSON to `path`, atomically.
+pub fn write_json(path: &Path, value: &Value) -> Result<()> {
+    let mut f = AtomicFile::create(path)?;
+    serde_json::to_writer_pretty(f.writer(), value)?;
+    writeln!(f.writer())?;
+    f.commit()
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or(String::new(), |x| x.to_string())
+}
+
+/// Streams a run into the CSV files of the output contract.
+pub struct CsvRecorder {
+    trace: AtomicFile,
+    target: AtomicFile,
+    events: AtomicFile,
+    /// Formation names of each squad, by index.
+    names: Vec<Vec<String>>,
+    error: Option<std::io::Error>,
+}
+
+impl CsvRecorder {
+    pub fn create(dir: &Path, sim: &Simulation) -> Result<CsvRecorder> {
+        let mut trace = AtomicFile::create(&dir.join("trace.csv"))?;
+        writeln!(
+            trace.writer(),
+            "t,squad,id,role,x,y,theta,v,omega,formation,scale,rotation,slot_x,slot_y,goal_x,goal_y,xe,ye,thetae,lyapunov"
+        )?;
+        let mut target = AtomicFile::create(&dir.join("target.csv"))?;
+        writeln!(target.writer(), "t,squad,x,y,theta,v,omega")?;
+        let mut events = AtomicFile::create(&dir.join("events.csv"))?;
+        writeln!(events.writer(), "t,squad,id,event,detail")?;
+        let names = sim
+            .squads()
+            .iter()
+            .map(|s| s.formations.iter().map(|f| f.name.clone()).collect())
+            .collect();
+        Ok(CsvRecorder {
+            trace,
+            target,
+            events,
+            names,
+            error: None,
+        })
+    }
+
+    fn rows(&mut self, robots: &[RobotSample], targets: &[TargetState]) -> std::io::Result<()> {
+        let w = self.trace.writer();
+        for s in robots {
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                s.t,
+                s.squad.0,
+                s.id.0,
+                s.role.name(),
+                s.pose.pos.x,
+                s.pose.pos.y,
+                s.pose.theta,
+                s.cmd.v,
+                s.cmd.omega,
+                self.names[s.squad.index()][s.formation],
+                s.scale,
+                s.rotation,
+                opt(s.slot.map(|p| p.x)),
+                opt(s.slot.map(|p| p.y)),
+                opt(s.goal.map(|p| p.x)),
+                opt(s.goal.map(|p| p.y)),
+                s.error.x,
+                s.error.y,
+                s.error.theta,
+                s.lyapunov
+            )?;
+        }
+        let t = robots.first().map_or(0.0, |s| s.t);
+        let w = self.target.writer();
+        for (k, ts) in targets.iter().enumerate() {
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{}",
+                t, k, ts.pose.pos.x, ts.pose.pos.y, ts.pose.theta, ts.v, ts.omega
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Commits the three files; the caller writes `summary.json` after.
+    pub fn finish(self) -> Result<()> {
+        if let Some(e) = self.error {
+            return Err(e).context("cannot write the trace");
+        }
+        self.trace.commit()?;
+        self.target.commit()?;
+        self.events.commit()
+    }
+}
+
+fn csv_text(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+impl Recorder for CsvRecorder {
+    fn frame(&mut self, robots: &[RobotSample], targets: &[TargetState]) {
+        if self.error.is_none() {
+            if let Err(e) = self.rows(robots, targets) {
+                self.error = Some(e);
+            }
+        }
+    }
+
+    fn event(&mut self, e: &Event) {
+        if self.error.is_some() {
+            return;
+        }
+        let id = e.robot.map_or(String::new(), |r| r.0.to_string());
+        let r = writeln!(
+            self.events.writer(),
+            "{},{},{},{},{}",
+            e.t,
+            e.squad.0,
+            id,
+            e.kind.name(),
+            csv_text(&e.detail)
+        );
+        if let Err(e) = r {
+            self.error = Some(e);
+        }
+    }
+}
+
+fn obstacle_json(o: &Obstacle) -> Value {
+    match o {
+        Obstacle::Circle { center, radius } => {
+            json!({"kind": "circle", "center": [center.x, center.y], "radius": radius})
+        }
+        Obstacle::Polygon { points } => {
+            json!({"kind": "polygon", "points": points.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()})
+        }
+        Obstacle::Segment { a, b } => {
+            json!({"kind": "segment", "from": [a.x, a.y], "to": [b.x, b.y]})
+        }
+    }
+}
+
+/// `world.json`: what a reader of the trace needs to judge it.
+pub fn world_json(sim: &Simulation, scenario_name: &str) -> Value {
+    let cfg = sim.config();
+    let mut top = serde_json::Map::new();
+    let squads: Vec<Value> = sim
+        .squads()
+        .iter()
+        .zip(&cfg.squads)
+        .map(|(sq, spec)| {
+            let mut forms = serde_json::Map::new();
+            for f in &sq.formations {
+                let slots: Vec<[f64; 2]> = f.slots.iter().map(|s| [s.range, s.bearing]).collect();
+                top.entry(f.name.clone()).or_insert_with(|| json!(slots));
+                forms.insert(f.name.clone(), json!(slots));
+            }
+            let schedule: Vec<Value> = spec
+                .schedule
+                .iter()
+                .map(|k| {
+                    json!({"t": k.t, "scale": k.scale, "rotation": k.rotation,
+                           "formation": k.formation.map(|i| sq.formations[i].name.clone())})
+                })
+                .collect();
+            json!({
+                "name": sq.name,
+                "robots": sq.members.iter().map(|r| r.0).collect::<Vec<_>>(),
+                "formation": sq.formations[spec.cruise].name,
+                "crossing_formation": sq.formations[spec.crossing].name,
+                "formations": forms,
+                "schedule": schedule,
+                "target_path": format!("{:?}", sq.target.path),
+            })
+        })
+        .collect();
+    json!({
+        "scenario": scenario_name,
+        "method": sim.method_name(),
+        "robot_radius": cfg.robot.radius,
+        "catch_radius": cfg.catch_radius,
+        "dt": cfg.dt,
+        "v_max": cfg.robot.limits.v_max,
+        "omega_max": cfg.robot.limits.omega_max,
+        "accel_max": cfg.robot.limits.accel_max,
+        "seed": cfg.seed,
+        "sensor": {"rays": cfg.robot.sensor.rays, "fov": cfg.robot.sensor.fov, "range": cfg.robot.sensor.max_range},
+        "obstacles": cfg.obstacles.iter().map(obstacle_json).collect::<Vec<_>>(),
+        "formations": Value::Object(top),
+        "squads": squads,
+    })
+}

@@ -1,0 +1,305 @@
+//! The scenario file exactly as written: every key, its type, its default.
+//! Unknown keys are rejected here; values are checked in `validate`.
+//! Every key is documented in `docs/scenario.md`.
+
+use serde::Deserialize;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct File {
+    pub name: Option<String>,
+    pub description: Option<String>,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    #[serde(default)]
+    pub sim: Sim,
+    #[serde(default)]
+    pub robot: Robot,
+    #[serde(default)]
+    pub method: Method,
+    #[serde(default)]
+    pub crossing: Crossing,
+    #[serde(default)]
+    pub safety: Safety,
+    #[serde(default)]
+    pub obstacles: Vec<Obstacle>,
+    pub squads: Vec<Squad>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sim {
+    pub dt: f64,
+    pub duration: f64,
+    pub stop_on_catch: bool,
+    pub catch_radius: f64,
+    pub settle_time: f64,
+}
+
+impl Default for Sim {
+    fn default() -> Self {
+        Sim {
+            dt: 0.05,
+            duration: 120.0,
+            stop_on_catch: true,
+            catch_radius: 0.3,
+            settle_time: 5.0,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Robot {
+    pub radius: f64,
+    pub max_speed: f64,
+    pub max_turn_rate: f64,
+    pub max_accel: Option<f64>,
+    pub max_turn_accel: Option<f64>,
+    pub proximity_range: Option<f64>,
+    pub neighbour_range: Option<f64>,
+    pub sensor: Sensor,
+}
+
+impl Default for Robot {
+    fn default() -> Self {
+        Robot {
+            radius: 0.15,
+            max_speed: 1.0,
+            max_turn_rate: 2.0,
+            max_accel: None,
+            max_turn_accel: None,
+            proximity_range: None,
+            neighbour_range: None,
+            sensor: Sensor::default(),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sensor {
+    pub rays: u32,
+    pub fov_deg: f64,
+    pub range: f64,
+}
+
+impl Default for Sensor {
+    fn default() -> Self {
+        Sensor {
+            rays: 91,
+            fov_deg: 180.0,
+            range: 5.0,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Method {
+    pub kind: String,
+    pub alpha: f64,
+    pub cruise_speed: f64,
+    pub gains: Gains,
+    pub track_radius: f64,
+    pub heading_gain: f64,
+    pub slide_range: f64,
+    pub wait_error: f64,
+    pub stop_error: f64,
+    pub min_speed_factor: f64,
+}
+
+impl Default for Method {
+    fn default() -> Self {
+        Method {
+            kind: "paper".into(),
+            alpha: 0.05,
+            cruise_speed: 0.6,
+            gains: Gains::default(),
+            track_radius: 0.3,
+            heading_gain: 3.0,
+            slide_range: 0.5,
+            wait_error: 0.3,
+            stop_error: 1.2,
+            min_speed_factor: 0.1,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gains {
+    pub kx: f64,
+    pub ky: f64,
+    pub ktheta: f64,
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        Gains {
+            kx: 1.0,
+            ky: 4.0,
+            ktheta: 3.0,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Crossing {
+    pub trigger_range: f64,
+    pub margin: f64,
+    pub confirm_scans: u32,
+    pub exit_clearance: f64,
+    pub max_turn_deg: f64,
+    pub lookahead: f64,
+    pub hold_time: f64,
+}
+
+impl Default for Crossing {
+    fn default() -> Self {
+        Crossing {
+            trigger_range: 4.0,
+            margin: 0.1,
+            confirm_scans: 3,
+            exit_clearance: 1.0,
+            max_turn_deg: 80.0,
+            lookahead: 1.0,
+            hold_time: 2.0,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Safety {
+    pub enabled: bool,
+    pub margin: f64,
+}
+
+impl Default for Safety {
+    fn default() -> Self {
+        Safety {
+            enabled: true,
+            margin: 0.02,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Obstacle {
+    Circle { center: [f64; 2], radius: f64 },
+    Polygon { points: Vec<[f64; 2]> },
+    Segment { from: [f64; 2], to: [f64; 2] },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Squad {
+    pub name: Option<String>,
+    pub robots: u32,
+    #[serde(default = "default_assignment")]
+    pub assignment: String,
+    #[serde(default = "default_spacing")]
+    pub spacing: f64,
+    #[serde(default = "default_formation")]
+    pub formation: String,
+    #[serde(default = "default_crossing_formation")]
+    pub crossing_formation: String,
+    pub spawn: Spawn,
+    pub target: Target,
+    #[serde(default)]
+    pub formations: Vec<FormationDef>,
+    #[serde(default)]
+    pub schedule: Vec<Keyframe>,
+}
+
+fn default_assignment() -> String {
+    "greedy".into()
+}
+fn default_spacing() -> f64 {
+    1.0
+}
+fn default_formation() -> String {
+    "triangle".into()
+}
+fn default_crossing_formation() -> String {
+    "line".into()
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Spawn {
+    Random {
+        min: [f64; 2],
+        max: [f64; 2],
+        #[serde(default = "default_spawn_gap")]
+        gap: f64,
+    },
+    Poses {
+        /// [x, y, heading_deg] per robot.
+        poses: Vec<[f64; 3]>,
+    },
+}
+
+fn default_spawn_gap() -> f64 {
+    0.3
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Target {
+    pub path: String,
+    #[serde(default = "default_target_speed")]
+    pub speed: f64,
+    #[serde(default)]
+    pub start_delay: f64,
+    /// paper, formula
+    pub x_range: Option<[f64; 2]>,
+    /// formula
+    pub formula: Option<String>,
+    /// line
+    pub from: Option<[f64; 2]>,
+    pub to: Option<[f64; 2]>,
+    /// circle
+    pub center: Option<[f64; 2]>,
+    pub radius: Option<f64>,
+    pub start_deg: Option<f64>,
+    pub clockwise: Option<bool>,
+    /// polyline
+    pub points: Option<Vec<[f64; 2]>>,
+    #[serde(rename = "loop")]
+    pub looped: Option<bool>,
+    /// fixed
+    pub point: Option<[f64; 2]>,
+    pub heading_deg: Option<f64>,
+}
+
+fn default_target_speed() -> f64 {
+    0.4
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FormationDef {
+    pub name: String,
+    pub shape: String,
+    pub half_angle_deg: Option<f64>,
+    pub columns: Option<u32>,
+    /// custom: [range, bearing_deg] per follower, range in spacings.
+    pub slots: Option<Vec<[f64; 2]>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Keyframe {
+    pub t: f64,
+    pub scale: Option<f64>,
+    pub rotation_deg: Option<f64>,
+    pub formation: Option<String>,
+}

@@ -1,0 +1,748 @@
+//! From the file as written to the core's validated types: every value
+//! checked, every default filled in, robots placed.
+
+use std::collections::BTreeMap;
+use std::f64::consts::PI;
+use std::fmt::Display;
+use std::sync::Arc;
+
+use exmex::prelude::*;
+use formica_core::avoidance::crossing::CrossingParams;
+use formica_core::avoidance::safety::SafetyParams;
+use formica_core::config::{Keyframe, MethodSpec, RobotSpec, SimConfig, SquadSpec};
+use formica_core::controller::PaperParams;
+use formica_core::drive::DriveParams;
+use formica_core::formation::assignment::Assignment;
+use formica_core::formation::{Formation, Shape, Slot};
+use formica_core::geometry::{signed_area2, Vec2};
+use formica_core::rng::Rng;
+use formica_core::robot::{Limits, Pose};
+use formica_core::sensing::RangeSensor;
+use formica_core::spawn::{random_poses, Region};
+use formica_core::target::{GraphFn, Path, Target};
+use formica_core::tracking::Gains;
+use formica_core::world::{Obstacle, World};
+
+use crate::schema;
+
+/// A value that is not what its key needs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Invalid {
+    /// Where in the file, e.g. `squads[0].target.speed`.
+    pub key: String,
+    /// The value as found.
+    pub value: String,
+    /// What was expected instead.
+    pub expected: String,
+}
+
+type Check<T> = Result<T, Invalid>;
+
+fn invalid<T>(
+    key: impl Into<String>,
+    value: impl Display,
+    expected: impl Into<String>,
+) -> Check<T> {
+    Err(Invalid {
+        key: key.into(),
+        value: value.to_string(),
+        expected: expected.into(),
+    })
+}
+
+fn ensure(ok: bool, key: &str, value: impl Display, expected: &str) -> Check<()> {
+    if ok {
+        Ok(())
+    } else {
+        invalid(key, value, expected)
+    }
+}
+
+fn positive(key: &str, v: f64) -> Check<f64> {
+    ensure(v.is_finite() && v > 0.0, key, v, "a finite number > 0")?;
+    Ok(v)
+}
+
+fn non_negative(key: &str, v: f64) -> Check<f64> {
+    ensure(v.is_finite() && v >= 0.0, key, v, "a finite number >= 0")?;
+    Ok(v)
+}
+
+fn finite(key: &str, v: f64) -> Check<f64> {
+    ensure(v.is_finite(), key, v, "a finite number")?;
+    Ok(v)
+}
+
+fn point(key: &str, p: [f64; 2]) -> Check<Vec2> {
+    ensure(
+        p[0].is_finite() && p[1].is_finite(),
+        key,
+        format!("{p:?}"),
+        "a point [x, y] of finite numbers",
+    )?;
+    Ok(Vec2::new(p[0], p[1]))
+}
+
+/// A validated scenario.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    pub name: String,
+    pub description: String,
+    pub config: SimConfig,
+}
+
+/// Checks `file` and builds the run it describes.
+pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
+    let dt = positive("sim.dt", file.sim.dt)?;
+    ensure(dt <= 1.0, "sim.dt", dt, "a step of at most 1 s")?;
+    let duration = positive("sim.duration", file.sim.duration)?;
+    ensure(
+        duration / dt <= 1e8,
+        "sim.duration",
+        duration,
+        "at most 10^8 steps of sim.dt",
+    )?;
+    let robot = robot_spec(&file.robot, dt, file.safety.margin)?;
+    let obstacles = file
+        .obstacles
+        .iter()
+        .enumerate()
+        .map(|(i, o)| obstacle(&format!("obstacles[{i}]"), o))
+        .collect::<Check<Vec<_>>>()?;
+    let world = World::new(obstacles.clone());
+    ensure(
+        !file.squads.is_empty(),
+        "squads",
+        "[]",
+        "at least one [[squads]] table",
+    )?;
+    let mut taken: Vec<Vec2> = Vec::new();
+    let mut squads = Vec::new();
+    for (i, sq) in file.squads.iter().enumerate() {
+        let spec = squad(
+            &format!("squads[{i}]"),
+            i,
+            sq,
+            &robot,
+            &world,
+            &taken,
+            file.seed,
+        )?;
+        taken.extend(spec.start.iter().map(|p| p.pos));
+        squads.push(spec);
+    }
+    let config = SimConfig {
+        dt,
+        duration,
+        seed: file.seed,
+        robot,
+        obstacles,
+        squads,
+        method: method(&file.method, &file.crossing)?,
+        safety: SafetyParams {
+            enabled: file.safety.enabled,
+            margin_m: non_negative("safety.margin", file.safety.margin)?,
+        },
+        catch_radius: positive("sim.catch_radius", file.sim.catch_radius)?,
+        stop_on_catch: file.sim.stop_on_catch,
+        settle_s: non_negative("sim.settle_time", file.sim.settle_time)?,
+    };
+    Ok(Scenario {
+        name: file.name.unwrap_or_else(|| fallback_name.to_string()),
+        description: file.description.unwrap_or_default(),
+        config,
+    })
+}
+
+fn robot_spec(r: &schema::Robot, dt: f64, margin: f64) -> Check<RobotSpec> {
+    let radius = positive("robot.radius", r.radius)?;
+    let v_max = positive("robot.max_speed", r.max_speed)?;
+    let omega_max = positive("robot.max_turn_rate", r.max_turn_rate)?;
+    let accel_max = r
+        .max_accel
+        .map(|a| positive("robot.max_accel", a))
+        .transpose()?;
+    let alpha_max = r
+        .max_turn_accel
+        .map(|a| positive("robot.max_turn_accel", a))
+        .transpose()?;
+    // The safety layer must see anything it could meet within one step.
+    let step = v_max * dt;
+    let min_prox = radius + step + margin;
+    let min_nb = 2.0 * radius + 2.0 * step + margin;
+    let proximity = r.proximity_range.unwrap_or((radius + 0.85).max(min_prox));
+    let neighbour = r
+        .neighbour_range
+        .unwrap_or((2.0 * radius + 1.2).max(min_nb));
+    ensure(
+        proximity.is_finite() && proximity >= min_prox,
+        "robot.proximity_range",
+        proximity,
+        &format!(
+            "at least robot.radius + robot.max_speed * sim.dt + safety.margin = {min_prox:.3} m"
+        ),
+    )?;
+    ensure(
+        neighbour.is_finite() && neighbour >= min_nb,
+        "robot.neighbour_range",
+        neighbour,
+        &format!("at least 2 * robot.radius + 2 * robot.max_speed * sim.dt + safety.margin = {min_nb:.3} m"),
+    )?;
+    let s = &r.sensor;
+    ensure(
+        (1..=100_000).contains(&s.rays),
+        "robot.sensor.rays",
+        s.rays,
+        "between 1 and 100000 rays",
+    )?;
+    ensure(
+        s.fov_deg.is_finite() && s.fov_deg > 0.0 && s.fov_deg <= 360.0,
+        "robot.sensor.fov_deg",
+        s.fov_deg,
+        "a field of view in (0, 360] degrees",
+    )?;
+    Ok(RobotSpec {
+        radius,
+        limits: Limits {
+            v_max,
+            omega_max,
+            accel_max,
+            alpha_max,
+        },
+        sensor: RangeSensor {
+            rays: s.rays as usize,
+            fov: s.fov_deg.to_radians(),
+            max_range: positive("robot.sensor.range", s.range)?,
+        },
+        proximity_range_m: proximity,
+        neighbour_range_m: neighbour,
+    })
+}
+
+fn method(m: &schema::Method, c: &schema::Crossing) -> Check<MethodSpec> {
+    ensure(
+        m.kind == "paper",
+        "method.kind",
+        &m.kind,
+        "\"paper\" (the paper's method)",
+    )?;
+    ensure(
+        m.alpha > 0.0 && m.alpha <= 1.0,
+        "method.alpha",
+        m.alpha,
+        "a learning rate in (0, 1]",
+    )?;
+    let wait = non_negative("method.wait_error", m.wait_error)?;
+    let stop = positive("method.stop_error", m.stop_error)?;
+    ensure(
+        stop > wait,
+        "method.stop_error",
+        stop,
+        "more than method.wait_error",
+    )?;
+    ensure(
+        (0.0..=1.0).contains(&m.min_speed_factor),
+        "method.min_speed_factor",
+        m.min_speed_factor,
+        "a factor in [0, 1]",
+    )?;
+    let crossing = CrossingParams {
+        trigger_range_m: positive("crossing.trigger_range", c.trigger_range)?,
+        margin_m: non_negative("crossing.margin", c.margin)?,
+        confirm_scans: c.confirm_scans.max(1),
+        exit_clearance_m: non_negative("crossing.exit_clearance", c.exit_clearance)?,
+        max_turn_rad: {
+            let d = positive("crossing.max_turn_deg", c.max_turn_deg)?;
+            ensure(
+                d <= 180.0,
+                "crossing.max_turn_deg",
+                d,
+                "an angle in (0, 180] degrees",
+            )?;
+            d.to_radians()
+        },
+        lookahead_m: positive("crossing.lookahead", c.lookahead)?,
+        hold_s: non_negative("crossing.hold_time", c.hold_time)?,
+    };
+    Ok(MethodSpec::Paper(PaperParams {
+        alpha: m.alpha,
+        drive: DriveParams {
+            gains: Gains {
+                kx: positive("method.gains.kx", m.gains.kx)?,
+                ky: positive("method.gains.ky", m.gains.ky)?,
+                ktheta: positive("method.gains.ktheta", m.gains.ktheta)?,
+            },
+            track_radius_m: positive("method.track_radius", m.track_radius)?,
+            heading_gain: positive("method.heading_gain", m.heading_gain)?,
+            slide_range_m: non_negative("method.slide_range", m.slide_range)?,
+        },
+        crossing,
+        cruise_speed: positive("method.cruise_speed", m.cruise_speed)?,
+        wait_error_m: wait,
+        stop_error_m: stop,
+        min_speed_factor: m.min_speed_factor,
+    }))
+}
+
+fn obstacle(key: &str, o: &schema::Obstacle) -> Check<Obstacle> {
+    Ok(match o {
+        schema::Obstacle::Circle { center, radius } => Obstacle::Circle {
+            center: point(&format!("{key}.center"), *center)?,
+            radius: positive(&format!("{key}.radius"), *radius)?,
+        },
+        schema::Obstacle::Polygon { points } => {
+            let pts = points
+                .iter()
+                .enumerate()
+                .map(|(k, p)| point(&format!("{key}.points[{k}]"), *p))
+                .collect::<Check<Vec<_>>>()?;
+            ensure(
+                pts.len() >= 3,
+                &format!("{key}.points"),
+                format!("{} points", pts.len()),
+                "at least 3 points",
+            )?;
+            ensure(
+                signed_area2(&pts).abs() > 1e-12,
+                &format!("{key}.points"),
+                format!("{points:?}"),
+                "a polygon with non-zero area",
+            )?;
+            Obstacle::Polygon { points: pts }
+        }
+        schema::Obstacle::Segment { from, to } => {
+            let a = point(&format!("{key}.from"), *from)?;
+            let b = point(&format!("{key}.to"), *to)?;
+            ensure(
+                a != b,
+                &format!("{key}.to"),
+                format!("{to:?}"),
+                "a point other than `from`",
+            )?;
+            Obstacle::Segment { a, b }
+        }
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn squad(
+    key: &str,
+    index: usize,
+    sq: &schema::Squad,
+    robot: &RobotSpec,
+    world: &World,
+    taken: &[Vec2],
+    seed: u64,
+) -> Check<SquadSpec> {
+    let n = sq.robots as usize;
+    ensure(n >= 1, &format!("{key}.robots"), n, "at least 1 robot")?;
+    ensure(
+        n <= 1_000_000,
+        &format!("{key}.robots"),
+        n,
+        "at most 1000000 robots",
+    )?;
+    let spacing = positive(&format!("{key}.spacing"), sq.spacing)?;
+    let assignment = match sq.assignment.as_str() {
+        "greedy" => Assignment::Greedy,
+        "optimal" => Assignment::Optimal,
+        other => {
+            return invalid(
+                format!("{key}.assignment"),
+                format!("{other:?}"),
+                "\"greedy\" or \"optimal\"",
+            )
+        }
+    };
+    let table = formations(key, sq, n.saturating_sub(1), spacing)?;
+    let find = |k: &str, name: &str| -> Check<usize> {
+        match table.iter().position(|f| f.name == name) {
+            Some(i) => Ok(i),
+            None => invalid(
+                k,
+                format!("{name:?}"),
+                format!("a formation name: {}", names(&table)),
+            ),
+        }
+    };
+    let cruise = find(&format!("{key}.formation"), &sq.formation)?;
+    let crossing = find(&format!("{key}.crossing_formation"), &sq.crossing_formation)?;
+    let mut schedule = Vec::new();
+    for (k, kf) in sq.schedule.iter().enumerate() {
+        let kk = format!("{key}.schedule[{k}]");
+        schedule.push(Keyframe {
+            t: non_negative(&format!("{kk}.t"), kf.t)?,
+            scale: kf
+                .scale
+                .map(|s| positive(&format!("{kk}.scale"), s))
+                .transpose()?,
+            rotation: kf
+                .rotation_deg
+                .map(|r| finite(&format!("{kk}.rotation_deg"), r).map(f64::to_radians))
+                .transpose()?,
+            formation: kf
+                .formation
+                .as_deref()
+                .map(|f| find(&format!("{kk}.formation"), f))
+                .transpose()?,
+        });
+    }
+    let start = spawn(
+        &format!("{key}.spawn"),
+        &sq.spawn,
+        n,
+        robot,
+        world,
+        taken,
+        Rng::stream(seed, index as u64),
+    )?;
+    Ok(SquadSpec {
+        name: sq.name.clone().unwrap_or_else(|| format!("squad{index}")),
+        start,
+        target: target(&format!("{key}.target"), &sq.target)?,
+        formations: table,
+        cruise,
+        crossing,
+        schedule,
+        assignment,
+    })
+}
+
+fn names(table: &[Formation]) -> String {
+    table
+        .iter()
+        .map(|f| format!("{:?}", f.name))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The built-in formations, then the squad's own (which may replace them).
+fn formations(key: &str, sq: &schema::Squad, followers: usize, d: f64) -> Check<Vec<Formation>> {
+    let mut table: BTreeMap<String, Formation> = BTreeMap::new();
+    let builtin = [
+        ("triangle", Shape::Triangle),
+        ("line", Shape::Line),
+        (
+            "wedge",
+            Shape::Wedge {
+                half_angle: 30f64.to_radians(),
+            },
+        ),
+        ("columns", Shape::Columns),
+        ("ring", Shape::Ring),
+        (
+            "grid",
+            Shape::Grid {
+                columns: (followers as f64).sqrt().ceil().max(1.0) as usize,
+            },
+        ),
+    ];
+    for (name, shape) in builtin {
+        table.insert(name.into(), Formation::build(name, &shape, followers, d));
+    }
+    for (k, def) in sq.formations.iter().enumerate() {
+        let kk = format!("{key}.formations[{k}]");
+        ensure(
+            !def.name.is_empty(),
+            &format!("{kk}.name"),
+            "\"\"",
+            "a non-empty name",
+        )?;
+        let shape = shape(&kk, def, followers)?;
+        table.insert(
+            def.name.clone(),
+            Formation::build(&def.name, &shape, followers, d),
+        );
+    }
+    // Built-ins first in a fixed order, then the squad's own by name.
+    let mut out: Vec<Formation> = Vec::new();
+    for name in ["triangle", "line", "wedge", "columns", "ring", "grid"] {
+        out.push(table.remove(name).expect("built-in"));
+    }
+    out.extend(table.into_values());
+    Ok(out)
+}
+
+fn shape(key: &str, def: &schema::FormationDef, followers: usize) -> Check<Shape> {
+    Ok(match def.shape.as_str() {
+        "triangle" => Shape::Triangle,
+        "line" => Shape::Line,
+        "columns" => Shape::Columns,
+        "ring" => Shape::Ring,
+        "wedge" => {
+            let a = def.half_angle_deg.unwrap_or(30.0);
+            ensure(
+                a > 0.0 && a < 90.0,
+                &format!("{key}.half_angle_deg"),
+                a,
+                "an angle in (0, 90) degrees",
+            )?;
+            Shape::Wedge {
+                half_angle: a.to_radians(),
+            }
+        }
+        "grid" => {
+            let c = def.columns.unwrap_or(3);
+            ensure(c >= 1, &format!("{key}.columns"), c, "at least 1 column")?;
+            Shape::Grid {
+                columns: c as usize,
+            }
+        }
+        "custom" => {
+            let Some(slots) = &def.slots else {
+                return invalid(
+                    format!("{key}.slots"),
+                    "(missing)",
+                    "a list of [range, bearing_deg] slots for shape = \"custom\"",
+                );
+            };
+            ensure(
+                slots.len() >= followers,
+                &format!("{key}.slots"),
+                format!("{} slots", slots.len()),
+                &format!("at least one slot per follower ({followers})"),
+            )?;
+            let mut out = Vec::new();
+            for (i, s) in slots.iter().enumerate() {
+                let r = positive(&format!("{key}.slots[{i}][0]"), s[0])?;
+                let b = finite(&format!("{key}.slots[{i}][1]"), s[1])?;
+                out.push(Slot::new(r, b.to_radians()));
+            }
+            out.truncate(followers);
+            Shape::Custom(out)
+        }
+        other => return invalid(
+            format!("{key}.shape"),
+            format!("{other:?}"),
+            "one of \"triangle\", \"line\", \"wedge\", \"columns\", \"ring\", \"grid\", \"custom\"",
+        ),
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn spawn(
+    key: &str,
+    s: &schema::Spawn,
+    n: usize,
+    robot: &RobotSpec,
+    world: &World,
+    taken: &[Vec2],
+    mut rng: Rng,
+) -> Check<Vec<Pose>> {
+    match s {
+        schema::Spawn::Random { min, max, gap } => {
+            let lo = point(&format!("{key}.min"), *min)?;
+            let hi = point(&format!("{key}.max"), *max)?;
+            ensure(
+                hi.x > lo.x && hi.y > lo.y,
+                &format!("{key}.max"),
+                format!("{max:?}"),
+                "a corner above and right of `min`",
+            )?;
+            let gap = non_negative(&format!("{key}.gap"), *gap)?;
+            let area = (hi.x - lo.x) * (hi.y - lo.y);
+            let need = n as f64 * (2.0 * robot.radius + gap).powi(2);
+            ensure(
+                need <= area,
+                &format!("{key}.max"),
+                format!("{max:?}"),
+                &format!("a region of at least {need:.1} m² for {n} robots (it has {area:.1} m²)"),
+            )?;
+            let region = Region {
+                min: lo,
+                max: hi,
+                radius: robot.radius,
+                gap,
+            };
+            random_poses(&mut rng, n, &region, world, taken).or_else(|e| {
+                invalid(
+                    key,
+                    format!("{:?} to {:?}", min, max),
+                    format!(
+                        "room for {} robots clear of obstacles (placed {})",
+                        e.wanted, e.placed
+                    ),
+                )
+            })
+        }
+        schema::Spawn::Poses { poses } => {
+            ensure(
+                poses.len() == n,
+                &format!("{key}.poses"),
+                format!("{} poses", poses.len()),
+                &format!("one pose per robot ({n})"),
+            )?;
+            let mut out: Vec<Pose> = Vec::new();
+            for (i, p) in poses.iter().enumerate() {
+                let kk = format!("{key}.poses[{i}]");
+                ensure(
+                    p.iter().all(|v| v.is_finite()),
+                    &kk,
+                    format!("{p:?}"),
+                    "[x, y, heading_deg] of finite numbers",
+                )?;
+                let pos = Vec2::new(p[0], p[1]);
+                ensure(
+                    world.clearance(pos) >= robot.radius,
+                    &kk,
+                    format!("{p:?}"),
+                    "a position clear of every obstacle by the robot radius",
+                )?;
+                let clash = out
+                    .iter()
+                    .map(|q| q.pos)
+                    .chain(taken.iter().copied())
+                    .any(|q| q.distance(pos) < 2.0 * robot.radius);
+                ensure(
+                    !clash,
+                    &kk,
+                    format!("{p:?}"),
+                    "a position not overlapping another robot",
+                )?;
+                out.push(Pose::new(p[0], p[1], p[2].to_radians()));
+            }
+            Ok(out)
+        }
+    }
+}
+
+fn need<T: Copy>(key: &str, v: Option<T>, path: &str) -> Check<T> {
+    match v {
+        Some(v) => Ok(v),
+        None => invalid(key, "(missing)", format!("a value for path = {path:?}")),
+    }
+}
+
+fn target(key: &str, t: &schema::Target) -> Check<Target> {
+    let speed = non_negative(&format!("{key}.speed"), t.speed)?;
+    let delay = non_negative(&format!("{key}.start_delay"), t.start_delay)?;
+    let k = |s: &str| format!("{key}.{s}");
+    let path = match t.path.as_str() {
+        "paper" => {
+            let [x0, x1] = t.x_range.unwrap_or([0.0, 5.0 * PI]);
+            x_range(&k("x_range"), x0, x1)?;
+            Path::paper(x0, x1)
+        }
+        "formula" => {
+            let Some(text) = &t.formula else {
+                return invalid(
+                    k("formula"),
+                    "(missing)",
+                    "an expression in x, e.g. \"4*sin(x)/(0.95*x)\"",
+                );
+            };
+            let [x0, x1] = need(&k("x_range"), t.x_range, "formula")?;
+            x_range(&k("x_range"), x0, x1)?;
+            Path::Graph {
+                f: formula(&k("formula"), text, x0, x1)?,
+                x0,
+                x1,
+                label: text.clone(),
+            }
+        }
+        "line" => {
+            let from = point(&k("from"), need(&k("from"), t.from, "line")?)?;
+            let to = point(&k("to"), need(&k("to"), t.to, "line")?)?;
+            ensure(
+                from != to,
+                &k("to"),
+                format!("{to:?}"),
+                "a point other than `from`",
+            )?;
+            Path::Line { from, to }
+        }
+        "circle" => Path::Circle {
+            center: point(&k("center"), need(&k("center"), t.center, "circle")?)?,
+            radius: positive(&k("radius"), need(&k("radius"), t.radius, "circle")?)?,
+            start: finite(&k("start_deg"), t.start_deg.unwrap_or(0.0))?.to_radians(),
+            ccw: !t.clockwise.unwrap_or(false),
+        },
+        "polyline" => {
+            let Some(points) = &t.points else {
+                return invalid(
+                    k("points"),
+                    "(missing)",
+                    "a list of [x, y] waypoints for path = \"polyline\"",
+                );
+            };
+            ensure(
+                points.len() >= 2,
+                &k("points"),
+                format!("{} points", points.len()),
+                "at least 2 waypoints",
+            )?;
+            let pts = points
+                .iter()
+                .enumerate()
+                .map(|(i, p)| point(&format!("{key}.points[{i}]"), *p))
+                .collect::<Check<Vec<_>>>()?;
+            Path::Polyline {
+                points: pts,
+                looped: t.looped.unwrap_or(false),
+            }
+        }
+        "fixed" => Path::Fixed {
+            point: point(&k("point"), need(&k("point"), t.point, "fixed")?)?,
+            heading: finite(&k("heading_deg"), t.heading_deg.unwrap_or(0.0))?.to_radians(),
+        },
+        other => {
+            return invalid(
+                k("path"),
+                format!("{other:?}"),
+                "one of \"paper\", \"formula\", \"line\", \"circle\", \"polyline\", \"fixed\"",
+            )
+        }
+    };
+    Ok(Target::new(path, speed, delay))
+}
+
+fn x_range(key: &str, x0: f64, x1: f64) -> Check<()> {
+    ensure(
+        x0.is_finite() && x1.is_finite() && x0 != x1,
+        key,
+        format!("[{x0}, {x1}]"),
+        "[x_start, x_end] with two different finite numbers",
+    )
+}
+
+/// Compiles `y = f(x)` and checks it is defined all along [x0, x1].
+fn formula(key: &str, text: &str, x0: f64, x1: f64) -> Check<GraphFn> {
+    let expr = match exmex::parse::<f64>(text) {
+        Ok(e) => e,
+        Err(e) => {
+            return invalid(
+                key,
+                format!("{text:?}"),
+                format!("an expression in x ({e})"),
+            )
+        }
+    };
+    let vars = expr.var_names().to_vec();
+    ensure(
+        vars.iter().all(|v| v == "x"),
+        key,
+        format!("{text:?}"),
+        &format!(
+            "an expression in the one variable x (found {})",
+            vars.join(", ")
+        ),
+    )?;
+    let uses_x = !vars.is_empty();
+    let f = move |x: f64| {
+        let args: &[f64] = if uses_x { &[x] } else { &[] };
+        expr.eval(args).unwrap_or(f64::NAN)
+    };
+    let samples = 1000;
+    for i in 0..=samples {
+        let x = x0 + (x1 - x0) * i as f64 / samples as f64;
+        let y = f(x);
+        if !y.is_finite() {
+            return invalid(
+                key,
+                format!("{text:?}"),
+                format!("an expression defined on all of x_range (it gives {y} at x = {x}; start x_range just after a singular point, or use path = \"paper\" for the paper's curve)"),
+            );
+        }
+    }
+    Ok(Arc::new(f))
+}
