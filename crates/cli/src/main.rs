@@ -4,6 +4,7 @@
 //! not be written), 2 bad input (a scenario file or a command line that is
 //! wrong).
 
+mod check;
 mod output;
 mod run;
 
@@ -27,6 +28,14 @@ struct Cli {
 enum Command {
     /// Run a scenario and write its trace (with no file: the paper's scenario, built in).
     Run(run::RunArgs),
+    /// Judge a finished run from its files: limits, slip, contacts, and the scenario's claims.
+    Check {
+        /// A run folder written by `formica run`.
+        dir: PathBuf,
+        /// Print only failures.
+        #[arg(long, short)]
+        quiet: bool,
+    },
     /// Check scenario files without running them.
     Validate {
         /// Scenario files (TOML).
@@ -70,11 +79,38 @@ fn validate(files: &[PathBuf]) -> anyhow::Result<()> {
     }
 }
 
+/// Prints the verdicts on the run in `dir`; an error if any claim fails.
+pub fn check_dir(dir: &std::path::Path, quiet: bool) -> anyhow::Result<()> {
+    if !dir.join("summary.json").exists() {
+        return Err(BadInput(format!(
+            "{}: no summary.json: not a finished run",
+            dir.display()
+        ))
+        .into());
+    }
+    let verdicts = check::judge(dir)?;
+    let failed = verdicts.iter().filter(|v| !v.ok).count();
+    for v in &verdicts {
+        if !quiet || !v.ok {
+            println!("{} {}", if v.ok { "ok  " } else { "FAIL" }, v.what);
+        }
+    }
+    if failed > 0 {
+        anyhow::bail!(
+            "{}: {failed} of {} checks failed",
+            dir.display(),
+            verdicts.len()
+        );
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run::run(&args),
         Command::Validate { files } => validate(&files),
+        Command::Check { dir, quiet } => check_dir(&dir, quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

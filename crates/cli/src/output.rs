@@ -209,7 +209,7 @@ fn obstacle_json(o: &Obstacle) -> Value {
 }
 
 /// `world.json`: what a reader of the trace needs to judge it.
-pub fn world_json(sim: &Simulation, scenario_name: &str) -> Value {
+pub fn world_json(sim: &Simulation, scenario: &formica_scenario::Scenario) -> Value {
     let cfg = sim.config();
     let mut top = serde_json::Map::new();
     let squads: Vec<Value> = sim
@@ -243,7 +243,8 @@ pub fn world_json(sim: &Simulation, scenario_name: &str) -> Value {
         })
         .collect();
     json!({
-        "scenario": scenario_name,
+        "scenario": scenario.name,
+        "expect": serde_json::to_value(&scenario.expect).unwrap_or(Value::Null),
         "method": sim.method_name(),
         "robot_radius": cfg.robot.radius,
         "catch_radius": cfg.catch_radius,

@@ -30,6 +30,9 @@ pub struct RunArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Then judge the run from its files (as `formica check`); exit 1 if a claim fails.
+    #[arg(long)]
+    pub check: bool,
 }
 
 /// FNV-1a, 64 bits: a stable fingerprint of the scenario text.
@@ -92,7 +95,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     let start = Instant::now();
     let mut sim = Simulation::new(scenario.config.clone());
-    write_json(&out.join("world.json"), &world_json(&sim, &scenario.name))?;
+    write_json(&out.join("world.json"), &world_json(&sim, &scenario))?;
     let mut rec = CsvRecorder::create(&out, &sim)?;
     let duration = scenario.config.duration;
     let mut progress = Progress::new(!args.quiet && std::io::stderr().is_terminal());
@@ -108,6 +111,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
     )?;
     if !args.quiet {
         print_summary(&summary, &scenario, wall, &out);
+    }
+    if args.check {
+        crate::check_dir(&out, args.quiet)?;
     }
     Ok(())
 }

@@ -97,6 +97,8 @@ fn main() {
         safety: SafetyParams::default(),
         catch_radius: 0.3,
         stop_on_catch: true,
+        settle_tolerance_m: 0.1,
+        after_catch_s: 30.0,
         settle_s: 5.0,
     };
     let mut sim = formica_core::simulation::Simulation::new(cfg);

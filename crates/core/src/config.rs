@@ -85,8 +85,14 @@ pub struct SimConfig {
     pub safety: SafetyParams,
     /// The leader has caught its target within this distance, m.
     pub catch_radius: f64,
-    /// End the run once every squad has caught its target.
+    /// End the run once every squad has caught its target and its
+    /// formation has settled (or `after_catch_s` has passed).
     pub stop_on_catch: bool,
+    /// A formation has settled when the cruise formation is in force and
+    /// every follower is within this distance of its slot, m.
+    pub settle_tolerance_m: f64,
+    /// Longest time the run goes on after the last catch, s.
+    pub after_catch_s: f64,
     /// Time after the start and after each formation change that the
     /// "settled" formation error leaves out, s.
     pub settle_s: f64,

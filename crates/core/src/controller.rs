@@ -244,6 +244,7 @@ impl Method for Paper {
         let env = Surroundings {
             radius: view.body.radius,
             near: view.readings.near,
+            neighbours: view.readings.neighbours,
         };
         let (cmd, error) = drive(
             &mut mem.drive,
@@ -289,6 +290,7 @@ impl Method for Paper {
         let env = Surroundings {
             radius: view.body.radius,
             near: view.readings.near,
+            neighbours: view.readings.neighbours,
         };
         let (cmd, error) = drive(
             &mut mem.drive,

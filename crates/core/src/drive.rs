@@ -12,6 +12,7 @@
 
 use crate::geometry::{wrap_angle, Vec2};
 use crate::robot::{Command, Pose};
+use crate::sensing::Neighbour;
 use crate::tracking::{kanayama, posture_error, Gains, PostureError, Reference};
 use crate::world::SurfacePoint;
 
@@ -46,25 +47,50 @@ pub enum DriveMode {
     Track,
 }
 
-/// The robot's surroundings, for sliding along obstacles.
+/// The robot's surroundings, for sliding along obstacles and around
+/// other robots.
 #[derive(Clone, Copy, Debug)]
 pub struct Surroundings<'a> {
     pub radius: f64,
     pub near: &'a [SurfacePoint],
+    pub neighbours: &'a [Neighbour],
 }
 
-/// `dir` with the part that points into nearby surfaces taken out, the
-/// more the closer the surface.
+/// Gap under which a robot heading into a surface turns fully along it,
+/// and slightly away, m: at contact the safety layer allows no approach at
+/// all, so a heading with any part into the surface would stall.
+const CONTACT_GAP_M: f64 = 0.06;
+
+/// Takes out of `d` the part that points along −n, weighted by how close
+/// (`gap` m, under `range`) the surface is; in contact, points `d` a
+/// little away from it.
+fn deflect(d: Vec2, n: Vec2, gap: f64, range: f64) -> Vec2 {
+    let into = d.dot(n);
+    if gap >= range || into >= 0.0 {
+        return d;
+    }
+    let w = ((range - gap) / (range - CONTACT_GAP_M).max(1e-9)).clamp(0.0, 1.0);
+    let out = d - n * (into * w);
+    if gap < CONTACT_GAP_M {
+        out + n * (0.3 * d.length())
+    } else {
+        out
+    }
+}
+
+/// `dir` with the part that points into nearby surfaces and robots taken
+/// out, the more the closer they are. Robots slide around each other
+/// instead of pushing head on: two robots that both want through the
+/// other's place would otherwise wait on each other for ever.
 fn slide(dir: Vec2, pos: Vec2, env: &Surroundings, range: f64) -> Vec2 {
     let mut d = dir;
     for s in env.near {
         let n = (pos - s.point).normalized_or_zero();
-        let gap = pos.distance(s.point) - env.radius;
-        let into = d.dot(n);
-        if gap < range && into < 0.0 {
-            let w = (1.0 - gap / range).clamp(0.0, 1.0);
-            d = d - n * (into * w);
-        }
+        d = deflect(d, n, pos.distance(s.point) - env.radius, range);
+    }
+    for nb in env.neighbours {
+        let n = (pos - nb.pos).normalized_or_zero();
+        d = deflect(d, n, pos.distance(nb.pos) - 2.0 * env.radius, range / 2.0);
     }
     if d.length() < 1e-9 {
         Vec2::new(-dir.y, dir.x)

@@ -94,6 +94,8 @@ pub struct Squad {
     pub caught_at: Option<f64>,
     /// The gap the leader is crossing, if any.
     pub gap: Option<Gap>,
+    /// The largest distance of a follower from its commanded slot, m.
+    pub max_slot_error: f64,
     schedule: Vec<crate::config::Keyframe>,
     next_keyframe: usize,
     memory: LeaderMemory,
@@ -210,6 +212,7 @@ impl Simulation {
             rotation: 0.0,
             caught_at: None,
             gap: None,
+            max_slot_error: 0.0,
             schedule,
             next_keyframe: 0,
             memory: LeaderMemory::default(),
@@ -518,6 +521,9 @@ impl Simulation {
         }
         let body = self.ctl_body();
         let mut sq_err: Vec<(f64, u32)> = vec![(0.0, 0); self.squads.len()];
+        for sq in &mut self.squads {
+            sq.max_slot_error = 0.0;
+        }
         for i in 0..self.robots.len() {
             if self.robots[i].role != Role::Follower {
                 continue;
@@ -544,6 +550,8 @@ impl Simulation {
                     (m.formation, m.scale, m.rotation)
                 });
             self.squads[s].reports.push(Report { pos, slot_error });
+            let m = &mut self.squads[s].max_slot_error;
+            *m = m.max(slot_error);
             let r = &mut self.robots[i];
             r.memory = memory;
             r.body.cmd = d.cmd;
@@ -666,10 +674,26 @@ impl Simulation {
         }
     }
 
-    /// Whether the run is over: out of time, or every target caught.
+    /// Whether the run is over: out of time, or (with `stop_on_catch`)
+    /// every target caught and every formation settled, or `after_catch_s`
+    /// since the last catch.
     pub fn done(&self) -> bool {
-        self.t >= self.cfg.duration - 1e-9
-            || (self.cfg.stop_on_catch && self.squads.iter().all(|s| s.caught_at.is_some()))
+        if self.t >= self.cfg.duration - 1e-9 {
+            return true;
+        }
+        if !self.cfg.stop_on_catch || self.squads.iter().any(|s| s.caught_at.is_none()) {
+            return false;
+        }
+        let last = self
+            .squads
+            .iter()
+            .filter_map(|s| s.caught_at)
+            .fold(0.0, f64::max);
+        let settled = self
+            .squads
+            .iter()
+            .all(|s| s.active == s.cruise && s.max_slot_error <= self.cfg.settle_tolerance_m);
+        settled || self.t - last >= self.cfg.after_catch_s - 1e-9
     }
 
     /// The rows of the last step, one per robot (lost robots included),

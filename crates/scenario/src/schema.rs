@@ -2,7 +2,7 @@
 //! Unknown keys are rejected here; values are checked in `validate`.
 //! Every key is documented in `docs/scenario.md`.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -24,6 +24,47 @@ pub struct File {
     #[serde(default)]
     pub obstacles: Vec<Obstacle>,
     pub squads: Vec<Squad>,
+    #[serde(default)]
+    pub expect: Expect,
+}
+
+/// What the scenario claims of its run, checked by `formica check` and by
+/// the test suite.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Expect {
+    pub caught: Option<bool>,
+    pub catch_before: Option<f64>,
+    pub max_collisions: Option<u64>,
+    pub final_formation: Option<String>,
+    pub final_shape_error: Option<f64>,
+    pub in_gap_formation: Option<String>,
+    pub min_crossings: Option<u64>,
+    #[serde(default)]
+    pub shape: Vec<ShapeAt>,
+}
+
+/// The formation's shape at a time: followers within `tolerance` m of the
+/// slots of `formation` at `scale` and `rotation_deg`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ShapeAt {
+    pub t: f64,
+    pub formation: String,
+    #[serde(default = "one")]
+    pub scale: f64,
+    #[serde(default)]
+    pub rotation_deg: f64,
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn default_tolerance() -> f64 {
+    0.15
 }
 
 fn default_seed() -> u64 {
@@ -38,6 +79,8 @@ pub struct Sim {
     pub stop_on_catch: bool,
     pub catch_radius: f64,
     pub settle_time: f64,
+    pub settle_tolerance: f64,
+    pub after_catch: f64,
 }
 
 impl Default for Sim {
@@ -48,6 +91,8 @@ impl Default for Sim {
             stop_on_catch: true,
             catch_radius: 0.3,
             settle_time: 5.0,
+            settle_tolerance: 0.1,
+            after_catch: 30.0,
         }
     }
 }

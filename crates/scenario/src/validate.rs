@@ -89,6 +89,8 @@ pub struct Scenario {
     pub name: String,
     pub description: String,
     pub config: SimConfig,
+    /// What the scenario claims of its run.
+    pub expect: schema::Expect,
 }
 
 /// Checks `file` and builds the run it describes.
@@ -145,13 +147,53 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         },
         catch_radius: positive("sim.catch_radius", file.sim.catch_radius)?,
         stop_on_catch: file.sim.stop_on_catch,
+        settle_tolerance_m: positive("sim.settle_tolerance", file.sim.settle_tolerance)?,
+        after_catch_s: non_negative("sim.after_catch", file.sim.after_catch)?,
         settle_s: non_negative("sim.settle_time", file.sim.settle_time)?,
     };
+    expect(&file.expect, &config)?;
     Ok(Scenario {
         name: file.name.unwrap_or_else(|| fallback_name.to_string()),
         description: file.description.unwrap_or_default(),
         config,
+        expect: file.expect,
     })
+}
+
+fn expect(e: &schema::Expect, cfg: &SimConfig) -> Check<()> {
+    let known = |key: &str, name: &Option<String>| -> Check<()> {
+        if let Some(n) = name {
+            let all: Vec<&str> = cfg
+                .squads
+                .iter()
+                .flat_map(|s| s.formations.iter().map(|f| f.name.as_str()))
+                .collect();
+            ensure(
+                all.contains(&n.as_str()),
+                key,
+                format!("{n:?}"),
+                "the name of a formation of the scenario",
+            )?;
+        }
+        Ok(())
+    };
+    known("expect.final_formation", &e.final_formation)?;
+    known("expect.in_gap_formation", &e.in_gap_formation)?;
+    if let Some(t) = e.catch_before {
+        positive("expect.catch_before", t)?;
+    }
+    if let Some(t) = e.final_shape_error {
+        positive("expect.final_shape_error", t)?;
+    }
+    for (i, s) in e.shape.iter().enumerate() {
+        let k = format!("expect.shape[{i}]");
+        non_negative(&format!("{k}.t"), s.t)?;
+        positive(&format!("{k}.scale"), s.scale)?;
+        finite(&format!("{k}.rotation_deg"), s.rotation_deg)?;
+        positive(&format!("{k}.tolerance"), s.tolerance)?;
+        known(&format!("{k}.formation"), &Some(s.formation.clone()))?;
+    }
+    Ok(())
 }
 
 fn robot_spec(r: &schema::Robot, dt: f64, margin: f64) -> Check<RobotSpec> {

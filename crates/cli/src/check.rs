@@ -1,0 +1,485 @@
+//! `formica check RUN`: judges a finished run from its files alone
+//! (`trace.csv`, `target.csv`, `events.csv`, `world.json`), never from
+//! `summary.json` nor from the simulation's own bookkeeping.
+//!
+//! Always checked, at every sample: speed and turn limits, no sideways
+//! slip between consecutive steps, no robot overlapping another or an
+//! obstacle. Then what the scenario claims in its `[expect]` table (copied
+//! into `world.json`): caught (and by when), the formation and its shape at
+//! the end and at given times, the line formation while squeezed between
+//! two obstacles, a least number of crossings.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::Path;
+
+use anyhow::{anyhow, bail, Context, Result};
+use formica_core::formation::assignment::optimal;
+use serde_json::Value;
+
+/// One robot at one sample, as read back from `trace.csv`.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub t: f64,
+    pub id: u32,
+    pub role: String,
+    pub x: f64,
+    pub y: f64,
+    pub theta: f64,
+    pub v: f64,
+    pub omega: f64,
+    pub formation: String,
+    pub scale: f64,
+    pub rotation: f64,
+}
+
+/// A run read back from its files.
+pub struct Run {
+    pub world: Value,
+    /// Rows grouped by sample time, in file order.
+    pub frames: Vec<Vec<Row>>,
+    /// Target positions by sample time (squad 0).
+    pub targets: Vec<(f64, f64, f64)>,
+    pub events: Vec<(f64, String)>,
+}
+
+fn columns(header: &str) -> BTreeMap<String, usize> {
+    header
+        .split(',')
+        .enumerate()
+        .map(|(i, c)| (c.trim().to_string(), i))
+        .collect()
+}
+
+fn field<'a>(cols: &BTreeMap<String, usize>, parts: &[&'a str], name: &str) -> Result<&'a str> {
+    let i = cols
+        .get(name)
+        .ok_or_else(|| anyhow!("missing column {name}"))?;
+    parts.get(*i).copied().ok_or_else(|| anyhow!("short row"))
+}
+
+fn num(cols: &BTreeMap<String, usize>, parts: &[&str], name: &str) -> Result<f64> {
+    let s = field(cols, parts, name)?;
+    s.parse()
+        .with_context(|| format!("column {name}: {s:?} is not a number"))
+}
+
+fn read_trace(path: &Path) -> Result<Vec<Vec<Row>>> {
+    let text =
+        fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut lines = text.lines();
+    let cols = columns(
+        lines
+            .next()
+            .ok_or_else(|| anyhow!("{} is empty", path.display()))?,
+    );
+    let mut frames: Vec<Vec<Row>> = Vec::new();
+    for (n, line) in lines.enumerate() {
+        let p: Vec<&str> = line.split(',').collect();
+        let row = Row {
+            t: num(&cols, &p, "t")?,
+            id: num(&cols, &p, "id")? as u32,
+            role: field(&cols, &p, "role")?.to_string(),
+            x: num(&cols, &p, "x")?,
+            y: num(&cols, &p, "y")?,
+            theta: num(&cols, &p, "theta")?,
+            v: num(&cols, &p, "v")?,
+            omega: num(&cols, &p, "omega")?,
+            formation: field(&cols, &p, "formation")?.to_string(),
+            scale: num(&cols, &p, "scale")?,
+            rotation: num(&cols, &p, "rotation")?,
+        };
+        match frames.last_mut() {
+            Some(f) if f[0].t == row.t => f.push(row),
+            _ => frames.push(vec![row]),
+        }
+        let _ = n;
+    }
+    Ok(frames)
+}
+
+impl Run {
+    pub fn read(dir: &Path) -> Result<Run> {
+        let wtext = fs::read_to_string(dir.join("world.json"))
+            .with_context(|| format!("cannot read {}", dir.join("world.json").display()))?;
+        let world: Value = serde_json::from_str(&wtext).context("world.json")?;
+        let frames = read_trace(&dir.join("trace.csv"))?;
+        let ttext = fs::read_to_string(dir.join("target.csv")).context("target.csv")?;
+        let mut lines = ttext.lines();
+        let cols = columns(lines.next().unwrap_or(""));
+        let mut targets = Vec::new();
+        for line in lines {
+            let p: Vec<&str> = line.split(',').collect();
+            if num(&cols, &p, "squad")? == 0.0 {
+                targets.push((
+                    num(&cols, &p, "t")?,
+                    num(&cols, &p, "x")?,
+                    num(&cols, &p, "y")?,
+                ));
+            }
+        }
+        let etext = fs::read_to_string(dir.join("events.csv")).context("events.csv")?;
+        let events = etext
+            .lines()
+            .skip(1)
+            .filter_map(|l| {
+                let p: Vec<&str> = l.splitn(5, ',').collect();
+                Some((p.first()?.parse().ok()?, p.get(3)?.to_string()))
+            })
+            .collect();
+        Ok(Run {
+            world,
+            frames,
+            targets,
+            events,
+        })
+    }
+
+    fn f(&self, key: &str) -> Result<f64> {
+        self.world[key]
+            .as_f64()
+            .ok_or_else(|| anyhow!("world.json has no number {key}"))
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    let w =
+        (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+    if w <= -std::f64::consts::PI {
+        w + 2.0 * std::f64::consts::PI
+    } else {
+        w
+    }
+}
+
+fn seg_dist(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> (f64, (f64, f64)) {
+    let (ex, ey) = (b.0 - a.0, b.1 - a.1);
+    let l2 = ex * ex + ey * ey;
+    let t = if l2 > 0.0 {
+        (((p.0 - a.0) * ex + (p.1 - a.1) * ey) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let q = (a.0 + t * ex, a.1 + t * ey);
+    ((p.0 - q.0).hypot(p.1 - q.1), q)
+}
+
+fn pt(v: &Value) -> (f64, f64) {
+    (
+        v[0].as_f64().unwrap_or(f64::NAN),
+        v[1].as_f64().unwrap_or(f64::NAN),
+    )
+}
+
+/// Signed distance to an obstacle of world.json and its nearest point.
+fn obstacle_distance(o: &Value, p: (f64, f64)) -> (f64, (f64, f64)) {
+    match o["kind"].as_str() {
+        Some("circle") => {
+            let c = pt(&o["center"]);
+            let r = o["radius"].as_f64().unwrap_or(0.0);
+            let d = (p.0 - c.0).hypot(p.1 - c.1);
+            let q = if d > 0.0 {
+                (c.0 + (p.0 - c.0) * r / d, c.1 + (p.1 - c.1) * r / d)
+            } else {
+                c
+            };
+            (d - r, q)
+        }
+        Some("polygon") => {
+            let pts: Vec<(f64, f64)> = o["points"]
+                .as_array()
+                .map(|a| a.iter().map(pt).collect())
+                .unwrap_or_default();
+            let n = pts.len();
+            let mut best = (f64::INFINITY, p);
+            let mut inside = false;
+            for i in 0..n {
+                let (a, b) = (pts[i], pts[(i + 1) % n]);
+                let d = seg_dist(p, a, b);
+                if d.0 < best.0 {
+                    best = d;
+                }
+                if (a.1 > p.1) != (b.1 > p.1) && p.0 < a.0 + (p.1 - a.1) * (b.0 - a.0) / (b.1 - a.1)
+                {
+                    inside = !inside;
+                }
+            }
+            if inside {
+                (-best.0, best.1)
+            } else {
+                best
+            }
+        }
+        _ => seg_dist(p, pt(&o["from"]), pt(&o["to"])),
+    }
+}
+
+/// One judged claim.
+pub struct Verdict {
+    pub ok: bool,
+    pub what: String,
+}
+
+fn verdict(ok: bool, what: String) -> Verdict {
+    Verdict { ok, what }
+}
+
+/// Speed and turn limits, and no sideways slip, at every sample.
+fn check_motion(run: &Run) -> Result<Vec<Verdict>> {
+    let (vmax, wmax, dt) = (run.f("v_max")?, run.f("omega_max")?, run.f("dt")?);
+    let mut worst_v = 0.0f64;
+    let mut worst_w = 0.0f64;
+    let mut worst_slip = 0.0f64;
+    let mut worst_step = 0.0f64;
+    let mut n = 0usize;
+    let mut last: BTreeMap<u32, &Row> = BTreeMap::new();
+    for frame in &run.frames {
+        for r in frame {
+            n += 1;
+            worst_v = worst_v.max(r.v.abs() - vmax);
+            worst_w = worst_w.max(r.omega.abs() - wmax);
+            if let Some(p) = last.get(&r.id) {
+                if ((r.t - p.t) - dt).abs() < 1e-6 * dt {
+                    let (cx, cy) = (r.x - p.x, r.y - p.y);
+                    let mid = p.theta + wrap(r.theta - p.theta) / 2.0;
+                    let slip = (cx * mid.sin() - cy * mid.cos()).abs();
+                    worst_slip = worst_slip.max(slip);
+                    worst_step = worst_step.max(cx.hypot(cy) - vmax * dt);
+                    worst_step = worst_step
+                        .max((wrap(r.theta - p.theta).abs() - wmax * dt) / wmax.max(1e-9));
+                }
+            }
+            last.insert(r.id, r);
+        }
+    }
+    Ok(vec![
+        verdict(
+            worst_v <= 1e-9 && worst_w <= 1e-9 && worst_step <= 1e-9,
+            format!("speed <= {vmax} m/s and turn rate <= {wmax} rad/s at all {n} samples (worst excess {:.2e})", worst_v.max(worst_w).max(worst_step)),
+        ),
+        verdict(worst_slip <= 1e-9, format!("no sideways slip between steps (worst {worst_slip:.2e} m)")),
+    ])
+}
+
+/// Contacts begun, robot-robot and robot-obstacle, and the closest calls.
+fn check_contacts(run: &Run, allowed: u64) -> Result<Vec<Verdict>> {
+    let r = run.f("robot_radius")?;
+    let obstacles = run.world["obstacles"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let mut contacts = 0u64;
+    let mut touching: std::collections::BTreeSet<(u32, u32)> = Default::default();
+    let mut min_sep = f64::INFINITY;
+    let mut min_clear = f64::INFINITY;
+    for frame in &run.frames {
+        let mut now: std::collections::BTreeSet<(u32, u32)> = Default::default();
+        for (i, a) in frame.iter().enumerate() {
+            for (k, o) in obstacles.iter().enumerate() {
+                let c = obstacle_distance(o, (a.x, a.y)).0 - r;
+                min_clear = min_clear.min(c);
+                if c < -1e-9 {
+                    now.insert((a.id, u32::MAX - k as u32));
+                }
+            }
+            for b in &frame[i + 1..] {
+                let d = (a.x - b.x).hypot(a.y - b.y);
+                min_sep = min_sep.min(d);
+                if d < 2.0 * r - 1e-9 {
+                    now.insert((a.id.min(b.id), a.id.max(b.id)));
+                }
+            }
+        }
+        contacts += now.difference(&touching).count() as u64;
+        touching = now;
+    }
+    Ok(vec![verdict(
+        contacts <= allowed,
+        format!("{contacts} contacts (allowed {allowed}); closest robots {min_sep:.3} m apart (centres), least obstacle clearance {min_clear:.3} m"),
+    )])
+}
+
+fn leader_of(frame: &[Row]) -> Option<&Row> {
+    frame.iter().find(|r| r.role == "leader")
+}
+
+/// Largest distance of a follower from its slot of `formation`, matched
+/// optimally, at scale and rotation (rad) in the leader's frame.
+pub fn shape_error(
+    run: &Run,
+    frame: &[Row],
+    formation: &str,
+    scale: f64,
+    rotation: f64,
+) -> Result<f64> {
+    let leader = leader_of(frame).ok_or_else(|| anyhow!("no leader at t = {}", frame[0].t))?;
+    let slots = run.world["squads"][0]["formations"][formation]
+        .as_array()
+        .ok_or_else(|| anyhow!("world.json has no formation {formation:?}"))?;
+    let followers: Vec<&Row> = frame.iter().filter(|r| r.role == "follower").collect();
+    if followers.is_empty() {
+        return Ok(0.0);
+    }
+    let (s, c) = leader.theta.sin_cos();
+    let cost: Vec<Vec<f64>> = followers
+        .iter()
+        .map(|f| {
+            let (dx, dy) = (f.x - leader.x, f.y - leader.y);
+            let rel = (c * dx + s * dy, -s * dx + c * dy);
+            slots
+                .iter()
+                .map(|sl| {
+                    let (range, bearing) = (
+                        sl[0].as_f64().unwrap_or(0.0) * scale,
+                        sl[1].as_f64().unwrap_or(0.0) + rotation,
+                    );
+                    (rel.0 - range * bearing.cos()).hypot(rel.1 - range * bearing.sin())
+                })
+                .collect()
+        })
+        .collect();
+    if slots.len() < followers.len() {
+        bail!("formation {formation:?} has fewer slots than followers");
+    }
+    let pick = optimal(&cost);
+    Ok(pick
+        .iter()
+        .enumerate()
+        .map(|(i, &j)| cost[i][j])
+        .fold(0.0, f64::max))
+}
+
+fn check_catch(run: &Run, want: bool, before: Option<f64>) -> Result<Verdict> {
+    let cr = run.f("catch_radius")?;
+    let mut first = None;
+    for frame in &run.frames {
+        let Some(l) = leader_of(frame) else { continue };
+        if let Some(&(_, tx, ty)) = run.targets.iter().find(|t| (t.0 - frame[0].t).abs() < 1e-9) {
+            if (l.x - tx).hypot(l.y - ty) <= cr + 1e-9 {
+                first = Some(frame[0].t);
+                break;
+            }
+        }
+    }
+    let ok = first.is_some() == want
+        && match (first, before) {
+            (Some(t), Some(b)) => t <= b,
+            _ => true,
+        };
+    let what = match first {
+        Some(t) => format!(
+            "leader within {cr} m of the target at t = {t:.2} s (expected caught = {want}{})",
+            before.map_or(String::new(), |b| format!(" by {b} s"))
+        ),
+        None => format!("leader never within {cr} m of the target (expected caught = {want})"),
+    };
+    Ok(verdict(ok, what))
+}
+
+/// Followers squeezed between two obstacles hold `formation`.
+fn check_in_gap(run: &Run, formation: &str) -> Result<Verdict> {
+    let obstacles = run.world["obstacles"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let mut squeezed = 0usize;
+    let mut wrong = Vec::new();
+    for frame in &run.frames {
+        for r in frame.iter().filter(|r| r.role == "follower") {
+            let mut near: Vec<(f64, (f64, f64))> = obstacles
+                .iter()
+                .map(|o| obstacle_distance(o, (r.x, r.y)))
+                .filter(|d| d.0 < 1.0)
+                .collect();
+            near.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let between = near.len() >= 2 && {
+                let (a, b) = (near[0].1, near[1].1);
+                let (ua, ub) = ((a.0 - r.x, a.1 - r.y), (b.0 - r.x, b.1 - r.y));
+                let cos = (ua.0 * ub.0 + ua.1 * ub.1) / (ua.0.hypot(ua.1) * ub.0.hypot(ub.1));
+                cos < -0.5
+            };
+            if between {
+                squeezed += 1;
+                if r.formation != formation {
+                    wrong.push(format!(
+                        "robot {} at t = {:.2} in {}",
+                        r.id, r.t, r.formation
+                    ));
+                }
+            }
+        }
+    }
+    Ok(verdict(
+        squeezed > 0 && wrong.is_empty(),
+        format!(
+            "{squeezed} follower samples between two obstacles, all in {formation:?}{}",
+            wrong.first().map_or(String::new(), |w| format!(
+                " (not so: {w}, {} more)",
+                wrong.len() - 1
+            ))
+        ),
+    ))
+}
+
+fn frame_at(run: &Run, t: f64) -> Result<&Vec<Row>> {
+    run.frames
+        .iter()
+        .min_by(|a, b| (a[0].t - t).abs().total_cmp(&(b[0].t - t).abs()))
+        .ok_or_else(|| anyhow!("empty trace"))
+}
+
+/// Every judgement on the run in `dir`.
+pub fn judge(dir: &Path) -> Result<Vec<Verdict>> {
+    let run = Run::read(dir)?;
+    let e = run.world["expect"].clone();
+    let mut out = check_motion(&run)?;
+    out.extend(check_contacts(
+        &run,
+        e["max_collisions"].as_u64().unwrap_or(0),
+    )?);
+    if let Some(want) = e["caught"].as_bool() {
+        out.push(check_catch(&run, want, e["catch_before"].as_f64())?);
+    }
+    if let Some(f) = e["final_formation"].as_str() {
+        let last = run.frames.last().ok_or_else(|| anyhow!("empty trace"))?;
+        let held = last
+            .iter()
+            .filter(|r| r.role == "follower")
+            .all(|r| r.formation == f);
+        let tol = e["final_shape_error"].as_f64().unwrap_or(0.15);
+        let (scale, rot) = last
+            .iter()
+            .find(|r| r.role == "follower")
+            .map_or((1.0, 0.0), |r| (r.scale, r.rotation));
+        let err = shape_error(&run, last, f, scale, rot)?;
+        out.push(verdict(held && err <= tol, format!("at the end the followers hold {f:?} within {err:.3} m of its slots (tolerance {tol} m)")));
+    }
+    if let Some(f) = e["in_gap_formation"].as_str() {
+        out.push(check_in_gap(&run, f)?);
+    }
+    if let Some(n) = e["min_crossings"].as_u64() {
+        let c = run
+            .events
+            .iter()
+            .filter(|(_, k)| k == "crossing_started")
+            .count() as u64;
+        out.push(verdict(
+            c >= n,
+            format!("{c} crossings started (expected at least {n})"),
+        ));
+    }
+    for s in e["shape"].as_array().cloned().unwrap_or_default() {
+        let t = s["t"].as_f64().unwrap_or(0.0);
+        let f = s["formation"].as_str().unwrap_or("");
+        let scale = s["scale"].as_f64().unwrap_or(1.0);
+        let rot = s["rotation_deg"].as_f64().unwrap_or(0.0).to_radians();
+        let tol = s["tolerance"].as_f64().unwrap_or(0.15);
+        let frame = frame_at(&run, t)?;
+        let err = shape_error(&run, frame, f, scale, rot)?;
+        out.push(verdict(
+            err <= tol,
+            format!("at t = {:.2} s the followers hold {f:?} at scale {scale}, rotation {:.0} deg within {err:.3} m (tolerance {tol} m)", frame[0].t, rot.to_degrees()),
+        ));
+    }
+    Ok(out)
+}
