@@ -468,6 +468,21 @@ pub fn judge(dir: &Path) -> Result<Vec<Verdict>> {
             format!("{c} crossings started (expected at least {n})"),
         ));
     }
+    let count = |kind: &str| run.events.iter().filter(|(_, k)| k == kind).count() as u64;
+    for (kind, n) in e["min_events"].as_object().cloned().unwrap_or_default() {
+        let (c, n) = (count(&kind), n.as_u64().unwrap_or(0));
+        out.push(verdict(
+            c >= n,
+            format!("{c} {kind} events (expected at least {n})"),
+        ));
+    }
+    for (kind, n) in e["max_events"].as_object().cloned().unwrap_or_default() {
+        let (c, n) = (count(&kind), n.as_u64().unwrap_or(0));
+        out.push(verdict(
+            c <= n,
+            format!("{c} {kind} events (expected at most {n})"),
+        ));
+    }
     for s in e["shape"].as_array().cloned().unwrap_or_default() {
         let t = s["t"].as_f64().unwrap_or(0.0);
         let f = s["formation"].as_str().unwrap_or("");

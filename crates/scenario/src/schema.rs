@@ -40,6 +40,12 @@ pub struct Expect {
     pub final_shape_error: Option<f64>,
     pub in_gap_formation: Option<String>,
     pub min_crossings: Option<u64>,
+    /// Least number of events of each kind, e.g. `{ gap_refused = 1 }`.
+    #[serde(default)]
+    pub min_events: std::collections::BTreeMap<String, u64>,
+    /// Most events of each kind, e.g. `{ crossing_started = 0 }`.
+    #[serde(default)]
+    pub max_events: std::collections::BTreeMap<String, u64>,
     #[serde(default)]
     pub shape: Vec<ShapeAt>,
 }

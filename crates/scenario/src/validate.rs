@@ -185,6 +185,28 @@ fn expect(e: &schema::Expect, cfg: &SimConfig) -> Check<()> {
     if let Some(t) = e.final_shape_error {
         positive("expect.final_shape_error", t)?;
     }
+    const KINDS: [&str; 10] = [
+        "leader_elected",
+        "slot_assigned",
+        "crossing_started",
+        "crossing_ended",
+        "gap_refused",
+        "detour",
+        "formation_switched",
+        "schedule_applied",
+        "caught",
+        "collision",
+    ];
+    for (table, map) in [("min_events", &e.min_events), ("max_events", &e.max_events)] {
+        for k in map.keys() {
+            ensure(
+                KINDS.contains(&k.as_str()),
+                &format!("expect.{table}.{k}"),
+                k,
+                &format!("an event kind: {}", KINDS.join(", ")),
+            )?;
+        }
+    }
     for (i, s) in e.shape.iter().enumerate() {
         let k = format!("expect.shape[{i}]");
         non_negative(&format!("{k}.t"), s.t)?;

@@ -339,7 +339,9 @@ impl Crossing {
         let to_target = (input.target - input.pose.pos).angle();
         let best = seen
             .iter()
-            .filter(|s| s.in_way && s.gap.width >= passable)
+            .filter(|s| {
+                s.in_way && s.gap.width >= passable && !self.refused.contains(&s.gap.obstacles)
+            })
             .min_by(|a, b| {
                 let ta = wrap_angle((a.gap.mid - input.pose.pos).angle() - to_target).abs();
                 let tb = wrap_angle((b.gap.mid - input.pose.pos).angle() - to_target).abs();
@@ -439,6 +441,21 @@ impl Crossing {
             self.refresh_gap(input);
         }
         let gap = self.gap.expect("crossing without a gap");
+        // Rays sample the surfaces, so a far gap looks wider than it is;
+        // nearer, the estimate tightens and may turn out too narrow.
+        if self.phase == Phase::Approach && gap.width < 2.0 * (input.radius + params.margin_m) {
+            self.phase = Phase::Free;
+            self.refused.push(gap.obstacles);
+            if self.switched {
+                self.last_switch_t = input.t;
+            }
+            self.switched = false;
+            events.push(CrossingEvent::Refused {
+                width: gap.width,
+                mid: gap.mid,
+            });
+            return self.free_goal(input, params, events);
+        }
         let past = |p: Vec2| gap.normal.dot(p - gap.mid);
         let s = past(input.pose.pos);
         if self.phase == Phase::Approach && s > -input.radius {
