@@ -155,6 +155,7 @@ mod tests {
             let env = Surroundings {
                 radius: 0.1,
                 near: &[],
+                neighbours: &[],
             };
             let (cmd, _) = drive(&mut mode, pose, &r, 1.0, &env, &DriveParams::default());
             assert!(cmd.v >= 0.0 || mode == DriveMode::Track);

@@ -1,0 +1,278 @@
+//! The `formica` binary end to end: every included scenario runs and passes
+//! `formica check`, the output contract holds, bad input exits with 2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicU32, Ordering};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_formica"))
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    static N: AtomicU32 = AtomicU32::new(0);
+    let d = std::env::temp_dir().join(format!(
+        "formica-test-{}-{}-{name}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("run formica")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn scenario_files() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn every_included_scenario_does_what_it_claims() {
+    for f in scenario_files() {
+        let out = scratch("sc");
+        let o = run(&[
+            "run",
+            f.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--check",
+        ]);
+        assert!(o.status.success(), "{}:\n{}", f.display(), text(&o));
+        let t = text(&o);
+        assert!(t.contains("caught at t ="), "{}: {t}", f.display());
+        assert!(!t.contains("FAIL"), "{t}");
+    }
+}
+
+fn header(path: &Path) -> String {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .to_string()
+}
+
+#[test]
+fn run_without_a_file_runs_the_paper_scenario_and_writes_the_contract() {
+    let out = scratch("builtin");
+    let o = run(&["run", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    assert!(
+        t.contains("paper-six-robots") && t.contains("collisions 0"),
+        "{t}"
+    );
+    let trace = header(&out.join("trace.csv"));
+    for c in [
+        "t",
+        "squad",
+        "id",
+        "role",
+        "x",
+        "y",
+        "theta",
+        "v",
+        "omega",
+        "formation",
+        "slot_x",
+        "slot_y",
+        "lyapunov",
+    ] {
+        assert!(
+            trace.split(',').any(|h| h == c),
+            "trace.csv lacks {c}: {trace}"
+        );
+    }
+    assert!(header(&out.join("target.csv")).starts_with("t,squad,x,y,theta"));
+    assert_eq!(header(&out.join("events.csv")), "t,squad,id,event,detail");
+    let world: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("world.json")).unwrap()).unwrap();
+    for k in [
+        "robot_radius",
+        "catch_radius",
+        "dt",
+        "v_max",
+        "omega_max",
+        "seed",
+        "obstacles",
+        "formations",
+    ] {
+        assert!(world.get(k).is_some(), "world.json lacks {k}");
+    }
+    assert_eq!(world["obstacles"][0]["kind"], "circle");
+    assert_eq!(world["formations"]["triangle"].as_array().unwrap().len(), 5);
+    assert_eq!(world["formations"]["line"][4][0].as_f64().unwrap(), 5.0);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for k in [
+        "caught",
+        "catch_time",
+        "collisions",
+        "min_obstacle_clearance",
+        "min_robot_separation",
+        "formation_rms_error",
+        "formation_rms_error_settled",
+        "path_lengths",
+        "control_effort",
+        "steps",
+        "wall_time_s",
+        "seed",
+        "scenario_hash",
+    ] {
+        assert!(summary.get(k).is_some(), "summary.json lacks {k}");
+    }
+    assert_eq!(summary["caught"], true);
+    assert_eq!(summary["collisions"], 0);
+    let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
+    for e in [
+        "leader_elected",
+        "slot_assigned",
+        "crossing_started",
+        "formation_switched",
+        "crossing_ended",
+        "caught",
+    ] {
+        assert!(events.contains(e), "no {e} event");
+    }
+    let roles: Vec<String> = std::fs::read_to_string(out.join("trace.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap().to_string())
+        .collect();
+    assert!(roles.iter().all(|r| r == "leader" || r == "follower"));
+    assert_eq!(
+        roles.iter().filter(|r| *r == "leader").count() * 6,
+        roles.len()
+    );
+    assert!(!out.read_dir().unwrap().any(|e| e
+        .unwrap()
+        .path()
+        .to_string_lossy()
+        .ends_with(".tmp")));
+}
+
+#[test]
+fn same_seed_same_files() {
+    let (a, b) = (scratch("a"), scratch("b"));
+    for d in [&a, &b] {
+        let o = run(&["run", "--out", d.to_str().unwrap(), "-q"]);
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    for f in ["trace.csv", "target.csv", "events.csv", "world.json"] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs between two runs"
+        );
+    }
+    let c = scratch("c");
+    let o = run(&["run", "--out", c.to_str().unwrap(), "-q", "--seed", "99"]);
+    assert!(o.status.success());
+    assert!(
+        std::fs::read(a.join("trace.csv")).unwrap() != std::fs::read(c.join("trace.csv")).unwrap(),
+        "the seed changes nothing"
+    );
+}
+
+#[test]
+fn decimated_trace_still_checks() {
+    let out = scratch("every");
+    let o = run(&[
+        "run",
+        "--out",
+        out.to_str().unwrap(),
+        "--record-every",
+        "10",
+        "--check",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let full = scratch("full");
+    run(&["run", "--out", full.to_str().unwrap(), "-q"]);
+    let n = |d: &Path| {
+        std::fs::read_to_string(d.join("trace.csv"))
+            .unwrap()
+            .lines()
+            .count()
+    };
+    assert!(n(&out) * 8 < n(&full), "{} vs {}", n(&out), n(&full));
+}
+
+#[test]
+fn bad_input_exits_with_2_and_names_the_key() {
+    let dir = scratch("bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("bad.toml");
+    std::fs::write(&f, "[sim]\ndt = -1\n[[squads]]\nrobots = 3\nspawn = { kind = \"random\", min = [0.0, 0.0], max = [3.0, 3.0] }\ntarget = { path = \"fixed\", point = [5.0, 0.0] }\n").unwrap();
+    for cmd in ["run", "validate"] {
+        let o = run(&[cmd, f.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{cmd}: {}", text(&o));
+        let t = text(&o);
+        assert!(
+            t.contains("bad.toml") && t.contains("sim.dt") && t.contains("> 0"),
+            "{t}"
+        );
+        assert!(!t.contains("panicked"));
+    }
+    let o = run(&["run", dir.join("missing.toml").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("missing.toml"));
+    let o = run(&["check", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let o = run(&["run", "--record-every", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn validate_accepts_every_included_scenario() {
+    let files: Vec<String> = scenario_files()
+        .iter()
+        .map(|p| p.to_string_lossy().into_owned())
+        .collect();
+    let mut args = vec!["validate"];
+    args.extend(files.iter().map(String::as_str));
+    let o = run(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(text(&o).matches(": ok").count(), files.len());
+}
+
+#[test]
+fn check_catches_a_tampered_trace() {
+    let out = scratch("tamper");
+    assert!(run(&["run", "--out", out.to_str().unwrap(), "-q"])
+        .status
+        .success());
+    // Move one follower sideways in one row: slip, and a speed excess.
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let mut lines: Vec<String> = trace.lines().map(String::from).collect();
+    let k = 400;
+    let mut cols: Vec<String> = lines[k].split(',').map(String::from).collect();
+    let y: f64 = cols[5].parse().unwrap();
+    cols[5] = (y + 0.2).to_string();
+    lines[k] = cols.join(",");
+    std::fs::write(out.join("trace.csv"), lines.join("\n") + "\n").unwrap();
+    let o = run(&["check", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("FAIL no sideways slip"), "{}", text(&o));
+}

@@ -1,0 +1,191 @@
+//! One bad scenario per kind of mistake: each must be refused with a
+//! message that names the key and says what was expected.
+
+use formica_scenario::{parse, ScenarioError};
+
+const GOOD: &str = r#"
+[[squads]]
+robots = 4
+spawn = { kind = "random", min = [-3.0, -3.0], max = [0.0, 3.0] }
+target = { path = "line", from = [2.0, 0.0], to = [10.0, 0.0] }
+"#;
+
+fn refuse(text: &str) -> String {
+    match parse(text, "bad.toml", "bad") {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => {
+            let msg = e.to_string();
+            assert!(
+                msg.starts_with("bad.toml: "),
+                "message must name the file: {msg}"
+            );
+            msg
+        }
+    }
+}
+
+#[test]
+fn the_good_base_is_accepted() {
+    let sc = parse(GOOD, "good.toml", "good").unwrap();
+    assert_eq!(sc.config.squads[0].start.len(), 4);
+    assert_eq!(sc.name, "good");
+}
+
+#[test]
+fn each_mistake_names_its_key_and_the_problem() {
+    let cases: &[(&str, &str, &[&str])] = &[
+        ("malformed toml", "seed = = 1", &["line 1", "column"]),
+        (
+            "unknown top-level key",
+            "sede = 1\n",
+            &["unknown field `sede`"],
+        ),
+        (
+            "unknown nested key",
+            "[sim]\ndtt = 0.1\n",
+            &["unknown field `dtt`", "dt"],
+        ),
+        (
+            "wrong type",
+            "[sim]\ndt = \"fast\"\n",
+            &["invalid type", "dt"],
+        ),
+        (
+            "negative step",
+            "[sim]\ndt = -0.1\n",
+            &["sim.dt", "-0.1", "> 0"],
+        ),
+        (
+            "nan speed",
+            "[robot]\nmax_speed = nan\n",
+            &["robot.max_speed", "NaN", "finite"],
+        ),
+        (
+            "infinite radius",
+            "[robot]\nradius = inf\n",
+            &["robot.radius", "inf"],
+        ),
+        (
+            "alpha above one",
+            "[method]\nalpha = 1.5\n",
+            &["method.alpha", "(0, 1]"],
+        ),
+        (
+            "unknown method",
+            "[method]\nkind = \"magic\"\n",
+            &["method.kind", "magic", "paper"],
+        ),
+        (
+            "sensor fov",
+            "[robot.sensor]\nfov_deg = 400\n",
+            &["robot.sensor.fov_deg", "400"],
+        ),
+        (
+            "short neighbour range",
+            "[robot]\nneighbour_range = 0.1\n",
+            &["robot.neighbour_range", "at least"],
+        ),
+        (
+            "obstacle radius",
+            "[[obstacles]]\nkind = \"circle\"\ncenter = [1.0, 1.0]\nradius = 0\n",
+            &["obstacles[0].radius", "> 0"],
+        ),
+        (
+            "unknown obstacle kind",
+            "[[obstacles]]\nkind = \"blob\"\n",
+            &["unknown variant `blob`", "circle"],
+        ),
+        (
+            "degenerate polygon",
+            "[[obstacles]]\nkind = \"polygon\"\npoints = [[0.0,0.0],[1.0,1.0],[2.0,2.0]]\n",
+            &["obstacles[0].points", "non-zero area"],
+        ),
+    ];
+    for (what, extra, needles) in cases {
+        let msg = refuse(&format!("{extra}\n{GOOD}"));
+        for n in *needles {
+            assert!(msg.contains(n), "{what}: {msg:?} should contain {n:?}");
+        }
+    }
+}
+
+fn squad_with(extra: &str, target: &str, spawn: &str) -> String {
+    format!("[[squads]]\nrobots = 4\n{extra}\nspawn = {spawn}\ntarget = {target}\n")
+}
+
+const SPAWN: &str = r#"{ kind = "random", min = [-3.0, -3.0], max = [0.0, 3.0] }"#;
+const TARGET: &str = r#"{ path = "line", from = [2.0, 0.0], to = [10.0, 0.0] }"#;
+
+#[test]
+fn squad_mistakes_are_refused() {
+    let cases: &[(&str, String, &[&str])] = &[
+        ("no squads", "seed = 1\nsquads = []\n".to_string(), &["squads"]),
+        ("unknown formation", squad_with("formation = \"blob\"", TARGET, SPAWN), &["squads[0].formation", "blob", "triangle"]),
+        ("bad assignment", squad_with("assignment = \"random\"", TARGET, SPAWN), &["squads[0].assignment", "greedy"]),
+        (
+            "too few custom slots",
+            squad_with("formation = \"mine\"\nformations = [{ name = \"mine\", shape = \"custom\", slots = [[1.0, 180.0]] }]", TARGET, SPAWN),
+            &["squads[0].formations[0].slots", "one slot per follower (3)"],
+        ),
+        ("formula does not parse", squad_with("", r#"{ path = "formula", formula = "4*sin(x", x_range = [0.1, 5.0] }"#, SPAWN), &["squads[0].target.formula", "expression"]),
+        (
+            "formula undefined on its range",
+            squad_with("", r#"{ path = "formula", formula = "4*sin(x)/(0.95*x)", x_range = [0.0, 5.0] }"#, SPAWN),
+            &["squads[0].target.formula", "at x = 0", "paper"],
+        ),
+        ("formula in two variables", squad_with("", r#"{ path = "formula", formula = "x*y", x_range = [0.1, 5.0] }"#, SPAWN), &["one variable x"]),
+        ("line without end", squad_with("", r#"{ path = "line", from = [0.0, 0.0] }"#, SPAWN), &["squads[0].target.to", "missing"]),
+        ("unknown path", squad_with("", r#"{ path = "spiral" }"#, SPAWN), &["squads[0].target.path", "spiral"]),
+        ("negative target speed", squad_with("", r#"{ path = "fixed", point = [3.0, 0.0], speed = -1.0 }"#, SPAWN), &["squads[0].target.speed"]),
+        (
+            "overlapping poses",
+            squad_with("", TARGET, r#"{ kind = "poses", poses = [[0.0,0.0,0.0],[0.1,0.0,0.0],[2.0,2.0,0.0],[3.0,3.0,0.0]] }"#),
+            &["squads[0].spawn.poses[1]", "overlapping"],
+        ),
+        ("wrong pose count", squad_with("", TARGET, r#"{ kind = "poses", poses = [[0.0,0.0,0.0]] }"#), &["squads[0].spawn.poses", "one pose per robot (4)"]),
+        (
+            "crowded spawn region",
+            "seed = 1\n[[squads]]\nrobots = 1000000\nspawn = { kind = \"random\", min = [0.0, 0.0], max = [1.0, 1.0] }\ntarget = { path = \"fixed\", point = [3.0, 0.0] }\n".to_string(),
+            &["squads[0].spawn.max", "region of at least"],
+        ),
+        ("bad schedule formation", squad_with("schedule = [{ t = 5.0, formation = \"blob\" }]", TARGET, SPAWN), &["squads[0].schedule[0].formation"]),
+        ("bad schedule scale", squad_with("schedule = [{ t = 5.0, scale = 0.0 }]", TARGET, SPAWN), &["squads[0].schedule[0].scale"]),
+        ("bad expectation", format!("{GOOD}\n[expect]\nfinal_formation = \"blob\"\n"), &["expect.final_formation"]),
+        ("bad event kind", format!("{GOOD}\n[expect]\nmin_events = {{ explosion = 1 }}\n"), &["expect.min_events.explosion", "event kind"]),
+    ];
+    for (what, text, needles) in cases {
+        let msg = refuse(text);
+        for n in *needles {
+            assert!(msg.contains(n), "{what}: {msg:?} should contain {n:?}");
+        }
+    }
+}
+
+#[test]
+fn spawn_inside_an_obstacle_is_refused() {
+    let text = format!(
+        "[[obstacles]]\nkind = \"circle\"\ncenter = [0.0, 0.0]\nradius = 2.0\n{}",
+        squad_with(
+            "",
+            TARGET,
+            r#"{ kind = "poses", poses = [[0.0,0.0,0.0],[5.0,0.0,0.0],[5.0,2.0,0.0],[5.0,4.0,0.0]] }"#
+        )
+    );
+    let msg = refuse(&text);
+    assert!(
+        msg.contains("squads[0].spawn.poses[0]") && msg.contains("clear of every obstacle"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn errors_are_typed() {
+    assert!(matches!(
+        parse("seed = = 1", "f", "f"),
+        Err(ScenarioError::Parse { .. })
+    ));
+    assert!(matches!(
+        parse(&format!("[sim]\ndt = -1.0\n{GOOD}"), "f", "f"),
+        Err(ScenarioError::Invalid { .. })
+    ));
+}

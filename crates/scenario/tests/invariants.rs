@@ -1,0 +1,198 @@
+//! Every included scenario, run in process, checked at every step rather
+//! than only at the end: speed and turn limits, no sideways slip, no
+//! overlap, finite state, and the same trace for the same seed.
+
+use std::path::PathBuf;
+
+use formica_core::geometry::wrap_angle;
+use formica_core::simulation::{RobotSample, Role, Simulation};
+use formica_scenario::{load, Scenario};
+
+fn scenario_files() -> Vec<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .expect("scenarios/")
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    assert!(
+        files.len() >= 4,
+        "expected the included scenarios in {}",
+        dir.display()
+    );
+    files
+}
+
+fn check_step(sc: &Scenario, prev: &[RobotSample], now: &[RobotSample], sim: &Simulation) {
+    let cfg = &sc.config;
+    let lim = cfg.robot.limits;
+    let r = cfg.robot.radius;
+    for s in now {
+        assert!(
+            s.pose.is_finite(),
+            "{}: robot {} not finite at t = {}",
+            sc.name,
+            s.id.0,
+            s.t
+        );
+        assert!(
+            s.cmd.v.abs() <= lim.v_max + 1e-12,
+            "{}: speed {} at t = {}",
+            sc.name,
+            s.cmd.v,
+            s.t
+        );
+        assert!(
+            s.cmd.omega.abs() <= lim.omega_max + 1e-12,
+            "{}: turn {} at t = {}",
+            sc.name,
+            s.cmd.omega,
+            s.t
+        );
+        let clear = sim.world().clearance(s.pose.pos) - r;
+        assert!(
+            clear >= 0.0,
+            "{}: robot {} {clear} m into an obstacle at t = {}",
+            sc.name,
+            s.id.0,
+            s.t
+        );
+    }
+    for (i, a) in now.iter().enumerate() {
+        for b in &now[i + 1..] {
+            let d = a.pose.pos.distance(b.pose.pos);
+            assert!(
+                d >= 2.0 * r,
+                "{}: robots {} and {} overlap ({d} m) at t = {}",
+                sc.name,
+                a.id.0,
+                b.id.0,
+                a.t
+            );
+        }
+    }
+    for (p, n) in prev.iter().zip(now) {
+        assert_eq!(p.id, n.id);
+        let chord = n.pose.pos - p.pose.pos;
+        let mid = p.pose.theta + wrap_angle(n.pose.theta - p.pose.theta) / 2.0;
+        let slip = chord
+            .cross(formica_core::geometry::Vec2::from_angle(mid))
+            .abs();
+        assert!(
+            slip < 1e-9,
+            "{}: robot {} slipped {slip} m sideways at t = {}",
+            sc.name,
+            n.id.0,
+            n.t
+        );
+        assert!(chord.length() <= lim.v_max * cfg.dt + 1e-12);
+    }
+}
+
+#[test]
+fn every_step_of_every_scenario_keeps_the_invariants() {
+    for f in scenario_files() {
+        let sc = load(&f).unwrap_or_else(|e| panic!("{e}"));
+        let mut sim = Simulation::new(sc.config.clone());
+        let mut prev: Vec<RobotSample> = Vec::new();
+        while !sim.done() {
+            sim.step();
+            let now = sim.samples().to_vec();
+            assert_eq!(
+                now.len(),
+                sc.config
+                    .squads
+                    .iter()
+                    .map(|s| s.start.len())
+                    .sum::<usize>()
+            );
+            if !prev.is_empty() {
+                check_step(&sc, &prev, &now, &sim);
+            }
+            prev = now;
+        }
+        let roles = sim.roles();
+        assert_eq!(
+            roles.iter().filter(|r| **r == Role::Leader).count(),
+            sc.config.squads.len()
+        );
+    }
+}
+
+#[test]
+fn same_seed_gives_the_same_trace_bit_for_bit() {
+    let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper-six-robots.toml");
+    let trace = |seed: Option<u64>| {
+        let mut sc = load(&f).unwrap();
+        if let Some(s) = seed {
+            sc.config.seed = s;
+        }
+        let mut sim = Simulation::new(sc.config);
+        let mut bits: Vec<u64> = Vec::new();
+        while !sim.done() {
+            sim.step();
+            for s in sim.samples() {
+                bits.extend([
+                    s.pose.pos.x.to_bits(),
+                    s.pose.pos.y.to_bits(),
+                    s.pose.theta.to_bits(),
+                    s.lyapunov.to_bits(),
+                ]);
+            }
+        }
+        bits
+    };
+    let a = trace(None);
+    let b = trace(None);
+    assert!(!a.is_empty());
+    assert!(a == b, "two runs of one scenario differ");
+}
+
+#[test]
+fn leader_is_the_robot_nearest_the_target() {
+    let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper-six-robots.toml");
+    let sc = load(&f).unwrap();
+    let sim = Simulation::new(sc.config.clone());
+    let target = sc.config.squads[0].target.state().pose.pos;
+    let nearest = sc.config.squads[0]
+        .start
+        .iter()
+        .enumerate()
+        .min_by(|a, b| {
+            a.1.pos
+                .distance(target)
+                .total_cmp(&b.1.pos.distance(target))
+        })
+        .unwrap()
+        .0;
+    assert_eq!(sim.roles()[nearest], Role::Leader);
+    assert_eq!(sim.squads()[0].leader.unwrap().index(), nearest);
+}
+
+#[test]
+fn lyapunov_of_followers_falls_once_the_formation_holds() {
+    // In the open-field scenario, the followers' V, averaged over windows,
+    // must fall from its start toward zero as they settle into their slots.
+    let f = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/form-up.toml");
+    let sc = load(&f).unwrap();
+    let mut sim = Simulation::new(sc.config);
+    let mut first = None;
+    let mut last = 0.0;
+    while !sim.done() {
+        sim.step();
+        let v: f64 = sim
+            .samples()
+            .iter()
+            .filter(|s| s.role == Role::Follower)
+            .map(|s| s.lyapunov)
+            .sum();
+        first.get_or_insert(v);
+        last = v;
+    }
+    let first = first.unwrap();
+    assert!(
+        last < 0.05 * first,
+        "followers' total V went from {first} to {last}"
+    );
+}
