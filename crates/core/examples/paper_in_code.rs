@@ -8,36 +8,25 @@ use formica_core::formation::assignment::Assignment;
 use formica_core::formation::{Formation, Shape};
 use formica_core::geometry::Vec2;
 use formica_core::rng::Rng;
-use formica_core::simulation::{run, Recorder, RobotSample};
+use formica_core::simulation::{run, Recorder, RobotSample, Role};
 use formica_core::target::{Path, Target, TargetState};
 use formica_core::world::{Obstacle, World};
 
+/// Prints every event and, every 10 s, where the leader and target are.
 struct Print(f64);
+
 impl Recorder for Print {
     fn frame(&mut self, r: &[RobotSample], t: &[TargetState]) {
         if r[0].t >= self.0 {
-            self.0 += 5.0;
-            let line: Vec<String> = r
-                .iter()
-                .map(|s| {
-                    format!(
-                        "{}:({:.2},{:.2}){:.2}",
-                        s.id.0,
-                        s.pose.pos.x,
-                        s.pose.pos.y,
-                        s.goal.map_or(0.0, |g| g.distance(s.pose.pos))
-                    )
-                })
-                .collect();
+            self.0 += 10.0;
+            let l = r.iter().find(|s| s.role == Role::Leader).expect("a leader");
             println!(
-                "t={:.1} T=({:.2},{:.2}) {}",
-                r[0].t,
-                t[0].pose.pos.x,
-                t[0].pose.pos.y,
-                line.join(" ")
+                "t = {:5.1} s  leader ({:6.2}, {:5.2})  target ({:6.2}, {:5.2})",
+                l.t, l.pose.pos.x, l.pose.pos.y, t[0].pose.pos.x, t[0].pose.pos.y
             );
         }
     }
+
     fn event(&mut self, e: &formica_core::events::Event) {
         println!(
             "  {:.2} {:?} {} {}",
