@@ -196,12 +196,13 @@ pub struct Paper {
 }
 
 impl Paper {
-    /// The leader waits for a formation that has fallen apart.
-    fn governed_speed(&self, reports: &[Report]) -> f64 {
+    /// The leader waits for a formation that has fallen apart: the factor
+    /// (`min_speed_factor` to 1) by which it slows down.
+    fn governor(&self, reports: &[Report]) -> f64 {
         let p = &self.params;
         let worst = reports.iter().map(|r| r.slot_error).fold(0.0, f64::max);
         let f = 1.0 - (worst - p.wait_error_m) / (p.stop_error_m - p.wait_error_m);
-        p.cruise_speed * f.clamp(p.min_speed_factor, 1.0)
+        f.clamp(p.min_speed_factor, 1.0)
     }
 
     fn corridor_half(&self, view: &LeaderView) -> f64 {
@@ -228,7 +229,8 @@ impl Method for Paper {
             followers: &followers,
         };
         let plan = mem.crossing.plan(&input, &self.params.crossing);
-        let speed = self.governed_speed(view.reports);
+        let slow = self.governor(view.reports);
+        let speed = self.params.cruise_speed * slow;
         let reference = match plan.goal {
             Goal::Target => Reference {
                 pose: view.target.pose,
@@ -254,6 +256,10 @@ impl Method for Paper {
             &env,
             &self.params.drive,
         );
+        // Slowing the turn with the speed keeps the leader's path and slows
+        // its time: the slots, which swing with the leader's heading, stay
+        // reachable while the followers catch up.
+        let cmd = Command::new(cmd.v, cmd.omega * slow);
         LeaderDecision {
             cmd,
             reference,
@@ -285,7 +291,8 @@ impl Method for Paper {
             pos: gradient::desired_point(msg.leader, slot),
             theta: msg.leader.theta,
         };
-        let reference = reference_of(desired, mem.prev_desired, msg.leader_cmd, view.body.dt);
+        let reference = reference_of(desired, mem.prev_desired, msg.leader_cmd, &view.body);
+        let desired = reference.pose;
         mem.prev_desired = Some(desired);
         let env = Surroundings {
             radius: view.body.radius,
@@ -322,20 +329,38 @@ fn idle(gains: Gains) -> FollowerDecision {
     }
 }
 
-/// The reference velocities of a moving desired pose, by finite
-/// difference; the leader's own on the first step.
-fn reference_of(desired: Pose, prev: Option<Pose>, leader_cmd: Command, dt: f64) -> Reference {
-    let (v, omega) = match prev {
-        Some(p) => (
-            (desired.pos - p.pos).dot(desired.heading()) / dt,
-            wrap_angle(desired.theta - p.theta) / dt,
-        ),
-        None => (leader_cmd.v, leader_cmd.omega),
+/// Below this speed (m/s) a desired point counts as still.
+const STILL_SLOT_SPEED: f64 = 0.05;
+
+/// The reference a follower tracks: its desired point of eq 15, moving at
+/// the finite-difference velocity of that point, heading along it. A slot
+/// behind a turning leader moves on a circle of its own, not along the
+/// leader's heading; heading along the point's own velocity makes the
+/// reference a path a unicycle can follow exactly. A still point (or the
+/// first step) keeps the leader's heading.
+fn reference_of(desired: Pose, prev: Option<Pose>, leader_cmd: Command, body: &Body) -> Reference {
+    let Some(p) = prev else {
+        return Reference {
+            pose: desired,
+            v: leader_cmd.v,
+            omega: leader_cmd.omega,
+        };
     };
+    let vel = (desired.pos - p.pos) * (1.0 / body.dt);
+    let speed = vel.length();
+    let theta = if speed > STILL_SLOT_SPEED {
+        vel.angle()
+    } else {
+        desired.theta
+    };
+    let w = body.limits.omega_max;
     Reference {
-        pose: desired,
-        v,
-        omega,
+        pose: Pose {
+            pos: desired.pos,
+            theta,
+        },
+        v: if speed > STILL_SLOT_SPEED { speed } else { 0.0 },
+        omega: (wrap_angle(theta - p.theta) / body.dt).clamp(-w, w),
     }
 }
 

@@ -42,10 +42,24 @@ impl Default for DriveParams {
 /// Which of the two laws is in force.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum DriveMode {
+    /// Steering straight for the reference.
     #[default]
     Approach,
+    /// Backing up to a reference just behind that faces the robot's way.
+    Reverse,
+    /// Kanayama's law, for a moving reference nearby.
     Track,
+    /// On a still reference: turning to its heading on the spot.
+    Park,
 }
+
+/// Below this reference speed (m/s) the tracking law cannot correct a
+/// sideways error (its ω correction is proportional to v_r): a robot off a
+/// still reference drives to it and parks instead.
+const STILL_SPEED: f64 = 0.05;
+
+/// Within this distance (m) of a still reference a robot parks.
+const PARK_RADIUS_M: f64 = 0.02;
 
 /// The robot's surroundings, for sliding along obstacles and around
 /// other robots.
@@ -99,6 +113,57 @@ fn slide(dir: Vec2, pos: Vec2, env: &Surroundings, range: f64) -> Vec2 {
     }
 }
 
+/// Within this distance (m) a robot backs up to a reference behind it that
+/// faces its way, rather than turning round (which, for a leader, would
+/// swing its whole formation about).
+const REVERSE_RANGE_M: f64 = 2.0;
+
+/// Steering for the reference, forward or (in `Reverse`) backing up. The
+/// choice has hysteresis: a robot whose goal lies right beside it would
+/// otherwise flip between the two each step and turn on the spot for ever.
+fn approach(
+    mode: &mut DriveMode,
+    pose: Pose,
+    r: &Reference,
+    rho: f64,
+    e: PostureError,
+    env: &Surroundings,
+    p: &DriveParams,
+) -> Command {
+    use std::f64::consts::PI;
+    if rho <= 1e-9 {
+        return Command::new(0.0, p.heading_gain * e.theta);
+    }
+    let dir = slide(
+        (r.pose.pos - pose.pos) * (1.0 / rho),
+        pose.pos,
+        env,
+        p.slide_range_m,
+    );
+    let psi = wrap_angle(dir.angle() - pose.theta);
+    let (enter, leave) = (100f64.to_radians(), 80f64.to_radians());
+    *mode = match *mode {
+        DriveMode::Approach
+            if psi.abs() > enter && e.theta.abs() < leave && rho < REVERSE_RANGE_M =>
+        {
+            DriveMode::Reverse
+        }
+        DriveMode::Reverse
+            if psi.abs() < leave || e.theta.abs() > enter || rho > 1.5 * REVERSE_RANGE_M =>
+        {
+            DriveMode::Approach
+        }
+        m => m,
+    };
+    if *mode == DriveMode::Reverse {
+        let psi_back = wrap_angle(psi - PI);
+        let v = p.gains.kx * rho * psi_back.cos().max(0.0);
+        return Command::new(-v, p.heading_gain * psi_back);
+    }
+    let v = (r.v.max(0.0) + p.gains.kx * rho) * psi.cos().max(0.0);
+    Command::new(v, p.heading_gain * psi)
+}
+
 /// The command to reach `r` from `pose`, at most `v_cap` m/s forward, and
 /// the posture error it was computed from.
 pub fn drive(
@@ -111,30 +176,22 @@ pub fn drive(
 ) -> (Command, PostureError) {
     let e = posture_error(pose, r.pose);
     let rho = (r.pose.pos - pose.pos).length();
+    let still = r.v.abs() < STILL_SPEED;
     *mode = match *mode {
-        DriveMode::Approach if rho < p.track_radius_m => DriveMode::Track,
-        DriveMode::Track if rho > 2.0 * p.track_radius_m => DriveMode::Approach,
+        _ if still && rho < PARK_RADIUS_M => DriveMode::Park,
+        DriveMode::Approach | DriveMode::Reverse if !still && rho < p.track_radius_m => {
+            DriveMode::Track
+        }
+        DriveMode::Track if still || rho > 2.0 * p.track_radius_m => DriveMode::Approach,
+        DriveMode::Park if !still || rho > 2.0 * PARK_RADIUS_M => DriveMode::Approach,
         m => m,
     };
     let cmd = match *mode {
         DriveMode::Track => kanayama(e, r.v, r.omega, p.gains),
-        DriveMode::Approach => {
-            let psi = if rho > 1e-9 {
-                let dir = slide(
-                    (r.pose.pos - pose.pos) * (1.0 / rho),
-                    pose.pos,
-                    env,
-                    p.slide_range_m,
-                );
-                wrap_angle(dir.angle() - pose.theta)
-            } else {
-                e.theta
-            };
-            let v = (r.v.max(0.0) + p.gains.kx * rho) * psi.cos().max(0.0);
-            Command::new(v, p.heading_gain * psi)
-        }
+        DriveMode::Park => Command::new(p.gains.kx * e.x, p.heading_gain * e.theta),
+        DriveMode::Approach | DriveMode::Reverse => approach(mode, pose, r, rho, e, env, p),
     };
-    (Command::new(cmd.v.min(v_cap), cmd.omega), e)
+    (Command::new(cmd.v.clamp(-v_cap, v_cap), cmd.omega), e)
 }
 
 #[cfg(test)]

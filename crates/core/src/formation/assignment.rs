@@ -149,7 +149,7 @@ mod tests {
         let mut rng = Rng::new(3);
         let mut greedy_worse = 0;
         for trial in 0..200 {
-            let n = 1 + trial % 6;
+            let n = 1 + trial % 8;
             let m = n + trial % 2;
             let cost: Vec<Vec<f64>> = (0..n)
                 .map(|_| (0..m).map(|_| rng.uniform(0.0, 10.0)).collect())
