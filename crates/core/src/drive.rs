@@ -199,29 +199,67 @@ mod tests {
     use super::*;
     use crate::robot::integrate;
 
-    #[test]
-    fn reaches_a_point_behind_it_without_reversing() {
-        let mut pose = Pose::new(0.0, 0.0, 0.0);
+    /// Drives from `start` to the still reference `goal`; the speeds seen.
+    fn drive_to(start: Pose, goal: Pose) -> (Pose, Vec<f64>, DriveMode) {
+        let mut pose = start;
         let r = Reference {
-            pose: Pose::new(-3.0, 1.0, 0.0),
+            pose: goal,
             v: 0.0,
             omega: 0.0,
         };
+        let env = Surroundings {
+            radius: 0.1,
+            near: &[],
+            neighbours: &[],
+        };
         let mut mode = DriveMode::default();
+        let mut speeds = Vec::new();
         for _ in 0..2000 {
-            let env = Surroundings {
-                radius: 0.1,
-                near: &[],
-                neighbours: &[],
-            };
             let (cmd, _) = drive(&mut mode, pose, &r, 1.0, &env, &DriveParams::default());
-            assert!(cmd.v >= 0.0 || mode == DriveMode::Track);
-            pose = integrate(
-                pose,
-                Command::new(cmd.v.clamp(-1.0, 1.0), cmd.omega.clamp(-2.0, 2.0)),
-                0.05,
-            );
+            let cmd = Command::new(cmd.v.clamp(-1.0, 1.0), cmd.omega.clamp(-2.0, 2.0));
+            speeds.push(cmd.v);
+            pose = integrate(pose, cmd, 0.05);
         }
-        assert!(pose.pos.distance(r.pose.pos) < 0.05, "{pose:?}");
+        (pose, speeds, mode)
+    }
+
+    #[test]
+    fn reaches_a_far_point_behind_it_by_turning_round() {
+        let goal = Pose::new(-3.0, 1.0, 0.0);
+        let (pose, speeds, mode) = drive_to(Pose::new(0.0, 0.0, 0.0), goal);
+        assert!(pose.pos.distance(goal.pos) < 0.05, "{pose:?}");
+        assert!(
+            speeds[..20].iter().all(|&v| v >= 0.0),
+            "should turn, not back up, from 3 m"
+        );
+        assert_eq!(mode, DriveMode::Park);
+        assert!(
+            wrap_angle(pose.theta - goal.theta).abs() < 0.05,
+            "parked facing {}",
+            pose.theta
+        );
+    }
+
+    #[test]
+    fn backs_up_to_a_near_point_behind_facing_its_way() {
+        let goal = Pose::new(-1.0, 0.2, 0.0);
+        let (pose, speeds, _) = drive_to(Pose::new(0.0, 0.0, 0.0), goal);
+        assert!(pose.pos.distance(goal.pos) < 0.05, "{pose:?}");
+        assert!(
+            speeds[..10].iter().all(|&v| v <= 0.0),
+            "should back up: {:?}",
+            &speeds[..10]
+        );
+    }
+
+    #[test]
+    fn reaches_a_point_right_beside_it() {
+        // Guards the forward/reverse flip-flop on a goal at 90 degrees.
+        let goal = Pose::new(0.0, -0.9, 0.0);
+        let (pose, _, _) = drive_to(
+            Pose::new(0.0, 0.0, std::f64::consts::FRAC_PI_2 - 0.02),
+            goal,
+        );
+        assert!(pose.pos.distance(goal.pos) < 0.05, "{pose:?}");
     }
 }
