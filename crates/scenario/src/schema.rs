@@ -98,7 +98,7 @@ impl Default for Sim {
             catch_radius: 0.3,
             settle_time: 5.0,
             settle_tolerance: 0.1,
-            after_catch: 30.0,
+            after_catch: 60.0,
         }
     }
 }
