@@ -153,7 +153,13 @@ fn print_summary(s: &Summary, sc: &Scenario, wall: f64, out: &std::path::Path) {
         "{} (seed {}): {caught}, collisions {}, formation error {:.3} m RMS settled ({:.3} m whole run)",
         sc.name, sc.config.seed, s.collisions, s.formation_rms_settled, s.formation_rms
     );
-    let metres = |x: f64| if x.is_finite() { format!("{x:.3} m") } else { "none".to_string() };
+    let metres = |x: f64| {
+        if x.is_finite() {
+            format!("{x:.3} m")
+        } else {
+            "none".to_string()
+        }
+    };
     println!(
         "  min clearance {}, min separation {}, crossings {}, formation switches {}, {} steps in {:.0} ms -> {}",
         metres(s.min_obstacle_clearance),

@@ -17,8 +17,9 @@
 //!   consecutive scans within `trigger_range_m`; the line formation is
 //!   commanded only if the cruise formation is wider than the gap. The
 //!   leader lines up with the gap's axis and drives through; the crossing
-//!   ends when it and every follower are `exit_clearance_m` past the
-//!   bottleneck. A crossed gap is not crossed again, and no two switches
+//!   ends when it and every follower are `exit_clearance_m` past the far
+//!   end of the pair as the leader has seen it (the bottleneck itself for
+//!   two discs, the exit for a corridor). A crossed gap is not crossed again, and no two switches
 //!   come within `hold_s` of each other: the formation does not flicker.
 
 use super::gap::{gap_point, narrowest, PolarHit};
@@ -139,6 +140,8 @@ pub struct Crossing {
     refused: Vec<(ObstacleId, ObstacleId)>,
     last_switch_t: f64,
     detouring: bool,
+    /// How far past the bottleneck the pair's surfaces reach, m.
+    depth: f64,
 }
 
 impl Default for Crossing {
@@ -153,6 +156,7 @@ impl Default for Crossing {
             refused: Vec::new(),
             last_switch_t: f64::NEG_INFINITY,
             detouring: false,
+            depth: 0.0,
         }
     }
 }
@@ -362,6 +366,7 @@ impl Crossing {
             let line = 2.0 * input.corridor_half > best.gap.width;
             self.phase = Phase::Approach;
             self.gap = Some(best.gap);
+            self.depth = 0.0;
             self.switched = line;
             if line {
                 self.last_switch_t = input.t;
@@ -461,7 +466,14 @@ impl Crossing {
         if self.phase == Phase::Approach && s > -input.radius {
             self.phase = Phase::Through;
         }
-        let clear = params.exit_clearance_m + input.radius;
+        // The pair may be deep (a corridor): the crossing ends past the far
+        // end of what the leader has seen of it, not past the bottleneck.
+        for (h, id) in hit_points(input.pose, input.scan) {
+            if id == gap.obstacles.0 || id == gap.obstacles.1 {
+                self.depth = self.depth.max(past(h));
+            }
+        }
+        let clear = self.depth.max(0.0) + params.exit_clearance_m + input.radius;
         if self.phase == Phase::Through
             && s > clear
             && input.followers.iter().all(|&f| past(f) > clear)
