@@ -6,6 +6,7 @@
 
 mod check;
 mod output;
+mod render;
 mod run;
 
 use std::path::PathBuf;
@@ -28,6 +29,8 @@ struct Cli {
 enum Command {
     /// Run a scenario and write its trace (with no file: the paper's scenario, built in).
     Run(run::RunArgs),
+    /// Draw a finished run: the paper's figures (PNG/SVG), an animated GIF, an HTML replay viewer.
+    Render(render::RenderArgs),
     /// Judge a finished run from its files: limits, slip, contacts, and the scenario's claims.
     Check {
         /// A run folder written by `formica run`.
@@ -111,6 +114,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(&args),
         Command::Validate { files } => validate(&files),
         Command::Check { dir, quiet } => check_dir(&dir, quiet),
+        Command::Render(args) => render::render(&args.dir, &args.options, args.quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

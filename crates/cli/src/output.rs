@@ -86,7 +86,7 @@ impl CsvRecorder {
         let mut trace = AtomicFile::create(&dir.join("trace.csv"))?;
         writeln!(
             trace.writer(),
-            "t,squad,id,role,x,y,theta,v,omega,formation,scale,rotation,slot_x,slot_y,goal_x,goal_y,xe,ye,thetae,lyapunov"
+            "t,squad,id,role,x,y,theta,v,omega,formation,scale,rotation,slot_x,slot_y,goal_x,goal_y,xe,ye,thetae,lyapunov,gap_x,gap_y"
         )?;
         let mut target = AtomicFile::create(&dir.join("target.csv"))?;
         writeln!(target.writer(), "t,squad,x,y,theta,v,omega")?;
@@ -111,7 +111,7 @@ impl CsvRecorder {
         for s in robots {
             writeln!(
                 w,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 s.t,
                 s.squad.0,
                 s.id.0,
@@ -131,7 +131,9 @@ impl CsvRecorder {
                 s.error.x,
                 s.error.y,
                 s.error.theta,
-                s.lyapunov
+                s.lyapunov,
+                opt(s.gap.map(|p| p.x)),
+                opt(s.gap.map(|p| p.y))
             )?;
         }
         let t = robots.first().map_or(0.0, |s| s.t);

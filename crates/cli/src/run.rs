@@ -33,6 +33,11 @@ pub struct RunArgs {
     /// Then judge the run from its files (as `formica check`); exit 1 if a claim fails.
     #[arg(long)]
     pub check: bool,
+    /// Do not draw the pictures (as `formica render` would).
+    #[arg(long)]
+    pub no_render: bool,
+    #[command(flatten)]
+    pub render: crate::render::RenderOptions,
 }
 
 /// FNV-1a, 64 bits: a stable fingerprint of the scenario text.
@@ -111,6 +116,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
     )?;
     if !args.quiet {
         print_summary(&summary, &scenario, wall, &out);
+    }
+    if !args.no_render {
+        crate::render::render(&out, &args.render, args.quiet)?;
     }
     if args.check {
         crate::check_dir(&out, args.quiet)?;

@@ -65,6 +65,8 @@ pub struct RobotSample {
     pub goal: Option<Vec2>,
     pub error: PostureError,
     pub lyapunov: f64,
+    /// The gap point (eq 21) the leader is crossing by, if any (leaders only).
+    pub gap: Option<Vec2>,
 }
 
 struct Robot {
@@ -451,6 +453,7 @@ impl Simulation {
                 goal: None,
                 error: d.error,
                 lyapunov: d.lyapunov,
+                gap: d.gap.map(|g| g.mid),
             });
         }
     }
@@ -569,6 +572,7 @@ impl Simulation {
                 goal: d.goal,
                 error: d.error,
                 lyapunov: d.lyapunov,
+                gap: None,
             });
         }
         for (s, (sum, n)) in sq_err.into_iter().enumerate() {

@@ -1,0 +1,143 @@
+//! `viewer.html`: one self-contained file (no server, no network) that
+//! replays the run on a canvas: play/pause, a time slider, speed, zoom and
+//! pan, toggles for trails, slots, sensor rays and gap points, and a click
+//! on a robot shows its role, formation, slot error and V.
+//!
+//! The trace is embedded as JSON. Big runs are decimated in time (at most
+//! [`MAX_FRAMES`] frames) and numbers rounded to the millimetre; the CSV
+//! keeps full fidelity.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde_json::{json, Value};
+
+use crate::data::RunData;
+use crate::{finish, tmp_path, VizError};
+
+/// Most frames embedded in the viewer.
+pub const MAX_FRAMES: usize = 3000;
+
+const TEMPLATE: &str = include_str!("viewer.html");
+
+fn q(x: f64) -> Value {
+    if x.is_finite() {
+        json!((x * 1000.0).round() / 1000.0)
+    } else {
+        Value::Null
+    }
+}
+
+fn qo(x: Option<f64>) -> Value {
+    x.map_or(Value::Null, q)
+}
+
+fn index_of(names: &mut Vec<String>, name: &str) -> usize {
+    match names.iter().position(|n| n == name) {
+        Some(i) => i,
+        None => {
+            names.push(name.to_string());
+            names.len() - 1
+        }
+    }
+}
+
+/// The JSON the viewer reads.
+pub fn viewer_data(data: &RunData) -> Value {
+    let n = data.frames.len();
+    let step = n.div_ceil(MAX_FRAMES).max(1);
+    let picked: Vec<usize> = (0..n)
+        .step_by(step)
+        .chain(std::iter::once(n - 1))
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let roles = vec![
+        "leader".to_string(),
+        "follower".to_string(),
+        "lost".to_string(),
+    ];
+    let mut forms: Vec<String> = Vec::new();
+    let ids = data.ids();
+    let mut robots: BTreeMap<String, BTreeMap<&str, Vec<Value>>> = BTreeMap::new();
+    let (mut tx, mut ty, mut tth, mut gx, mut gy, mut ts) =
+        (vec![], vec![], vec![], vec![], vec![], vec![]);
+    for &fi in &picked {
+        let f = &data.frames[fi];
+        ts.push(q(f.t));
+        let t = data.target_at(0, f.t);
+        tx.push(qo(t.map(|t| t.x)));
+        ty.push(qo(t.map(|t| t.y)));
+        tth.push(qo(t.map(|t| t.theta)));
+        let gap = f.leader(0).and_then(|l| l.gap);
+        gx.push(qo(gap.map(|g| g.0)));
+        gy.push(qo(gap.map(|g| g.1)));
+        for id in &ids {
+            let r = f.robots.iter().find(|r| r.id == *id);
+            let role = r.map(|r| index_of(&mut roles.clone(), &r.role));
+            let form = r.map(|r| index_of(&mut forms, &r.formation));
+            let e = robots.entry(id.to_string()).or_default();
+            e.entry("x").or_default().push(qo(r.map(|r| r.x)));
+            e.entry("y").or_default().push(qo(r.map(|r| r.y)));
+            e.entry("th").or_default().push(qo(r.map(|r| r.theta)));
+            e.entry("role")
+                .or_default()
+                .push(role.map_or(Value::Null, |i| json!(i)));
+            e.entry("form")
+                .or_default()
+                .push(form.map_or(Value::Null, |i| json!(i)));
+            e.entry("gx")
+                .or_default()
+                .push(qo(r.and_then(|r| r.goal.map(|g| g.0))));
+            e.entry("gy")
+                .or_default()
+                .push(qo(r.and_then(|r| r.goal.map(|g| g.1))));
+            e.entry("V")
+                .or_default()
+                .push(r.map_or(Value::Null, |r| json!(r.lyapunov)));
+        }
+    }
+    let ((x0, x1), (y0, y1)) = data.bounds();
+    let sensor = &data.world["sensor"];
+    json!({
+        "scenario": data.world["scenario"],
+        "seed": data.world["seed"],
+        "radius": data.robot_radius(),
+        "trail_s": 6.0,
+        "sensor": {"rays": sensor["rays"].as_u64().unwrap_or(91), "fov": sensor["fov"].as_f64().unwrap_or(std::f64::consts::PI), "range": sensor["range"].as_f64().unwrap_or(5.0)},
+        "obstacles": data.world["obstacles"],
+        "bounds": [x0, y0, x1, y1],
+        "ids": ids,
+        "roles": roles,
+        "forms": forms,
+        "t": ts,
+        "robots": robots,
+        "target": {"x": tx, "y": ty, "th": tth},
+        "gap": {"x": gx, "y": gy},
+        "events": data.events.iter().map(|e| json!([e.t, e.kind, e.detail])).collect::<Vec<_>>(),
+    })
+}
+
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// The viewer page for `data`.
+pub fn viewer_page(data: &RunData) -> String {
+    // `</` would end the script element early.
+    let json = viewer_data(data).to_string().replace("</", "<\\/");
+    let title = html_escape(data.world["scenario"].as_str().unwrap_or("run"));
+    TEMPLATE
+        .replacen("__TITLE__", &title, 1)
+        .replacen("__DATA__", &json, 1)
+}
+
+/// Writes `viewer.html`.
+pub fn viewer(data: &RunData, dir: &Path) -> Result<(), VizError> {
+    let path = tmp_path(dir, "viewer.html");
+    std::fs::write(&path, viewer_page(data))
+        .map_err(|e| VizError::Write(path.display().to_string(), e.to_string()))?;
+    finish(dir, "viewer.html")
+}
