@@ -19,10 +19,10 @@ pub struct RenderOptions {
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=50))]
     pub gif_fps: u32,
     /// Length of the GIF in seconds (the run is sped up or slowed to fit).
-    #[arg(long, default_value_t = 15.0)]
+    #[arg(long, default_value_t = 10.0)]
     pub gif_seconds: f64,
     /// Width of the GIF in pixels.
-    #[arg(long, default_value_t = 900, value_parser = clap::value_parser!(u32).range(200..=4000))]
+    #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u32).range(200..=4000))]
     pub gif_width: u32,
 }
 

@@ -56,11 +56,20 @@ fn every_included_scenario_does_what_it_claims() {
             "--out",
             out.to_str().unwrap(),
             "--check",
+            "--gif-seconds",
+            "1",
+            "--gif-width",
+            "300",
         ]);
         assert!(o.status.success(), "{}:\n{}", f.display(), text(&o));
         let t = text(&o);
         assert!(t.contains("caught at t ="), "{}: {t}", f.display());
         assert!(!t.contains("FAIL"), "{t}");
+        assert!(
+            out.join("trajectories.png").exists()
+                && out.join("viewer.html").exists()
+                && out.join("animation.gif").exists()
+        );
     }
 }
 
@@ -76,7 +85,7 @@ fn header(path: &Path) -> String {
 #[test]
 fn run_without_a_file_runs_the_paper_scenario_and_writes_the_contract() {
     let out = scratch("builtin");
-    let o = run(&["run", "--out", out.to_str().unwrap()]);
+    let o = run(&["run", "--out", out.to_str().unwrap(), "--no-render"]);
     assert!(o.status.success(), "{}", text(&o));
     let t = text(&o);
     assert!(
@@ -177,7 +186,7 @@ fn run_without_a_file_runs_the_paper_scenario_and_writes_the_contract() {
 fn same_seed_same_files() {
     let (a, b) = (scratch("a"), scratch("b"));
     for d in [&a, &b] {
-        let o = run(&["run", "--out", d.to_str().unwrap(), "-q"]);
+        let o = run(&["run", "--out", d.to_str().unwrap(), "-q", "--no-render"]);
         assert!(o.status.success(), "{}", text(&o));
     }
     for f in ["trace.csv", "target.csv", "events.csv", "world.json"] {
@@ -187,7 +196,15 @@ fn same_seed_same_files() {
         );
     }
     let c = scratch("c");
-    let o = run(&["run", "--out", c.to_str().unwrap(), "-q", "--seed", "99"]);
+    let o = run(&[
+        "run",
+        "--out",
+        c.to_str().unwrap(),
+        "-q",
+        "--seed",
+        "99",
+        "--no-render",
+    ]);
     assert!(o.status.success());
     assert!(
         std::fs::read(a.join("trace.csv")).unwrap() != std::fs::read(c.join("trace.csv")).unwrap(),
@@ -206,10 +223,11 @@ fn decimated_trace_still_checks() {
         "10",
         "--check",
         "-q",
+        "--no-gif",
     ]);
     assert!(o.status.success(), "{}", text(&o));
     let full = scratch("full");
-    run(&["run", "--out", full.to_str().unwrap(), "-q"]);
+    run(&["run", "--out", full.to_str().unwrap(), "-q", "--no-render"]);
     let n = |d: &Path| {
         std::fs::read_to_string(d.join("trace.csv"))
             .unwrap()
@@ -260,9 +278,11 @@ fn validate_accepts_every_included_scenario() {
 #[test]
 fn check_catches_a_tampered_trace() {
     let out = scratch("tamper");
-    assert!(run(&["run", "--out", out.to_str().unwrap(), "-q"])
-        .status
-        .success());
+    assert!(
+        run(&["run", "--out", out.to_str().unwrap(), "-q", "--no-render"])
+            .status
+            .success()
+    );
     // Move one follower sideways in one row: slip, and a speed excess.
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
     let mut lines: Vec<String> = trace.lines().map(String::from).collect();

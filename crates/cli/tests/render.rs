@@ -1,0 +1,157 @@
+//! The pictures of a run: every file exists, decodes, has its size, and
+//! shows what it should (robot-coloured pixels where robots are); the
+//! paper scenario's trajectories match the committed golden image.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use image::{GenericImageView, Rgba};
+
+fn run_paper(name: &str, extra: &[&str]) -> PathBuf {
+    let out = std::env::temp_dir().join(format!("formica-render-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let mut args = vec![
+        "run",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+        "--gif-seconds",
+        "1.5",
+        "--gif-width",
+        "400",
+        "--gif-fps",
+        "8",
+    ];
+    args.extend_from_slice(extra);
+    let o = Command::new(env!("CARGO_BIN_EXE_formica"))
+        .args(&args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+/// Pixels within `tol` of `c` (per channel).
+fn count(img: &image::DynamicImage, c: [u8; 3], tol: i32) -> usize {
+    img.pixels()
+        .filter(|(_, _, Rgba(p))| (0..3).all(|i| (p[i] as i32 - c[i] as i32).abs() <= tol))
+        .count()
+}
+
+#[test]
+fn every_picture_is_there_valid_and_not_blank() {
+    let out = run_paper("all", &[]);
+    let traj = image::open(out.join("trajectories.png")).unwrap();
+    assert_eq!(traj.width(), 1400);
+    assert!(
+        traj.height() > 300 && traj.height() < 1200,
+        "{}",
+        traj.height()
+    );
+    // Leader blue, follower green, target red, obstacle grey: each drawn.
+    for (what, c, least) in [
+        ("leader", [30, 80, 220], 500),
+        ("follower", [20, 150, 40], 1500),
+        ("target", [220, 30, 30], 300),
+    ] {
+        let n = count(&traj, c, 60);
+        assert!(n >= least, "{what}: only {n} pixels of its colour");
+    }
+    let grey = count(&traj, [150, 150, 150], 25);
+    assert!(grey > 5000, "obstacles: {grey} grey pixels");
+    for (f, w, h) in [
+        ("curves.png", 1200, 900),
+        ("posture_error.png", 1200, 900),
+        ("lyapunov.png", 1200, 500),
+        ("formation_error.png", 1200, 500),
+    ] {
+        let img = image::open(out.join(f)).unwrap();
+        assert_eq!((img.width(), img.height()), (w, h), "{f}");
+        let white = count(&img, [255, 255, 255], 0);
+        let total = (w * h) as usize;
+        assert!(
+            white < total * 97 / 100,
+            "{f} is blank ({white} of {total} white)"
+        );
+        assert!(white > total / 3, "{f} is all ink");
+    }
+    let svg = std::fs::read_to_string(out.join("trajectories.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    assert!(
+        svg.matches("<polygon").count() > 50,
+        "too few shapes in the SVG"
+    );
+    assert!(
+        svg.contains("\nleader\n") && svg.contains("\ntarget\n"),
+        "legend text missing"
+    );
+    let gif = std::fs::File::open(out.join("animation.gif")).unwrap();
+    let frames = image::codecs::gif::GifDecoder::new(gif).unwrap();
+    let frames: Vec<_> = image::AnimationDecoder::into_frames(frames)
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert_eq!(frames.len(), 12);
+    let (a, b) = (frames[0].buffer(), frames[frames.len() - 1].buffer());
+    assert_eq!(a.width(), 400);
+    let changed = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
+    assert!(
+        changed > 500,
+        "the animation does not move ({changed} pixels change)"
+    );
+    let html = std::fs::read_to_string(out.join("viewer.html")).unwrap();
+    assert!(html.contains("id=\"run-data\"") && html.contains("\"robots\""));
+    assert!(
+        !html.contains("http://") && !html.contains("https://"),
+        "the viewer must not reach for the network"
+    );
+    assert!(!out.read_dir().unwrap().any(|e| e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .contains(".tmp.")));
+}
+
+fn diff_fraction(a: &image::DynamicImage, b: &image::DynamicImage) -> f64 {
+    assert_eq!(a.dimensions(), b.dimensions(), "sizes differ");
+    let n = a
+        .pixels()
+        .zip(b.pixels())
+        .filter(|((_, _, Rgba(p)), (_, _, Rgba(q)))| {
+            (0..3)
+                .map(|i| (p[i] as i32 - q[i] as i32).abs())
+                .sum::<i32>()
+                > 60
+        })
+        .count();
+    n as f64 / (a.width() * a.height()) as f64
+}
+
+#[test]
+fn paper_trajectories_match_the_golden_image() {
+    // Regenerate after a deliberate change of behaviour or style with
+    //   cargo run --release -- run --out runs/six && cp runs/six/trajectories.png docs/img/paper-six-robots.png
+    let out = run_paper("golden", &["--no-gif"]);
+    let got = image::open(out.join("trajectories.png")).unwrap();
+    let golden = image::open(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/img/paper-six-robots.png"),
+    )
+    .unwrap();
+    let d = diff_fraction(&got, &golden);
+    assert!(
+        d < 0.01,
+        "{:.2}% of pixels differ from the golden image",
+        d * 100.0
+    );
+}
+
+#[test]
+fn render_refuses_a_folder_that_is_not_a_run() {
+    let dir = std::env::temp_dir().join(format!("formica-render-empty-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_formica"))
+        .args(["render", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a run folder"));
+}

@@ -1,0 +1,112 @@
+// viewer.html end to end, in headless Chromium: it opens from the file
+// system with no console errors, plays, scrubs, toggles, shows a robot's
+// details on a click, and the robots move on the canvas.
+//
+// Usage: node --test viewer.test.mjs   (FORMICA_RUN=<run folder>, default
+// ../../runs/browser-test, which .ci/run fills with `formica run`).
+
+import { test } from "node:test";
+import assert from "node:assert/strict";
+import { existsSync } from "node:fs";
+import { resolve } from "node:path";
+import { pathToFileURL } from "node:url";
+import { chromium } from "playwright-core";
+
+const run = resolve(process.env.FORMICA_RUN ?? "../../runs/browser-test");
+const page_url = pathToFileURL(resolve(run, "viewer.html")).href;
+const executablePath = process.env.CHROMIUM ?? "/usr/bin/chromium";
+
+async function open() {
+  const browser = await chromium.launch({
+    executablePath,
+    headless: true,
+    args: ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+      "--disable-background-networking", "--disable-component-update", "--disable-sync"],
+  });
+  const page = await browser.newPage({ viewport: { width: 1200, height: 800 } });
+  const errors = [];
+  page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
+  page.on("pageerror", (e) => errors.push(String(e)));
+  const requests = [];
+  page.on("request", (r) => { if (!r.url().startsWith("file:") && !r.url().startsWith("data:")) requests.push(r.url()); });
+  await page.goto(page_url);
+  await page.waitForFunction(() => window.formica && window.formica.frames > 1);
+  return { browser, page, errors, requests };
+}
+
+/// Fraction of pixels that differ between two PNG screenshots of the canvas.
+async function differs(page, a, b) {
+  return page.evaluate(async ([a, b]) => {
+    const load = (src) => new Promise((ok) => { const i = new Image(); i.onload = () => ok(i); i.src = src; });
+    const [ia, ib] = await Promise.all([load(a), load(b)]);
+    const c = document.createElement("canvas");
+    c.width = ia.width; c.height = ia.height;
+    const g = c.getContext("2d");
+    g.drawImage(ia, 0, 0); const da = g.getImageData(0, 0, c.width, c.height).data;
+    g.clearRect(0, 0, c.width, c.height);
+    g.drawImage(ib, 0, 0); const db = g.getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < da.length; i += 4) if (Math.abs(da[i] - db[i]) + Math.abs(da[i + 1] - db[i + 1]) + Math.abs(da[i + 2] - db[i + 2]) > 30) n++;
+    return n / (da.length / 4);
+  }, [a, b]);
+}
+
+const shot = async (page) => "data:image/png;base64," + (await page.locator("#canvas").screenshot()).toString("base64");
+
+test("the run folder has a viewer", () => {
+  assert.ok(existsSync(resolve(run, "viewer.html")), `no viewer.html in ${run}`);
+});
+
+test("viewer plays, scrubs and shows robots moving, with no console errors", async () => {
+  const { browser, page, errors, requests } = await open();
+  try {
+    const first = await shot(page);
+    assert.equal(await page.evaluate(() => window.formica.frame()), 0);
+    await page.selectOption("#speed", "8");
+    await page.click("#play");
+    await page.waitForFunction(() => window.formica.frame() > 20, null, { timeout: 15000 });
+    await page.click("#play"); // pause
+    const paused = await page.evaluate(() => window.formica.frame());
+    await page.waitForTimeout(300);
+    assert.equal(await page.evaluate(() => window.formica.frame()), paused, "pause did not stop playback");
+    const played = await shot(page);
+    assert.ok(await differs(page, first, played) > 0.001, "nothing moved on the canvas after play");
+
+    // The slider jumps to a late frame.
+    const n = await page.evaluate(() => window.formica.frames);
+    await page.locator("#slider").fill(String(n - 1));
+    assert.equal(await page.evaluate(() => window.formica.frame()), n - 1);
+    const late = await shot(page);
+    assert.ok(await differs(page, played, late) > 0.001, "the slider did not change the picture");
+    assert.match(await page.textContent("#time"), /t = \d+\.\d\d s/);
+
+    // Toggles change the picture.
+    await page.locator("#slider").fill(String(Math.floor(n / 3)));
+    const withRays = await shot(page);
+    await page.uncheck("#rays");
+    await page.uncheck("#trails");
+    const without = await shot(page);
+    assert.ok(await differs(page, withRays, without) > 0.0005, "toggling rays and trails changed nothing");
+
+    // Clicking a robot shows its details.
+    const [x, y] = await page.evaluate(() => window.formica.screenPos(0));
+    await page.locator("#canvas").click({ position: { x, y } });
+    const info = await page.textContent("#info");
+    assert.match(info, /robot 0/);
+    assert.match(info, /role\s+(leader|follower)/);
+    assert.match(info, /formation\s+\w+/);
+    assert.match(info, /V\s+\d/);
+
+    // Zoom with the wheel.
+    const before = await shot(page);
+    await page.mouse.move(600, 400);
+    await page.mouse.wheel(0, -400);
+    await page.waitForTimeout(100);
+    assert.ok(await differs(page, before, await shot(page)) > 0.001, "zoom changed nothing");
+
+    assert.deepEqual(errors, [], "console errors");
+    assert.deepEqual(requests, [], "the viewer reached for the network");
+  } finally {
+    await browser.close();
+  }
+});
