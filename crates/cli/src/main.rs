@@ -8,6 +8,7 @@ mod check;
 mod output;
 mod render;
 mod run;
+mod sweep;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -31,6 +32,17 @@ enum Command {
     Run(run::RunArgs),
     /// Draw a finished run: the paper's figures (PNG/SVG), an animated GIF, an HTML replay viewer.
     Render(render::RenderArgs),
+    /// Run every method on every instance of every family of a sweep file, in parallel.
+    Sweep(sweep::SweepArgs),
+    /// Join the results.csv tables of sweep shards.
+    Merge {
+        /// The joined table to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Shard tables.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+    },
     /// Judge a finished run from its files: limits, slip, contacts, and the scenario's claims.
     Check {
         /// A run folder written by `formica run`.
@@ -114,6 +126,8 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(&args),
         Command::Validate { files } => validate(&files),
         Command::Check { dir, quiet } => check_dir(&dir, quiet),
+        Command::Sweep(args) => sweep::sweep(&args),
+        Command::Merge { out, inputs } => sweep::merge(&out, &inputs),
         Command::Render(args) => render::render(&args.dir, &args.options, args.quiet),
     };
     match result {

@@ -142,6 +142,7 @@ fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall: f64) -> serde_json
         "path_length_total": s.path_length_total,
         "path_lengths": s.path_length,
         "control_effort": s.control_effort,
+        "stalled": s.stalled,
         "crossings": s.crossings,
         "formation_switches": s.formation_switches,
         "steps": s.steps,

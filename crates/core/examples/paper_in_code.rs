@@ -94,7 +94,10 @@ fn main() {
         catch_radius: 0.3,
         stop_on_catch: true,
         settle_tolerance_m: 0.1,
-        after_catch_s: 30.0,
+        after_catch_s: 60.0,
+        stall_window_s: 20.0,
+        stall_progress_m: 0.25,
+        stop_on_stall: false,
         settle_s: 5.0,
     };
     let mut sim = formica_core::simulation::Simulation::new(cfg);

@@ -68,6 +68,10 @@ pub struct SquadSpec {
 #[derive(Clone, Debug, PartialEq)]
 pub enum MethodSpec {
     Paper(PaperParams),
+    /// Artificial potential field (Khatib), the usual baseline.
+    PotentialField(crate::baseline::potential_field::FieldParams),
+    /// Motor schemas (Balch & Arkin).
+    Behaviour(crate::baseline::behaviour::SchemaParams),
 }
 
 /// Everything a run needs.
@@ -93,6 +97,13 @@ pub struct SimConfig {
     pub settle_tolerance_m: f64,
     /// Longest time the run goes on after the last catch, s.
     pub after_catch_s: f64,
+    /// A squad that has not come `stall_progress_m` nearer its target
+    /// for `stall_window_s` is reported as stalled (a deadlock or a local
+    /// minimum, not just slowness).
+    pub stall_window_s: f64,
+    pub stall_progress_m: f64,
+    /// End the run once every squad has caught its target or stalled.
+    pub stop_on_stall: bool,
     /// Time after the start and after each formation change that the
     /// "settled" formation error leaves out, s.
     pub settle_s: f64,

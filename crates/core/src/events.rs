@@ -14,6 +14,7 @@ pub enum EventKind {
     FormationSwitched,
     ScheduleApplied,
     Caught,
+    Stalled,
     Collision,
 }
 
@@ -29,6 +30,7 @@ impl EventKind {
             EventKind::FormationSwitched => "formation_switched",
             EventKind::ScheduleApplied => "schedule_applied",
             EventKind::Caught => "caught",
+            EventKind::Stalled => "stalled",
             EventKind::Collision => "collision",
         }
     }

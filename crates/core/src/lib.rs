@@ -11,9 +11,11 @@
 //! | [`formation`] | section 4.1: slots (eq 10), gradient step (eqs 11-15), assignment |
 //! | [`avoidance`] | section 4.2: gap rule (eqs 16-21), crossing, safety layer |
 //! | [`controller`] | the method as a trait, with limit and safety wrappers |
+//! | [`baseline`] | the methods it is compared with: potential field, motor schemas |
 //! | [`simulation`] | the loop: sense, decide, communicate, control, integrate |
 
 pub mod avoidance;
+pub mod baseline;
 pub mod config;
 pub mod controller;
 pub mod drive;

@@ -109,4 +109,9 @@ pub struct Summary {
     pub sim_time: f64,
     pub crossings: u64,
     pub formation_switches: u64,
+    /// Whether a squad stalled (made no progress toward its target for
+    /// the stall window) and never caught it.
+    pub stalled: bool,
+    /// Squads that stalled at some time, caught or not.
+    pub stall_events: u64,
 }

@@ -98,6 +98,11 @@ pub struct Squad {
     pub gap: Option<Gap>,
     /// The largest distance of a follower from its commanded slot, m.
     pub max_slot_error: f64,
+    /// When the squad was found stalled, s.
+    pub stalled_at: Option<f64>,
+    /// The leader's position and range to the target, sampled every
+    /// quarter second over the stall window.
+    history: std::collections::VecDeque<(f64, Vec2, f64)>,
     schedule: Vec<crate::config::Keyframe>,
     next_keyframe: usize,
     memory: LeaderMemory,
@@ -141,6 +146,14 @@ fn make_method(
     match spec {
         MethodSpec::Paper(p) => Box::new(Safe {
             inner: Limited(Paper { params: *p }),
+            params: safety,
+        }),
+        MethodSpec::PotentialField(p) => Box::new(Safe {
+            inner: Limited(crate::baseline::potential_field::PotentialField { params: *p }),
+            params: safety,
+        }),
+        MethodSpec::Behaviour(p) => Box::new(Safe {
+            inner: Limited(crate::baseline::behaviour::Behaviour { params: *p }),
             params: safety,
         }),
     }
@@ -215,6 +228,8 @@ impl Simulation {
             caught_at: None,
             gap: None,
             max_slot_error: 0.0,
+            stalled_at: None,
+            history: std::collections::VecDeque::new(),
             schedule,
             next_keyframe: 0,
             memory: LeaderMemory::default(),
@@ -614,10 +629,50 @@ impl Simulation {
         }
     }
 
-    /// Measure: catches, contacts, clearances.
+    /// Measure: catches, stalls, contacts, clearances.
     fn measure(&mut self) {
         self.measure_catch();
+        self.measure_stall();
         self.measure_contacts();
+    }
+
+    /// A squad stalls when, over the last `stall_window_s`, its leader has
+    /// neither come `stall_progress_m` nearer the target nor moved that far
+    /// from where it was: stuck, or rocking on the spot (a deadlock or a
+    /// local minimum). A leader that waits for its formation creeps on, and
+    /// one that chases a target as fast as itself moves: neither stalls.
+    fn measure_stall(&mut self) {
+        const SAMPLE_S: f64 = 0.25;
+        let window = self.cfg.stall_window_s;
+        let progress = self.cfg.stall_progress_m;
+        for s in 0..self.squads.len() {
+            let sq = &self.squads[s];
+            let (Some(l), None, None) = (sq.leader, sq.caught_at, sq.stalled_at) else {
+                continue;
+            };
+            let p = self.robots[l.index()].body.pose.pos;
+            let d = p.distance(sq.target.state().pose.pos);
+            let t = self.t;
+            let sq = &mut self.squads[s];
+            if sq.history.back().is_some_and(|h| t - h.0 < SAMPLE_S - 1e-9) {
+                continue;
+            }
+            sq.history.push_back((t, p, d));
+            while sq.history.len() > 2 && t - sq.history[1].0 >= window - 1e-9 {
+                sq.history.pop_front();
+            }
+            let (t0, p0, d0) = sq.history[0];
+            if t - t0 >= window - 1e-9 && d0 - d < progress && p0.distance(p) < progress {
+                sq.stalled_at = Some(t);
+                let id = sq.id;
+                self.event(
+                    id,
+                    Some(l),
+                    EventKind::Stalled,
+                    format!("no progress toward the target since t = {t0:.2} s, {d:.3} m away"),
+                );
+            }
+        }
     }
 
     fn measure_catch(&mut self) {
@@ -683,6 +738,14 @@ impl Simulation {
     /// since the last catch.
     pub fn done(&self) -> bool {
         if self.t >= self.cfg.duration - 1e-9 {
+            return true;
+        }
+        if self.cfg.stop_on_stall
+            && self
+                .squads
+                .iter()
+                .all(|s| s.caught_at.is_some() || s.stalled_at.is_some())
+        {
             return true;
         }
         if !self.cfg.stop_on_catch || self.squads.iter().any(|s| s.caught_at.is_none()) {
@@ -798,6 +861,15 @@ impl Simulation {
             sim_time: self.t,
             crossings: self.crossings,
             formation_switches: self.switches,
+            stalled: self
+                .squads
+                .iter()
+                .any(|s| s.stalled_at.is_some() && s.caught_at.is_none()),
+            stall_events: self
+                .squads
+                .iter()
+                .filter(|s| s.stalled_at.is_some())
+                .count() as u64,
         }
     }
 }

@@ -6,6 +6,7 @@
 //! value checked and every default filled in. Every key is documented in
 //! `docs/scenario.md`.
 
+pub mod family;
 pub mod schema;
 pub mod validate;
 

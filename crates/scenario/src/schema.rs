@@ -87,6 +87,9 @@ pub struct Sim {
     pub settle_time: f64,
     pub settle_tolerance: f64,
     pub after_catch: f64,
+    pub stall_window: f64,
+    pub stall_progress: f64,
+    pub stop_on_stall: bool,
 }
 
 impl Default for Sim {
@@ -99,6 +102,9 @@ impl Default for Sim {
             settle_time: 5.0,
             settle_tolerance: 0.1,
             after_catch: 60.0,
+            stall_window: 20.0,
+            stall_progress: 0.25,
+            stop_on_stall: false,
         }
     }
 }

@@ -149,6 +149,9 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         stop_on_catch: file.sim.stop_on_catch,
         settle_tolerance_m: positive("sim.settle_tolerance", file.sim.settle_tolerance)?,
         after_catch_s: non_negative("sim.after_catch", file.sim.after_catch)?,
+        stall_window_s: positive("sim.stall_window", file.sim.stall_window)?,
+        stall_progress_m: positive("sim.stall_progress", file.sim.stall_progress)?,
+        stop_on_stall: file.sim.stop_on_stall,
         settle_s: non_negative("sim.settle_time", file.sim.settle_time)?,
     };
     expect(&file.expect, &config)?;
@@ -185,7 +188,8 @@ fn expect(e: &schema::Expect, cfg: &SimConfig) -> Check<()> {
     if let Some(t) = e.final_shape_error {
         positive("expect.final_shape_error", t)?;
     }
-    const KINDS: [&str; 10] = [
+    const KINDS: [&str; 11] = [
+        "stalled",
         "leader_elected",
         "slot_assigned",
         "crossing_started",
@@ -284,12 +288,33 @@ fn robot_spec(r: &schema::Robot, dt: f64, margin: f64) -> Check<RobotSpec> {
 }
 
 fn method(m: &schema::Method, c: &schema::Crossing) -> Check<MethodSpec> {
+    const KINDS: [&str; 3] = ["paper", "potential_field", "behavioural"];
     ensure(
-        m.kind == "paper",
+        KINDS.contains(&m.kind.as_str()),
         "method.kind",
-        &m.kind,
-        "\"paper\" (the paper's method)",
+        format!("{:?}", m.kind),
+        "\"paper\" (the paper's method), \"potential_field\" or \"behavioural\" (baselines)",
     )?;
+    let cruise = positive("method.cruise_speed", m.cruise_speed)?;
+    match m.kind.as_str() {
+        "potential_field" => {
+            return Ok(MethodSpec::PotentialField(
+                formica_core::baseline::potential_field::FieldParams {
+                    cruise_speed: cruise,
+                    ..Default::default()
+                },
+            ))
+        }
+        "behavioural" => {
+            return Ok(MethodSpec::Behaviour(
+                formica_core::baseline::behaviour::SchemaParams {
+                    cruise_speed: cruise,
+                    ..Default::default()
+                },
+            ))
+        }
+        _ => {}
+    }
     ensure(
         m.alpha > 0.0 && m.alpha <= 1.0,
         "method.alpha",

@@ -1,0 +1,262 @@
+//! `formica sweep`: every method × family instance × seed, in parallel,
+//! one row per run in `results.csv`; `formica merge` joins shards.
+//!
+//! Rows are computed in any order but written in job order, and no run
+//! depends on another, so the table is the same for any number of threads
+//! and for any split into shards, but for the `wall_*` columns.
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use formica_core::simulation::Simulation;
+use formica_scenario::family::{self, Instance, SweepFile};
+use rayon::prelude::*;
+
+use crate::output::AtomicFile;
+use crate::BadInput;
+
+#[derive(clap::Args)]
+pub struct SweepArgs {
+    /// A sweep file (TOML): methods, seeds, families.
+    pub file: PathBuf,
+    /// Folder for results.csv (and traces/ with --keep-traces).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Run only the K-th of N disjoint slices of the jobs, e.g. 2/4.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Keep every run's files under traces/.
+    #[arg(long)]
+    pub keep_traces: bool,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// One run of a sweep.
+struct Job<'a> {
+    index: usize,
+    inst: &'a Instance,
+    seed: u64,
+    method: &'a str,
+}
+
+pub const HEADER: &str = "job,method,family,instance,seed,params,caught,catch_time,stalled,collisions,formation_rms,formation_rms_settled,min_clearance,min_separation,path_length,control_effort,crossings,steps,sim_time,wall_ms";
+
+fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let bad = || {
+        BadInput(format!(
+            "--shard {s:?}: expected K/N with 1 <= K <= N, e.g. 2/4"
+        ))
+    };
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (usize, usize) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if k == 0 || n == 0 || k > n {
+        return Err(bad().into());
+    }
+    Ok((k, n))
+}
+
+fn load(file: &Path) -> Result<SweepFile> {
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| BadInput(format!("{}: cannot read: {e}", file.display())))?;
+    let sweep: SweepFile = toml::from_str(&text)
+        .map_err(|e| BadInput(format!("{}: {}", file.display(), e.to_string().trim_end())))?;
+    family::check(&sweep).map_err(|e| BadInput(format!("{}: {e}", file.display())))?;
+    Ok(sweep)
+}
+
+fn fmt(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x}")
+    } else {
+        String::new()
+    }
+}
+
+fn run_job(job: &Job, traces: Option<&Path>) -> Result<String> {
+    let text = family::with_method_and_seed(&job.inst.toml, job.method, job.seed);
+    let name = format!("{}-{}", job.inst.family, job.inst.index);
+    let sc = formica_scenario::parse(&text, &name, &name)
+        .map_err(|e| anyhow::anyhow!("instance {name}: {e}"))?;
+    let start = Instant::now();
+    let mut sim = Simulation::new(sc.config.clone());
+    let s = match traces {
+        Some(dir) => {
+            let d = dir.join(format!("{name}-s{}-{}", job.seed, job.method));
+            std::fs::create_dir_all(&d)?;
+            std::fs::write(d.join("scenario.toml"), &text)?;
+            crate::output::write_json(
+                &d.join("world.json"),
+                &crate::output::world_json(&sim, &sc),
+            )?;
+            let mut rec = crate::output::CsvRecorder::create(&d, &sim)?;
+            let s = formica_core::simulation::run(&mut sim, &mut rec, 1, |_| {});
+            rec.finish()?;
+            s
+        }
+        None => {
+            while !sim.done() {
+                sim.step();
+            }
+            sim.summary()
+        }
+    };
+    let wall = start.elapsed().as_secs_f64() * 1e3;
+    let params: Vec<String> = job
+        .inst
+        .params
+        .iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect();
+    Ok(format!(
+        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+        job.index,
+        job.method,
+        job.inst.family,
+        job.inst.index,
+        job.seed,
+        params.join(";"),
+        s.caught,
+        s.catch_time.map_or(String::new(), fmt),
+        s.stalled,
+        s.collisions,
+        fmt(s.formation_rms),
+        fmt(s.formation_rms_settled),
+        fmt(s.min_obstacle_clearance),
+        fmt(s.min_separation),
+        fmt(s.path_length_total),
+        fmt(s.control_effort),
+        s.crossings,
+        s.steps,
+        fmt(s.sim_time),
+        wall
+    ))
+}
+
+pub fn sweep(args: &SweepArgs) -> Result<()> {
+    let sweep = load(&args.file)?;
+    let shard = args.shard.as_deref().map(parse_shard).transpose()?;
+    if args.threads == Some(0) {
+        return Err(BadInput("--threads 0: expected at least 1".into()).into());
+    }
+    let instances = family::instances(&sweep);
+    let mut jobs = Vec::new();
+    for inst in &instances {
+        for &seed in &sweep.seeds {
+            for method in &sweep.methods {
+                let index = jobs.len();
+                jobs.push(Job {
+                    index,
+                    inst,
+                    seed,
+                    method,
+                });
+            }
+        }
+    }
+    let total = jobs.len();
+    if let Some((k, n)) = shard {
+        jobs.retain(|j| j.index % n == k - 1);
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let traces = args.keep_traces.then(|| args.out.join("traces"));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .build()
+        .context("cannot start the worker threads")?;
+    let bar = if args.quiet || !std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(jobs.len() as u64)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {per_sec}, ETA {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let start = Instant::now();
+    let rows: Vec<Result<String>> = pool.install(|| {
+        jobs.par_iter()
+            .map(|j| {
+                let r = run_job(j, traces.as_deref());
+                bar.inc(1);
+                r
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let mut out = AtomicFile::create(&args.out.join("results.csv"))?;
+    writeln!(out.writer(), "{HEADER}")?;
+    for r in rows {
+        writeln!(out.writer(), "{}", r?)?;
+    }
+    out.commit()?;
+    if !args.quiet {
+        println!(
+            "{} runs ({} of {total} jobs{}) in {:.1} s -> {}",
+            jobs.len(),
+            jobs.len(),
+            shard.map_or(String::new(), |(k, n)| format!(", shard {k}/{n}")),
+            start.elapsed().as_secs_f64(),
+            args.out.join("results.csv").display()
+        );
+    }
+    Ok(())
+}
+
+/// `formica merge`: joins shard tables into one, in job order.
+pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<()> {
+    let mut rows: Vec<(usize, String)> = Vec::new();
+    for f in inputs {
+        let text = std::fs::read_to_string(f)
+            .map_err(|e| BadInput(format!("{}: cannot read: {e}", f.display())))?;
+        let mut lines = text.lines();
+        if lines.next() != Some(HEADER) {
+            return Err(BadInput(format!(
+                "{}: not a formica results.csv (its header differs)",
+                f.display()
+            ))
+            .into());
+        }
+        for l in lines {
+            let job: usize = l
+                .split(',')
+                .next()
+                .and_then(|j| j.parse().ok())
+                .ok_or_else(|| {
+                    BadInput(format!("{}: a row without a job number: {l}", f.display()))
+                })?;
+            rows.push((job, l.to_string()));
+        }
+    }
+    rows.sort_by_key(|r| r.0);
+    for w in rows.windows(2) {
+        if w[0].0 == w[1].0 {
+            return Err(
+                BadInput(format!("job {} appears twice: the shards overlap", w[0].0)).into(),
+            );
+        }
+    }
+    let mut f = AtomicFile::create(out)?;
+    writeln!(f.writer(), "{HEADER}")?;
+    for (_, l) in &rows {
+        writeln!(f.writer(), "{l}")?;
+    }
+    f.commit()?;
+    println!(
+        "{} rows from {} tables -> {}",
+        rows.len(),
+        inputs.len(),
+        out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,381 @@
+//! Scenario families for experiments: a sweep file names methods, seeds
+//! and families; a family is a kind of world with ranges or lists for its
+//! parameters, and each drawn instance is reproducible from (family,
+//! index): the same file always gives the same worlds.
+//!
+//! Kinds:
+//! - `gap`: two discs with a gap between them on the target's way (from
+//!   generous to narrower than a robot);
+//! - `field`: a random field of discs between the robots and the target;
+//! - `corridor`: a passage between two rectangular blocks;
+//! - `open`: no obstacles.
+//!
+//! Every instance is written as scenario TOML and validated like any
+//! scenario file.
+
+use std::collections::BTreeMap;
+
+use formica_core::rng::Rng;
+use serde::Deserialize;
+
+/// A parameter as written: a number, `{ range = [lo, hi] }` (drawn
+/// uniformly), or a list (one entry drawn).
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Param {
+    Number(f64),
+    Range { range: [f64; 2] },
+    Choice(Vec<toml::Value>),
+    Text(String),
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepFile {
+    pub name: Option<String>,
+    pub methods: Vec<String>,
+    #[serde(default = "default_seeds")]
+    pub seeds: Vec<u64>,
+    /// Instances per family unless the family says otherwise.
+    #[serde(default = "default_instances")]
+    pub instances: u32,
+    /// Simulated time limit of every run, s.
+    #[serde(default = "default_duration")]
+    pub duration: f64,
+    pub families: Vec<FamilyDef>,
+}
+
+fn default_seeds() -> Vec<u64> {
+    vec![1]
+}
+fn default_instances() -> u32 {
+    10
+}
+fn default_duration() -> f64 {
+    150.0
+}
+
+/// One family; keys other than `name`, `kind` and `instances` are its
+/// parameters (checked by [`check`]).
+#[derive(Clone, Debug, Deserialize)]
+pub struct FamilyDef {
+    pub name: String,
+    pub kind: String,
+    pub instances: Option<u32>,
+    #[serde(flatten)]
+    pub params: BTreeMap<String, Param>,
+}
+
+/// One drawn world: its family, index, the parameters drawn, and the
+/// scenario text (method and seed are set per run).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Instance {
+    pub family: String,
+    pub index: u32,
+    pub params: Vec<(String, String)>,
+    pub toml: String,
+}
+
+/// The parameters each kind knows, with their defaults.
+fn known(kind: &str) -> Option<&'static [(&'static str, &'static str)]> {
+    Some(match kind {
+        "gap" => &[
+            ("gap_width", "{ range = [0.55, 2.5] }"),
+            ("obstacle_radius", "1.0"),
+            ("robots", "[6]"),
+            ("path", "[\"paper\", \"line\"]"),
+        ],
+        "field" => &[
+            ("density", "{ range = [0.02, 0.05] }"),
+            ("size", "{ range = [0.3, 0.8] }"),
+            ("robots", "[6]"),
+            ("path", "[\"line\", \"waypoints\"]"),
+        ],
+        "corridor" => &[
+            ("width", "{ range = [0.6, 1.5] }"),
+            ("length", "{ range = [1.0, 4.0] }"),
+            ("robots", "[6]"),
+            ("path", "[\"line\"]"),
+        ],
+        "open" => &[
+            ("robots", "[3, 6, 10]"),
+            ("path", "[\"line\", \"circle\", \"waypoints\", \"paper\"]"),
+        ],
+        _ => return None,
+    })
+}
+
+fn fnv(s: &str) -> u64 {
+    s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// Draws parameter values.
+struct Draw<'a> {
+    rng: Rng,
+    def: &'a FamilyDef,
+    drawn: Vec<(String, String)>,
+}
+
+impl Draw<'_> {
+    fn param(&self, key: &str) -> Param {
+        if let Some(p) = self.def.params.get(key) {
+            return p.clone();
+        }
+        let text = known(&self.def.kind)
+            .and_then(|k| k.iter().find(|(n, _)| *n == key))
+            .map(|(_, v)| *v)
+            .unwrap_or("0");
+        let doc: toml::Table = format!("v = {text}").parse().expect("built-in default");
+        Param::deserialize(doc["v"].clone()).expect("built-in default")
+    }
+
+    fn num(&mut self, key: &str) -> f64 {
+        let v = match self.param(key) {
+            Param::Number(x) => x,
+            Param::Range { range } => self.rng.uniform(range[0], range[1]),
+            Param::Choice(list) => {
+                let i = (self.rng.unit() * list.len() as f64) as usize;
+                list[i.min(list.len() - 1)]
+                    .as_float()
+                    .or(list[i.min(list.len() - 1)].as_integer().map(|n| n as f64))
+                    .unwrap_or(0.0)
+            }
+            Param::Text(_) => 0.0,
+        };
+        self.drawn.push((key.to_string(), format!("{v:.4}")));
+        v
+    }
+
+    fn text(&mut self, key: &str) -> String {
+        let v = match self.param(key) {
+            Param::Text(s) => s,
+            Param::Choice(list) => {
+                let i = ((self.rng.unit() * list.len() as f64) as usize).min(list.len() - 1);
+                list[i]
+                    .as_str()
+                    .map(String::from)
+                    .unwrap_or_else(|| list[i].to_string())
+            }
+            other => format!("{other:?}"),
+        };
+        self.drawn.push((key.to_string(), v.clone()));
+        v
+    }
+}
+
+/// Checks a sweep file's families; the message names the key.
+pub fn check(sweep: &SweepFile) -> Result<(), String> {
+    if sweep.methods.is_empty() {
+        return Err(
+            "methods: expected at least one of \"paper\", \"potential_field\", \"behavioural\""
+                .into(),
+        );
+    }
+    for m in &sweep.methods {
+        if !["paper", "potential_field", "behavioural"].contains(&m.as_str()) {
+            return Err(format!(
+                "methods: {m:?}: expected \"paper\", \"potential_field\" or \"behavioural\""
+            ));
+        }
+    }
+    if sweep.seeds.is_empty() {
+        return Err("seeds: expected at least one seed".into());
+    }
+    for (i, f) in sweep.families.iter().enumerate() {
+        let Some(k) = known(&f.kind) else {
+            return Err(format!(
+                "families[{i}].kind = {:?}: expected \"gap\", \"field\", \"corridor\" or \"open\"",
+                f.kind
+            ));
+        };
+        for key in f.params.keys() {
+            if !k.iter().any(|(n, _)| n == key) {
+                let names: Vec<&str> = k.iter().map(|(n, _)| *n).collect();
+                return Err(format!(
+                    "families[{i}].{key}: not a parameter of kind {:?} (it has {})",
+                    f.kind,
+                    names.join(", ")
+                ));
+            }
+        }
+    }
+    if sweep.families.is_empty() {
+        return Err("families: expected at least one [[families]] table".into());
+    }
+    Ok(())
+}
+
+fn target_line(path: &str, rng: &mut Rng) -> String {
+    match path {
+        "paper" => "target = { path = \"paper\", x_range = [0.05, 15.70796], speed = 0.5 }".into(),
+        "circle" => "target = { path = \"circle\", center = [8.0, 0.0], radius = 5.0, start_deg = 180.0, clockwise = true, speed = 0.4 }".into(),
+        "waypoints" => {
+            let mut pts = vec!["[2.0, 0.0]".to_string()];
+            for k in 1..4 {
+                pts.push(format!("[{:.3}, {:.3}]", 2.0 + 4.0 * k as f64, rng.uniform(-2.5, 2.5)));
+            }
+            format!("target = {{ path = \"polyline\", points = [{}], speed = 0.4 }}", pts.join(", "))
+        }
+        _ => "target = { path = \"line\", from = [2.0, 0.0], to = [18.0, 0.0], speed = 0.4 }".into(),
+    }
+}
+
+fn circle(x: f64, y: f64, r: f64) -> String {
+    format!("[[obstacles]]\nkind = \"circle\"\ncenter = [{x:.4}, {y:.4}]\nradius = {r:.4}\n")
+}
+
+fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> String {
+    format!("[[obstacles]]\nkind = \"polygon\"\npoints = [[{x0:.4}, {y0:.4}], [{x1:.4}, {y0:.4}], [{x1:.4}, {y1:.4}], [{x0:.4}, {y1:.4}]]\n")
+}
+
+fn obstacles(kind: &str, d: &mut Draw, path: &str) -> String {
+    match kind {
+        "gap" => {
+            let w = d.num("gap_width");
+            let r = d.num("obstacle_radius");
+            // On the paper's curve the gap sits where it crosses x = 6.
+            let yc = if path == "paper" { -0.196 } else { 0.0 };
+            circle(6.0, yc + w / 2.0 + r, r) + &circle(6.0, yc - w / 2.0 - r, r)
+        }
+        "corridor" => {
+            let w = d.num("width");
+            let l = d.num("length");
+            rect(6.0, w / 2.0, 6.0 + l, 3.0) + &rect(6.0, -3.0, 6.0 + l, -w / 2.0)
+        }
+        "field" => {
+            let density = d.num("density");
+            let (lo, hi) = match d.param("size") {
+                Param::Range { range } => (range[0], range[1]),
+                Param::Number(x) => (x, x),
+                _ => (0.3, 0.8),
+            };
+            let n = (density * 12.0 * 8.0).round() as usize;
+            let mut placed: Vec<(f64, f64, f64)> = Vec::new();
+            let mut tries = 0;
+            while placed.len() < n && tries < 2000 {
+                tries += 1;
+                let r = d.rng.uniform(lo, hi);
+                let (x, y) = (d.rng.uniform(3.0, 15.0), d.rng.uniform(-4.0, 4.0));
+                // Keep clear of other obstacles and of the target's line.
+                let clear = placed
+                    .iter()
+                    .all(|&(a, b, s)| (a - x).hypot(b - y) > r + s + 0.6)
+                    && y.abs() > r + 0.3;
+                if clear {
+                    placed.push((x, y, r));
+                }
+            }
+            d.drawn.push(("obstacles".into(), placed.len().to_string()));
+            placed.iter().map(|&(x, y, r)| circle(x, y, r)).collect()
+        }
+        _ => String::new(),
+    }
+}
+
+/// The `index`-th instance of family `def`.
+pub fn instance(def: &FamilyDef, index: u32, duration: f64) -> Instance {
+    let mut d = Draw {
+        rng: Rng::stream(fnv(&def.name), index as u64),
+        def,
+        drawn: Vec::new(),
+    };
+    let robots = d.num("robots").round().max(1.0) as u32;
+    let path = d.text("path");
+    let obs = obstacles(&def.kind.clone(), &mut d, &path);
+    let spread = 2.0 + 0.25 * robots as f64;
+    let target = target_line(&path, &mut d.rng);
+    let toml = format!(
+        "name = \"{}-{index}\"\nseed = 1\n[sim]\nduration = {duration}\nstop_on_stall = true\n[method]\nkind = \"paper\"\ncruise_speed = 0.5\n{obs}[[squads]]\nrobots = {robots}\nspawn = {{ kind = \"random\", min = [{:.3}, {:.3}], max = [-1.0, {:.3}] }}\n{target}\n",
+        def.name,
+        -2.0 - spread,
+        -spread / 2.0,
+        spread / 2.0,
+    );
+    Instance {
+        family: def.name.clone(),
+        index,
+        params: d.drawn,
+        toml,
+    }
+}
+
+/// Every instance of every family of `sweep`, in order.
+pub fn instances(sweep: &SweepFile) -> Vec<Instance> {
+    sweep
+        .families
+        .iter()
+        .flat_map(|f| {
+            (0..f.instances.unwrap_or(sweep.instances)).map(move |i| instance(f, i, sweep.duration))
+        })
+        .collect()
+}
+
+/// The instance's scenario text with `method` and `seed` set.
+pub fn with_method_and_seed(toml_text: &str, method: &str, seed: u64) -> String {
+    toml_text
+        .replacen(
+            "kind = \"paper\"\ncruise_speed",
+            &format!("kind = \"{method}\"\ncruise_speed"),
+            1,
+        )
+        .replacen("seed = 1\n", &format!("seed = {seed}\n"), 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sweep(text: &str) -> SweepFile {
+        toml::from_str(text).unwrap()
+    }
+
+    #[test]
+    fn instances_are_reproducible_and_valid() {
+        let s = sweep(
+            "methods = [\"paper\"]\ninstances = 4\n[[families]]\nname = \"g\"\nkind = \"gap\"\n[[families]]\nname = \"f\"\nkind = \"field\"\n[[families]]\nname = \"c\"\nkind = \"corridor\"\n[[families]]\nname = \"o\"\nkind = \"open\"\n",
+        );
+        check(&s).unwrap();
+        let a = instances(&s);
+        assert_eq!(a, instances(&s));
+        assert_eq!(a.len(), 16);
+        assert_ne!(a[0].toml, a[1].toml, "instances of a family differ");
+        for i in &a {
+            for m in ["paper", "potential_field", "behavioural"] {
+                let text = with_method_and_seed(&i.toml, m, 3);
+                let sc =
+                    crate::parse(&text, "instance", "i").unwrap_or_else(|e| panic!("{e}\n{text}"));
+                assert_eq!(sc.config.seed, 3);
+            }
+        }
+    }
+
+    #[test]
+    fn gap_width_is_drawn_in_its_range() {
+        let s = sweep("methods = [\"paper\"]\ninstances = 30\n[[families]]\nname = \"g\"\nkind = \"gap\"\ngap_width = { range = [0.6, 0.7] }\n");
+        for i in instances(&s) {
+            let w: f64 = i
+                .params
+                .iter()
+                .find(|p| p.0 == "gap_width")
+                .unwrap()
+                .1
+                .parse()
+                .unwrap();
+            assert!((0.6..=0.7).contains(&w));
+        }
+    }
+
+    #[test]
+    fn unknown_parameters_and_kinds_are_refused() {
+        let s = sweep(
+            "methods = [\"paper\"]\n[[families]]\nname = \"g\"\nkind = \"gap\"\nwidth = 1.0\n",
+        );
+        assert!(check(&s).unwrap_err().contains("families[0].width"));
+        let s = sweep("methods = [\"paper\"]\n[[families]]\nname = \"g\"\nkind = \"maze\"\n");
+        assert!(check(&s).unwrap_err().contains("maze"));
+        let s = sweep("methods = [\"magic\"]\n[[families]]\nname = \"g\"\nkind = \"gap\"\n");
+        assert!(check(&s).unwrap_err().contains("magic"));
+    }
+}
