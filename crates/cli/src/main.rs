@@ -5,6 +5,7 @@
 //! wrong).
 
 mod check;
+mod compare;
 mod output;
 mod render;
 mod run;
@@ -34,6 +35,8 @@ enum Command {
     Render(render::RenderArgs),
     /// Run every method on every instance of every family of a sweep file, in parallel.
     Sweep(sweep::SweepArgs),
+    /// Tables and box plots per method from a sweep's results.csv, paired by world.
+    Compare(compare::CompareArgs),
     /// Join the results.csv tables of sweep shards.
     Merge {
         /// The joined table to write.
@@ -127,6 +130,7 @@ fn main() -> ExitCode {
         Command::Validate { files } => validate(&files),
         Command::Check { dir, quiet } => check_dir(&dir, quiet),
         Command::Sweep(args) => sweep::sweep(&args),
+        Command::Compare(args) => compare::compare(&args),
         Command::Merge { out, inputs } => sweep::merge(&out, &inputs),
         Command::Render(args) => render::render(&args.dir, &args.options, args.quiet),
     };

@@ -12,6 +12,7 @@
 //! no fonts at all.
 
 pub mod anim;
+pub mod boxplot;
 pub mod data;
 pub mod html;
 pub mod plots;

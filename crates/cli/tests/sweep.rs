@@ -1,0 +1,201 @@
+//! Sweeps end to end: the smoke sweep runs; its table is the same with 1
+//! and 2 threads and as 2 merged shards (but for the wall-time column);
+//! compare reads it; the baselines behave as their textbooks say.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn formica(args: &[&str]) -> std::process::Output {
+    let o = Command::new(env!("CARGO_BIN_EXE_formica"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "formica {args:?}:\n{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("formica-sweep-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn smoke() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../sweeps/smoke.toml")
+        .display()
+        .to_string()
+}
+
+/// The table without its wall-time column.
+fn table(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !header[i].starts_with("wall"))
+        .collect();
+    text.lines()
+        .map(|l| {
+            let p: Vec<&str> = l.split(',').collect();
+            keep.iter().map(|&i| p[i]).collect::<Vec<_>>().join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn sweep_is_the_same_for_any_threads_and_shards() {
+    let (a, b, s1, s2) = (scratch("t1"), scratch("t2"), scratch("s1"), scratch("s2"));
+    formica(&[
+        "sweep",
+        &smoke(),
+        "--out",
+        a.to_str().unwrap(),
+        "--threads",
+        "1",
+        "-q",
+    ]);
+    formica(&[
+        "sweep",
+        &smoke(),
+        "--out",
+        b.to_str().unwrap(),
+        "--threads",
+        "2",
+        "-q",
+    ]);
+    formica(&[
+        "sweep",
+        &smoke(),
+        "--out",
+        s1.to_str().unwrap(),
+        "--shard",
+        "1/2",
+        "-q",
+    ]);
+    formica(&[
+        "sweep",
+        &smoke(),
+        "--out",
+        s2.to_str().unwrap(),
+        "--shard",
+        "2/2",
+        "-q",
+    ]);
+    let merged = scratch("merged").join("results.csv");
+    std::fs::create_dir_all(merged.parent().unwrap()).unwrap();
+    formica(&[
+        "merge",
+        "--out",
+        merged.to_str().unwrap(),
+        s1.join("results.csv").to_str().unwrap(),
+        s2.join("results.csv").to_str().unwrap(),
+    ]);
+    let t1 = table(&a.join("results.csv"));
+    assert_eq!(t1.len(), 1 + 24, "4 families x 2 instances x 3 methods");
+    assert_eq!(t1, table(&b.join("results.csv")), "1 and 2 threads differ");
+    assert_eq!(t1, table(&merged), "merged shards differ");
+    assert!(table(&s1.join("results.csv")).len() < t1.len());
+    // Compare reads it and writes its three files.
+    let o = formica(&["compare", a.join("results.csv").to_str().unwrap()]);
+    let md = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        md.contains("| paper | 8 |") && md.contains("potential_field") && md.contains("Paired"),
+        "{md}"
+    );
+    for f in ["compare.md", "compare.csv", "boxplots.png"] {
+        assert!(a.join(f).exists(), "{f}");
+    }
+}
+
+#[test]
+fn overlapping_shards_do_not_merge() {
+    let s = scratch("dup");
+    formica(&[
+        "sweep",
+        &smoke(),
+        "--out",
+        s.to_str().unwrap(),
+        "--shard",
+        "1/3",
+        "-q",
+    ]);
+    let r = s.join("results.csv");
+    let o = Command::new(env!("CARGO_BIN_EXE_formica"))
+        .args([
+            "merge",
+            "--out",
+            s.join("m.csv").to_str().unwrap(),
+            r.to_str().unwrap(),
+            r.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("twice"));
+    let o = Command::new(env!("CARGO_BIN_EXE_formica"))
+        .args([
+            "sweep",
+            &smoke(),
+            "--out",
+            s.to_str().unwrap(),
+            "--shard",
+            "4/3",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}
+
+fn run_scenario(text: &str, name: &str) -> serde_json::Value {
+    let d = scratch(name);
+    std::fs::create_dir_all(&d).unwrap();
+    let f = d.join("s.toml");
+    std::fs::write(&f, text).unwrap();
+    formica(&[
+        "run",
+        f.to_str().unwrap(),
+        "--out",
+        d.join("out").to_str().unwrap(),
+        "-q",
+        "--no-render",
+    ]);
+    serde_json::from_str(&std::fs::read_to_string(d.join("out/summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn potential_field_reaches_its_goal_in_open_space() {
+    let s = run_scenario(
+        "[method]\nkind = \"potential_field\"\n[[squads]]\nrobots = 1\nspawn = { kind = \"poses\", poses = [[0.0, 0.0, 90.0]] }\ntarget = { path = \"fixed\", point = [8.0, 3.0] }\n",
+        "apf-open",
+    );
+    assert_eq!(s["caught"], true, "{s}");
+    assert_eq!(s["stalled"], false);
+}
+
+#[test]
+fn potential_field_is_stalled_in_a_u_shaped_trap() {
+    // A U opening toward the robot, the target behind its bottom: the
+    // field's local minimum inside the U.
+    let u = "[[obstacles]]\nkind = \"polygon\"\npoints = [[3.0, -2.0], [5.0, -2.0], [5.0, 2.0], [3.0, 2.0], [3.0, 1.6], [4.6, 1.6], [4.6, -1.6], [3.0, -1.6]]\n";
+    let scenario = |method: &str| {
+        format!("[sim]\nduration = 120.0\nstop_on_stall = true\n[method]\nkind = \"{method}\"\n{u}[[squads]]\nrobots = 1\nspawn = {{ kind = \"poses\", poses = [[0.0, 0.0, 0.0]] }}\ntarget = {{ path = \"fixed\", point = [8.0, 0.0] }}\n")
+    };
+    let s = run_scenario(&scenario("potential_field"), "apf-u");
+    assert_eq!(s["caught"], false, "{s}");
+    assert_eq!(
+        s["stalled"], true,
+        "a trapped run must be reported as stalled, not slow: {s}"
+    );
+    assert!(
+        s["sim_time"].as_f64().unwrap() < 119.0,
+        "stop_on_stall ends it early"
+    );
+    // The paper's leader sees the lone obstacle and goes round it.
+    let p = run_scenario(&scenario("paper"), "paper-u");
+    assert_eq!(p["caught"], true, "{p}");
+}
