@@ -4,6 +4,7 @@
 //! not be written), 2 bad input (a scenario file or a command line that is
 //! wrong).
 
+mod bench;
 mod check;
 mod compare;
 mod output;
@@ -35,6 +36,8 @@ enum Command {
     Render(render::RenderArgs),
     /// Run every method on every instance of every family of a sweep file, in parallel.
     Sweep(sweep::SweepArgs),
+    /// Time fixed workloads: paper, squads, crowd (ring, disk), kernel.
+    Bench(bench::BenchArgs),
     /// Tables and box plots per method from a sweep's results.csv, paired by world.
     Compare(compare::CompareArgs),
     /// Join the results.csv tables of sweep shards.
@@ -97,6 +100,20 @@ fn validate(files: &[PathBuf]) -> anyhow::Result<()> {
     }
 }
 
+/// Sizes the global worker pool (once; later calls keep the first size).
+pub fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    match threads {
+        Some(0) => Err(BadInput("--threads 0: expected at least 1".into()).into()),
+        Some(n) => {
+            let _ = rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build_global();
+            Ok(())
+        }
+        None => Ok(()),
+    }
+}
+
 /// Prints the verdicts on the run in `dir`; an error if any claim fails.
 pub fn check_dir(dir: &std::path::Path, quiet: bool) -> anyhow::Result<()> {
     if !dir.join("summary.json").exists() {
@@ -130,6 +147,7 @@ fn main() -> ExitCode {
         Command::Validate { files } => validate(&files),
         Command::Check { dir, quiet } => check_dir(&dir, quiet),
         Command::Sweep(args) => sweep::sweep(&args),
+        Command::Bench(args) => bench::bench(&args),
         Command::Compare(args) => compare::compare(&args),
         Command::Merge { out, inputs } => sweep::merge(&out, &inputs),
         Command::Render(args) => render::render(&args.dir, &args.options, args.quiet),

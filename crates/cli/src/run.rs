@@ -24,6 +24,9 @@ pub struct RunArgs {
     /// Record every k-th step in trace.csv (the last state is always recorded).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
     pub record_every: u64,
+    /// Worker threads for the step [default: all cores]; results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Override the scenario's seed.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -86,6 +89,7 @@ fn override_seed(text: &str, seed: u64) -> String {
 }
 
 pub fn run(args: &RunArgs) -> Result<()> {
+    crate::set_threads(args.threads)?;
     let (scenario, hash) = load(args)?;
     let out = args
         .out

@@ -26,6 +26,12 @@ pub struct DriveParams {
     pub heading_gain: f64,
     /// Gap to an obstacle under which a robot starts sliding along it, m.
     pub slide_range_m: f64,
+    /// Gap under which a robot heading into a surface turns fully along
+    /// it, and slightly away, m: at contact the safety layer allows no
+    /// approach at all, so a heading with any part into the surface would
+    /// stall. It must exceed the safety layer's margin plus the arc's bulge
+    /// over a step (0.02 m + v_max·ω_max·dt²/8 by default).
+    pub contact_gap_m: f64,
 }
 
 impl Default for DriveParams {
@@ -35,6 +41,7 @@ impl Default for DriveParams {
             track_radius_m: 0.3,
             heading_gain: 3.0,
             slide_range_m: 0.5,
+            contact_gap_m: 0.06,
         }
     }
 }
@@ -70,22 +77,17 @@ pub struct Surroundings<'a> {
     pub neighbours: &'a [Neighbour],
 }
 
-/// Gap under which a robot heading into a surface turns fully along it,
-/// and slightly away, m: at contact the safety layer allows no approach at
-/// all, so a heading with any part into the surface would stall.
-const CONTACT_GAP_M: f64 = 0.06;
-
 /// Takes out of `d` the part that points along −n, weighted by how close
 /// (`gap` m, under `range`) the surface is; in contact, points `d` a
 /// little away from it.
-fn deflect(d: Vec2, n: Vec2, gap: f64, range: f64) -> Vec2 {
+fn deflect(d: Vec2, n: Vec2, gap: f64, range: f64, contact: f64) -> Vec2 {
     let into = d.dot(n);
     if gap >= range || into >= 0.0 {
         return d;
     }
-    let w = ((range - gap) / (range - CONTACT_GAP_M).max(1e-9)).clamp(0.0, 1.0);
+    let w = ((range - gap) / (range - contact).max(1e-9)).clamp(0.0, 1.0);
     let out = d - n * (into * w);
-    if gap < CONTACT_GAP_M {
+    if gap < contact {
         out + n * (0.3 * d.length())
     } else {
         out
@@ -96,15 +98,21 @@ fn deflect(d: Vec2, n: Vec2, gap: f64, range: f64) -> Vec2 {
 /// out, the more the closer they are. Robots slide around each other
 /// instead of pushing head on: two robots that both want through the
 /// other's place would otherwise wait on each other for ever.
-fn slide(dir: Vec2, pos: Vec2, env: &Surroundings, range: f64) -> Vec2 {
+fn slide(dir: Vec2, pos: Vec2, env: &Surroundings, range: f64, contact: f64) -> Vec2 {
     let mut d = dir;
     for s in env.near {
         let n = (pos - s.point).normalized_or_zero();
-        d = deflect(d, n, pos.distance(s.point) - env.radius, range);
+        d = deflect(d, n, pos.distance(s.point) - env.radius, range, contact);
     }
     for nb in env.neighbours {
         let n = (pos - nb.pos).normalized_or_zero();
-        d = deflect(d, n, pos.distance(nb.pos) - 2.0 * env.radius, range / 2.0);
+        d = deflect(
+            d,
+            n,
+            pos.distance(nb.pos) - 2.0 * env.radius,
+            range / 2.0,
+            contact,
+        );
     }
     if d.length() < 1e-9 {
         Vec2::new(-dir.y, dir.x)
@@ -139,6 +147,7 @@ fn approach(
         pose.pos,
         env,
         p.slide_range_m,
+        p.contact_gap_m,
     );
     let psi = wrap_angle(dir.angle() - pose.theta);
     let (enter, leave) = (100f64.to_radians(), 80f64.to_radians());

@@ -53,6 +53,14 @@ impl Metrics {
         }
     }
 
+    /// Forgets robot-robot contacts that have ended (pairs not seen
+    /// touching this step are checked against `positions`).
+    pub(crate) fn release_contacts(&mut self, positions: &[crate::geometry::Vec2], radius: f64) {
+        self.touching.retain(|&(i, k)| {
+            k == u32::MAX || positions[i as usize].distance(positions[k as usize]) < 2.0 * radius
+        });
+    }
+
     /// Records whether pair `key` touches now; true when a contact begins.
     pub(crate) fn contact(&mut self, key: (u32, u32), touching: bool) -> bool {
         if touching {

@@ -23,6 +23,44 @@ use crate::sensing::{Beam, Neighbour, RobotGrid};
 use crate::target::{Target, TargetState};
 use crate::tracking::PostureError;
 use crate::world::{SurfacePoint, World};
+use rayon::prelude::*;
+
+/// The timed phases of a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Schedule,
+    Sense,
+    /// Leaders' decisions and the broadcast.
+    Decide,
+    /// Followers' controllers, with the safety layer and limits.
+    Control,
+    /// Integration and the targets.
+    Integrate,
+    /// Metrics and contacts (what a recorder reads).
+    Measure,
+}
+
+impl Phase {
+    pub const ALL: [Phase; 6] = [
+        Phase::Schedule,
+        Phase::Sense,
+        Phase::Decide,
+        Phase::Control,
+        Phase::Integrate,
+        Phase::Measure,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Schedule => "schedule",
+            Phase::Sense => "sense",
+            Phase::Decide => "decide",
+            Phase::Control => "control",
+            Phase::Integrate => "integrate",
+            Phase::Measure => "measure",
+        }
+    }
+}
 
 /// What a robot is in its squad.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -31,6 +69,27 @@ pub enum Role {
     Follower,
     /// Out of action: a static obstacle to the others.
     Lost,
+}
+
+impl Default for RobotSample {
+    fn default() -> Self {
+        RobotSample {
+            t: 0.0,
+            id: RobotId(0),
+            squad: SquadId(0),
+            role: Role::Lost,
+            pose: Pose::default(),
+            cmd: Command::STOP,
+            formation: 0,
+            scale: 1.0,
+            rotation: 0.0,
+            slot: None,
+            goal: None,
+            error: PostureError::default(),
+            lyapunov: 0.0,
+            gap: None,
+        }
+    }
 }
 
 impl Role {
@@ -137,6 +196,7 @@ pub struct Simulation {
     metrics: Metrics,
     crossings: u64,
     switches: u64,
+    phase_ns: [u64; 6],
 }
 
 fn make_method(
@@ -179,6 +239,7 @@ impl Simulation {
             metrics: Metrics::new(0),
             crossings: 0,
             switches: 0,
+            phase_ns: [0; 6],
             cfg,
         };
         let specs = sim.cfg.squads.clone();
@@ -317,18 +378,56 @@ impl Simulation {
 
     /// Advances the run by one step of `dt`.
     pub fn step(&mut self) {
-        self.samples.clear();
+        let mut clock = std::time::Instant::now();
+        self.reset_samples();
         self.apply_schedule();
+        self.lap(Phase::Schedule, &mut clock);
         self.sense();
+        self.lap(Phase::Sense, &mut clock);
         self.decide();
         self.communicate();
+        self.lap(Phase::Decide, &mut clock);
         self.control();
+        self.lap(Phase::Control, &mut clock);
         self.integrate();
         self.advance_targets();
+        self.lap(Phase::Integrate, &mut clock);
         self.steps += 1;
         // From the step count, so that time does not drift by rounding.
         self.t = self.steps as f64 * self.cfg.dt;
         self.measure();
+        self.lap(Phase::Measure, &mut clock);
+    }
+
+    fn lap(&mut self, phase: Phase, clock: &mut std::time::Instant) {
+        let now = std::time::Instant::now();
+        self.phase_ns[phase as usize] += (now - *clock).as_nanos() as u64;
+        *clock = now;
+    }
+
+    /// Wall time spent in each phase so far, ns, in [`Phase::ALL`] order.
+    /// The control phase includes the safety filter and the limits,
+    /// which wrap the controller.
+    pub fn phase_times(&self) -> [u64; 6] {
+        self.phase_ns
+    }
+
+    /// One row per robot, by id; lost robots keep theirs as they are.
+    fn reset_samples(&mut self) {
+        let t = self.t;
+        self.samples
+            .resize(self.robots.len(), RobotSample::default());
+        for (s, r) in self.samples.iter_mut().zip(&self.robots) {
+            *s = RobotSample {
+                t,
+                id: r.id,
+                squad: r.squad,
+                role: r.role,
+                pose: r.body.pose,
+                cmd: r.body.cmd,
+                ..RobotSample::default()
+            };
+        }
     }
 
     fn apply_schedule(&mut self) {
@@ -359,40 +458,51 @@ impl Simulation {
     }
 
     /// Sense: every robot's proximity and neighbour readings; leaders also
-    /// scan with their range sensor.
+    /// scan with their range sensor. Robots in parallel, each writing only
+    /// its own buffers.
     fn sense(&mut self) {
         let n = self.robots.len();
-        let b = &mut self.sense;
-        b.positions.clear();
-        b.positions
-            .extend(self.robots.iter().map(|r| r.body.pose.pos));
-        b.scans.resize_with(n, Vec::new);
-        b.near.resize_with(n, Vec::new);
-        b.neighbours.resize_with(n, Vec::new);
+        let SenseBuffers {
+            positions,
+            grid,
+            scans,
+            near,
+            neighbours,
+        } = &mut self.sense;
+        positions.clear();
+        positions.extend(self.robots.iter().map(|r| r.body.pose.pos));
+        scans.resize_with(n, Vec::new);
+        near.resize_with(n, Vec::new);
+        neighbours.resize_with(n, Vec::new);
         let spec = &self.cfg.robot;
-        b.grid.rebuild(&b.positions, spec.neighbour_range_m);
-        for (i, r) in self.robots.iter().enumerate() {
-            let pose = r.body.pose;
-            if r.role == Role::Leader {
-                spec.sensor.scan(&self.world, pose, &mut b.scans[i]);
-            } else {
-                b.scans[i].clear();
-            }
-            self.world
-                .surface_near(pose.pos, spec.proximity_range_m, &mut b.near[i]);
-            let out = &mut b.neighbours[i];
-            out.clear();
-            b.grid
-                .for_each_near(&b.positions, pose.pos, spec.neighbour_range_m, |k| {
+        grid.rebuild(positions, spec.neighbour_range_m);
+        let (positions, grid, world, robots) = (&*positions, &*grid, &self.world, &self.robots);
+        scans
+            .par_iter_mut()
+            .zip(near.par_iter_mut())
+            .zip(neighbours.par_iter_mut())
+            .enumerate()
+            .with_min_len(64)
+            .for_each(|(i, ((scan, near), out))| {
+                let r = &robots[i];
+                let pose = r.body.pose;
+                if r.role == Role::Leader {
+                    spec.sensor.scan(world, pose, scan);
+                } else {
+                    scan.clear();
+                }
+                world.surface_near(pose.pos, spec.proximity_range_m, near);
+                out.clear();
+                grid.for_each_near(positions, pose.pos, spec.neighbour_range_m, |k| {
                     if k != i {
                         out.push(Neighbour {
                             id: RobotId(k as u32),
-                            pos: b.positions[k],
-                            active: self.robots[k].role != Role::Lost,
+                            pos: positions[k],
+                            active: robots[k].role != Role::Lost,
                         });
                     }
                 });
-        }
+            });
     }
 
     fn readings(&self, i: usize) -> Readings<'_> {
@@ -415,62 +525,81 @@ impl Simulation {
     }
 
     /// Decide: each leader plans (gap rule, formation switch) and chooses
-    /// its own command.
+    /// its own command; squads in parallel, their effects applied in order.
     fn decide(&mut self) {
-        for s in 0..self.squads.len() {
-            let Some(leader) = self.squads[s].leader else {
+        let mut memories: Vec<LeaderMemory> = self
+            .squads
+            .iter_mut()
+            .map(|s| std::mem::take(&mut s.memory))
+            .collect();
+        let body = self.ctl_body();
+        let this = &*self;
+        let decisions: Vec<Option<crate::controller::LeaderDecision>> = memories
+            .par_iter_mut()
+            .enumerate()
+            .map(|(s, memory)| {
+                let sq = &this.squads[s];
+                let leader = sq.leader?;
+                let view = LeaderView {
+                    t: this.t,
+                    body,
+                    readings: this.readings(leader.index()),
+                    target: sq.target.state(),
+                    reports: &sq.reports,
+                    plan: FormationPlan {
+                        table: &sq.formations,
+                        cruise: sq.cruise,
+                        crossing: sq.crossing,
+                        scale: sq.scale,
+                        rotation: sq.rotation,
+                    },
+                };
+                Some(this.method.lead(memory, &view))
+            })
+            .collect();
+        for (s, (memory, d)) in memories.into_iter().zip(decisions).enumerate() {
+            self.squads[s].memory = memory;
+            let (Some(d), Some(leader)) = (d, self.squads[s].leader) else {
                 continue;
             };
-            let li = leader.index();
-            let mut memory = std::mem::take(&mut self.squads[s].memory);
-            let sq = &self.squads[s];
-            let view = LeaderView {
-                t: self.t,
-                body: self.ctl_body(),
-                readings: self.readings(li),
-                target: sq.target.state(),
-                reports: &sq.reports,
-                plan: FormationPlan {
-                    table: &sq.formations,
-                    cruise: sq.cruise,
-                    crossing: sq.crossing,
-                    scale: sq.scale,
-                    rotation: sq.rotation,
-                },
-            };
-            let d = self.method.lead(&mut memory, &view);
-            self.squads[s].memory = memory;
-            self.log_crossing(s, leader, &d.events);
-            self.switch_formation(s, leader, d.formation);
-            let sq = &mut self.squads[s];
-            sq.gap = d.gap;
-            let r = &mut self.robots[li];
-            r.body.cmd = d.cmd;
-            sq.broadcast = Some(LeaderMsg {
-                leader: r.body.pose,
-                leader_cmd: d.cmd,
-                formation: sq.active,
-                scale: sq.scale,
-                rotation: sq.rotation,
-                t: self.t,
-            });
-            self.samples.push(RobotSample {
-                t: self.t,
-                id: leader,
-                squad: sq.id,
-                role: Role::Leader,
-                pose: r.body.pose,
-                cmd: d.cmd,
-                formation: sq.active,
-                scale: sq.scale,
-                rotation: sq.rotation,
-                slot: None,
-                goal: None,
-                error: d.error,
-                lyapunov: d.lyapunov,
-                gap: d.gap.map(|g| g.mid),
-            });
+            self.apply_lead(s, leader, d);
         }
+    }
+
+    /// A leader's decision takes effect: events, formation, command,
+    /// broadcast, trace row.
+    fn apply_lead(&mut self, s: usize, leader: RobotId, d: crate::controller::LeaderDecision) {
+        let li = leader.index();
+        self.log_crossing(s, leader, &d.events);
+        self.switch_formation(s, leader, d.formation);
+        let sq = &mut self.squads[s];
+        sq.gap = d.gap;
+        let r = &mut self.robots[li];
+        r.body.cmd = d.cmd;
+        sq.broadcast = Some(LeaderMsg {
+            leader: r.body.pose,
+            leader_cmd: d.cmd,
+            formation: sq.active,
+            scale: sq.scale,
+            rotation: sq.rotation,
+            t: self.t,
+        });
+        self.samples[li] = RobotSample {
+            t: self.t,
+            id: leader,
+            squad: sq.id,
+            role: Role::Leader,
+            pose: r.body.pose,
+            cmd: d.cmd,
+            formation: sq.active,
+            scale: sq.scale,
+            rotation: sq.rotation,
+            slot: None,
+            goal: None,
+            error: d.error,
+            lyapunov: d.lyapunov,
+            gap: d.gap.map(|g| g.mid),
+        };
     }
 
     fn log_crossing(&mut self, s: usize, leader: RobotId, events: &[CrossingEvent]) {
@@ -531,64 +660,43 @@ impl Simulation {
         }
     }
 
-    /// Control: every follower runs its method on its readings and inbox;
-    /// it reports its position and slot error to its leader.
+    /// Control: every follower runs its method on its readings and inbox,
+    /// in parallel; then, in order, it reports its position and slot error
+    /// to its leader.
     fn control(&mut self) {
+        let body = self.ctl_body();
+        let this = &*self;
+        let outs: Vec<Option<(FollowerMemory, crate::controller::FollowerDecision)>> =
+            (0..this.robots.len())
+                .into_par_iter()
+                .with_min_len(64)
+                .map(|i| {
+                    let r = &this.robots[i];
+                    if r.role != Role::Follower {
+                        return None;
+                    }
+                    let sq = &this.squads[r.squad.index()];
+                    let view = FollowerView {
+                        t: this.t,
+                        body,
+                        readings: this.readings(i),
+                        msg: r.inbox.as_ref(),
+                        formations: &sq.formations,
+                        slot_index: r.slot_index,
+                    };
+                    let mut memory = r.memory;
+                    let d = this.method.follow(&mut memory, &view);
+                    Some((memory, d))
+                })
+                .collect();
         for sq in &mut self.squads {
             sq.reports.clear();
-        }
-        let body = self.ctl_body();
-        let mut sq_err: Vec<(f64, u32)> = vec![(0.0, 0); self.squads.len()];
-        for sq in &mut self.squads {
             sq.max_slot_error = 0.0;
         }
-        for i in 0..self.robots.len() {
-            if self.robots[i].role != Role::Follower {
-                continue;
-            }
-            let r = &self.robots[i];
-            let sq = &self.squads[r.squad.index()];
-            let view = FollowerView {
-                t: self.t,
-                body,
-                readings: self.readings(i),
-                msg: r.inbox.as_ref(),
-                formations: &sq.formations,
-                slot_index: r.slot_index,
-            };
-            let mut memory = r.memory;
-            let d = self.method.follow(&mut memory, &view);
-            let pos = r.body.pose.pos;
-            let slot_error = d.goal.map_or(0.0, |g| g.distance(pos));
-            let s = r.squad.index();
-            sq_err[s].0 += slot_error * slot_error;
-            sq_err[s].1 += 1;
-            let (formation, scale, rotation) =
-                r.inbox.map_or((sq.active, sq.scale, sq.rotation), |m| {
-                    (m.formation, m.scale, m.rotation)
-                });
-            self.squads[s].reports.push(Report { pos, slot_error });
-            let m = &mut self.squads[s].max_slot_error;
-            *m = m.max(slot_error);
-            let r = &mut self.robots[i];
-            r.memory = memory;
-            r.body.cmd = d.cmd;
-            self.samples.push(RobotSample {
-                t: self.t,
-                id: r.id,
-                squad: r.squad,
-                role: Role::Follower,
-                pose: r.body.pose,
-                cmd: d.cmd,
-                formation,
-                scale,
-                rotation,
-                slot: d.desired.map(|p| p.pos),
-                goal: d.goal,
-                error: d.error,
-                lyapunov: d.lyapunov,
-                gap: None,
-            });
+        let mut sq_err: Vec<(f64, u32)> = vec![(0.0, 0); self.squads.len()];
+        for (i, out) in outs.into_iter().enumerate() {
+            let Some((memory, d)) = out else { continue };
+            self.apply_follow(i, memory, d, &mut sq_err);
         }
         for (s, (sum, n)) in sq_err.into_iter().enumerate() {
             if n > 0 {
@@ -597,27 +705,80 @@ impl Simulation {
                     .formation_sample((sum / n as f64).sqrt(), settled);
             }
         }
-        self.samples.sort_by_key(|s| s.id);
     }
 
-    /// Integrate: exact arcs, within the physical limits whatever was asked.
+    fn apply_follow(
+        &mut self,
+        i: usize,
+        memory: FollowerMemory,
+        d: crate::controller::FollowerDecision,
+        sq_err: &mut [(f64, u32)],
+    ) {
+        let r = &self.robots[i];
+        let s = r.squad.index();
+        let sq = &self.squads[s];
+        let pos = r.body.pose.pos;
+        let slot_error = d.goal.map_or(0.0, |g| g.distance(pos));
+        sq_err[s].0 += slot_error * slot_error;
+        sq_err[s].1 += 1;
+        let (formation, scale, rotation) =
+            r.inbox.map_or((sq.active, sq.scale, sq.rotation), |m| {
+                (m.formation, m.scale, m.rotation)
+            });
+        self.squads[s].reports.push(Report { pos, slot_error });
+        let m = &mut self.squads[s].max_slot_error;
+        *m = m.max(slot_error);
+        let r = &mut self.robots[i];
+        r.memory = memory;
+        r.body.cmd = d.cmd;
+        self.samples[i] = RobotSample {
+            t: self.t,
+            id: r.id,
+            squad: r.squad,
+            role: Role::Follower,
+            pose: r.body.pose,
+            cmd: d.cmd,
+            formation,
+            scale,
+            rotation,
+            slot: d.desired.map(|p| p.pos),
+            goal: d.goal,
+            error: d.error,
+            lyapunov: d.lyapunov,
+            gap: None,
+        };
+    }
+
+    /// Integrate: exact arcs, within the physical limits whatever was asked;
+    /// robots in parallel, the path and effort sums in order.
     fn integrate(&mut self) {
         let dt = self.cfg.dt;
         let limits = self.cfg.robot.limits;
-        for (i, r) in self.robots.iter_mut().enumerate() {
-            if r.role == Role::Lost {
-                r.body.cmd = Command::STOP;
-                continue;
-            }
-            let cmd = Command::new(
-                r.body.cmd.v.clamp(-limits.v_max, limits.v_max),
-                r.body.cmd.omega.clamp(-limits.omega_max, limits.omega_max),
-            );
-            let before = r.body.pose.pos;
-            r.body.pose = integrate(r.body.pose, cmd, dt);
-            r.body.cmd = cmd;
-            self.metrics.path_length[i] += r.body.pose.pos.distance(before);
-            self.metrics.control_effort += (cmd.v * cmd.v + cmd.omega * cmd.omega) * dt;
+        let moved: Vec<(f64, f64)> = self
+            .robots
+            .par_iter_mut()
+            .with_min_len(256)
+            .map(|r| {
+                if r.role == Role::Lost {
+                    r.body.cmd = Command::STOP;
+                    return (0.0, 0.0);
+                }
+                let cmd = Command::new(
+                    r.body.cmd.v.clamp(-limits.v_max, limits.v_max),
+                    r.body.cmd.omega.clamp(-limits.omega_max, limits.omega_max),
+                );
+                let before = r.body.pose.pos;
+                r.body.pose = integrate(r.body.pose, cmd, dt);
+                r.body.cmd = cmd;
+                (
+                    r.body.pose.pos.distance(before),
+                    (cmd.v * cmd.v + cmd.omega * cmd.omega) * dt,
+                )
+            })
+            .collect();
+        for (i, (d, e)) in moved.into_iter().enumerate() {
+            self.metrics.path_length[i] += d;
+            self.metrics.control_effort += e;
         }
     }
 
@@ -694,35 +855,53 @@ impl Simulation {
         }
     }
 
+    /// Contacts, least clearance and separation: robots in parallel (each
+    /// looking at the robots after it), the tallies in order.
     fn measure_contacts(&mut self) {
         let r = self.cfg.robot.radius;
         let reach = (2.0 * r).max(self.cfg.robot.neighbour_range_m);
-        let positions: Vec<Vec2> = self.robots.iter().map(|r| r.body.pose.pos).collect();
-        let mut grid = RobotGrid::default();
-        grid.rebuild(&positions, reach);
+        let SenseBuffers {
+            positions, grid, ..
+        } = &mut self.sense;
+        positions.clear();
+        positions.extend(self.robots.iter().map(|r| r.body.pose.pos));
+        grid.rebuild(positions, reach);
+        let (positions, grid, world) = (&*positions, &*grid, &self.world);
+        let per: Vec<(f64, f64, Vec<usize>)> = (0..positions.len())
+            .into_par_iter()
+            .with_min_len(64)
+            .map(|i| {
+                let p = positions[i];
+                let clearance = world.clearance_within(p, reach) - r;
+                let mut sep = f64::INFINITY;
+                let mut touching = Vec::new();
+                grid.for_each_near(positions, p, reach, |k| {
+                    if k > i {
+                        let d = p.distance(positions[k]);
+                        sep = sep.min(d);
+                        if d < 2.0 * r {
+                            touching.push(k);
+                        }
+                    }
+                });
+                (clearance, sep, touching)
+            })
+            .collect();
         let mut new_contacts = Vec::new();
-        for i in 0..positions.len() {
-            let p = positions[i];
-            let clearance = self.world.clearance_within(p, reach) - r;
-            self.metrics.min_obstacle_clearance =
-                self.metrics.min_obstacle_clearance.min(clearance);
-            if self.metrics.contact((i as u32, u32::MAX), clearance < 0.0) {
+        for (i, (clearance, sep, touching)) in per.into_iter().enumerate() {
+            let m = &mut self.metrics;
+            m.min_obstacle_clearance = m.min_obstacle_clearance.min(clearance);
+            m.min_separation = m.min_separation.min(sep);
+            if m.contact((i as u32, u32::MAX), clearance < 0.0) {
                 new_contacts.push((i, None));
             }
-            let mut near = Vec::new();
-            grid.for_each_near(&positions, p, reach, |k| {
-                if k > i {
-                    near.push(k);
-                }
-            });
-            for k in near {
-                let d = p.distance(positions[k]);
-                self.metrics.min_separation = self.metrics.min_separation.min(d);
-                if self.metrics.contact((i as u32, k as u32), d < 2.0 * r) {
+            for k in touching {
+                if m.contact((i as u32, k as u32), true) {
                     new_contacts.push((i, Some(k)));
                 }
             }
         }
+        self.metrics.release_contacts(&self.sense.positions, r);
         for (i, other) in new_contacts {
             let sq = self.robots[i].squad;
             let detail = match other {

@@ -8,6 +8,7 @@
 
 pub mod family;
 pub mod schema;
+pub mod swarm;
 pub mod validate;
 
 use std::path::Path;

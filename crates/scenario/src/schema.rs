@@ -23,9 +23,45 @@ pub struct File {
     pub safety: Safety,
     #[serde(default)]
     pub obstacles: Vec<Obstacle>,
+    #[serde(default)]
     pub squads: Vec<Squad>,
+    /// Many squads at once, generated.
+    pub swarm: Option<Swarm>,
     #[serde(default)]
     pub expect: Expect,
+}
+
+/// A generator: `squads` squads of `robots`, each on its own patch of a
+/// `field`, each with a target driving off in a random direction, among
+/// `obstacles` random discs.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Swarm {
+    pub squads: u32,
+    pub robots: u32,
+    /// Width and height of the field, centred on the origin, m.
+    pub field: [f64; 2],
+    #[serde(default)]
+    pub obstacles: u32,
+    #[serde(default = "default_obstacle_radius")]
+    pub obstacle_radius: [f64; 2],
+    #[serde(default = "default_target_speed")]
+    pub target_speed: f64,
+    /// How far each target drives, m.
+    #[serde(default = "default_target_distance")]
+    pub target_distance: f64,
+    #[serde(default = "default_formation")]
+    pub formation: String,
+    #[serde(default = "default_spacing")]
+    pub spacing: f64,
+}
+
+fn default_obstacle_radius() -> [f64; 2] {
+    [0.5, 2.0]
+}
+
+fn default_target_distance() -> f64 {
+    20.0
 }
 
 /// What the scenario claims of its run, checked by `formica check` and by

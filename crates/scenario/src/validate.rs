@@ -36,9 +36,9 @@ pub struct Invalid {
     pub expected: String,
 }
 
-type Check<T> = Result<T, Invalid>;
+pub(crate) type Check<T> = Result<T, Invalid>;
 
-fn invalid<T>(
+pub(crate) fn invalid<T>(
     key: impl Into<String>,
     value: impl Display,
     expected: impl Into<String>,
@@ -50,7 +50,7 @@ fn invalid<T>(
     })
 }
 
-fn ensure(ok: bool, key: &str, value: impl Display, expected: &str) -> Check<()> {
+pub(crate) fn ensure(ok: bool, key: &str, value: impl Display, expected: &str) -> Check<()> {
     if ok {
         Ok(())
     } else {
@@ -58,12 +58,12 @@ fn ensure(ok: bool, key: &str, value: impl Display, expected: &str) -> Check<()>
     }
 }
 
-fn positive(key: &str, v: f64) -> Check<f64> {
+pub(crate) fn positive(key: &str, v: f64) -> Check<f64> {
     ensure(v.is_finite() && v > 0.0, key, v, "a finite number > 0")?;
     Ok(v)
 }
 
-fn non_negative(key: &str, v: f64) -> Check<f64> {
+pub(crate) fn non_negative(key: &str, v: f64) -> Check<f64> {
     ensure(v.is_finite() && v >= 0.0, key, v, "a finite number >= 0")?;
     Ok(v)
 }
@@ -105,21 +105,29 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         "at most 10^8 steps of sim.dt",
     )?;
     let robot = robot_spec(&file.robot, dt, file.safety.margin)?;
-    let obstacles = file
+    let mut obstacles = file
         .obstacles
         .iter()
         .enumerate()
         .map(|(i, o)| obstacle(&format!("obstacles[{i}]"), o))
         .collect::<Check<Vec<_>>>()?;
+    let mut squads = Vec::new();
+    if let Some(sw) = &file.swarm {
+        let (sq, obs) = crate::swarm::generate(sw, &robot, file.seed)?;
+        squads.extend(sq);
+        obstacles.extend(obs);
+    }
     let world = World::new(obstacles.clone());
     ensure(
-        !file.squads.is_empty(),
+        !file.squads.is_empty() || !squads.is_empty(),
         "squads",
         "[]",
-        "at least one [[squads]] table",
+        "at least one [[squads]] table, or a [swarm]",
     )?;
-    let mut taken: Vec<Vec2> = Vec::new();
-    let mut squads = Vec::new();
+    let mut taken: Vec<Vec2> = squads
+        .iter()
+        .flat_map(|s: &SquadSpec| s.start.iter().map(|p| p.pos))
+        .collect();
     for (i, sq) in file.squads.iter().enumerate() {
         let spec = squad(
             &format!("squads[{i}]"),
@@ -364,6 +372,7 @@ fn method(m: &schema::Method, c: &schema::Crossing) -> Check<MethodSpec> {
             track_radius_m: positive("method.track_radius", m.track_radius)?,
             heading_gain: positive("method.heading_gain", m.heading_gain)?,
             slide_range_m: non_negative("method.slide_range", m.slide_range)?,
+            contact_gap_m: DriveParams::default().contact_gap_m,
         },
         crossing,
         cruise_speed: positive("method.cruise_speed", m.cruise_speed)?,
@@ -506,7 +515,12 @@ fn names(table: &[Formation]) -> String {
 }
 
 /// The built-in formations, then the squad's own (which may replace them).
-fn formations(key: &str, sq: &schema::Squad, followers: usize, d: f64) -> Check<Vec<Formation>> {
+pub(crate) fn formations(
+    key: &str,
+    sq: &schema::Squad,
+    followers: usize,
+    d: f64,
+) -> Check<Vec<Formation>> {
     let mut table: BTreeMap<String, Formation> = BTreeMap::new();
     let builtin = [
         ("triangle", Shape::Triangle),

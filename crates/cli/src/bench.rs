@@ -1,0 +1,485 @@
+//! `formica bench`: fixed, documented workloads, timed.
+//!
+//! - `paper`: the six-robot paper scenario, whole runs (also with its files
+//!   written), and the real-time factor;
+//! - `squads`: many squads of 10 with obstacles, range sensing and the
+//!   safety layer on (a `[swarm]` at constant density: N/10 squads, N/5
+//!   obstacles, field side 10·√N m);
+//! - `crowd`: the safety layer alone on RVO2's workloads, `ring` (N robots
+//!   on a circle of radius 0.8·N heading for the antipodes) and `disk` (a
+//!   square lattice of spacing 4 filling a disk, each heading for −p);
+//!   radius 1.5, speed 2, step 0.25, neighbour distance 15, at most 10
+//!   neighbours, as RVO2's examples set them;
+//! - `kernel`: the formation update (eqs 11-15) and tracking alone, struct
+//!   of arrays, against the bare unicycle-and-tracking loop.
+//!
+//! Speeds are medians of repeated timings; the machine is shared and noisy.
+
+use std::io::Write;
+use std::time::Instant;
+
+use anyhow::Result;
+use formica_core::avoidance::safety::{self, SafetyParams, Situation};
+use formica_core::drive::{drive, DriveMode, DriveParams, Surroundings};
+use formica_core::formation::gradient;
+use formica_core::formation::Slot;
+use formica_core::geometry::Vec2;
+use formica_core::robot::{integrate, Command, Limits, Pose, RobotId};
+use formica_core::sensing::{Neighbour, RobotGrid};
+use formica_core::simulation::{Phase, Simulation};
+use formica_core::tracking::{kanayama, posture_error, Gains, Reference};
+use serde_json::json;
+
+use crate::BadInput;
+
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// paper, squads, crowd-ring, crowd-disk, kernel (or all)
+    pub workload: String,
+    /// Robots [default: 10², 10³, 10⁴, 10⁵ in turn; the paper has six].
+    #[arg(long)]
+    pub robots: Option<usize>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Steps to time [default: chosen per size].
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// One JSON object per line instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Resident memory of this process, bytes (Linux; 0 elsewhere).
+fn rss() -> usize {
+    std::fs::read_to_string("/proc/self/statm")
+        .ok()
+        .and_then(|s| {
+            s.split_whitespace()
+                .nth(1)
+                .and_then(|p| p.parse::<usize>().ok())
+        })
+        .map_or(0, |pages| pages * 4096)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn emit(json: bool, v: serde_json::Value) {
+    if json {
+        println!("{v}");
+        return;
+    }
+    let mut line = String::new();
+    let o = v.as_object().expect("object");
+    for (k, x) in o {
+        match x {
+            serde_json::Value::Number(n) if n.is_f64() => {
+                line += &format!("{k}={:.4e}  ", n.as_f64().unwrap_or(0.0))
+            }
+            other => line += &format!("{k}={other}  "),
+        }
+    }
+    println!("{}", line.trim_end());
+    let _ = std::io::stdout().flush();
+}
+
+fn threads() -> usize {
+    rayon::current_num_threads()
+}
+
+fn paper(json: bool) -> Result<()> {
+    let sc = formica_scenario::parse(
+        formica_scenario::PAPER_SIX_ROBOTS,
+        "paper",
+        "paper-six-robots",
+    )?;
+    let mut walls = Vec::new();
+    let mut summary = None;
+    for _ in 0..15 {
+        let start = Instant::now();
+        let mut sim = Simulation::new(sc.config.clone());
+        while !sim.done() {
+            sim.step();
+        }
+        walls.push(start.elapsed().as_secs_f64());
+        summary = Some(sim.summary());
+    }
+    let s = summary.expect("ran");
+    let wall = median(walls);
+    // A whole run with its files written, as `formica run --no-render` does.
+    let dir = std::env::temp_dir().join(format!("formica-bench-{}", std::process::id()));
+    let mut with_files = Vec::new();
+    for _ in 0..7 {
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir)?;
+        let start = Instant::now();
+        let mut sim = Simulation::new(sc.config.clone());
+        crate::output::write_json(
+            &dir.join("world.json"),
+            &crate::output::world_json(&sim, &sc),
+        )?;
+        let mut rec = crate::output::CsvRecorder::create(&dir, &sim)?;
+        let sum = formica_core::simulation::run(&mut sim, &mut rec, 1, |_| {});
+        rec.finish()?;
+        crate::output::write_json(&dir.join("summary.json"), &json!({"steps": sum.steps}))?;
+        with_files.push(start.elapsed().as_secs_f64());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let robot_steps = s.steps as f64 * 6.0;
+    emit(
+        json,
+        json!({
+            "workload": "paper", "robots": 6, "threads": threads(), "steps": s.steps,
+            "robot_steps_per_s": robot_steps / wall, "ns_per_robot_step": wall * 1e9 / robot_steps,
+            "wall_run_ms": wall * 1e3, "wall_run_with_files_ms": median(with_files) * 1e3,
+            "real_time_factor": s.sim_time / wall, "bytes_per_robot": serde_json::Value::Null,
+        }),
+    );
+    Ok(())
+}
+
+fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
+    let squads = (n / 10).max(1);
+    let side = 10.0 * (n as f64).sqrt().max(10.0);
+    let text = format!(
+        "seed = 1\n[sim]\nduration = 100000.0\nstop_on_catch = false\n[swarm]\nsquads = {squads}\nrobots = 10\nfield = [{side}, {side}]\nobstacles = {}\ntarget_distance = {}\n",
+        n / 5,
+        side
+    );
+    let sc = formica_scenario::parse(&text, "bench", "squads")?;
+    let before = rss();
+    let mut sim = Simulation::new(sc.config);
+    sim.step();
+    let bytes = rss().saturating_sub(before) as f64 / (squads * 10) as f64;
+    let steps = steps.unwrap_or(((2e6 / n as f64) as u64).clamp(5, 400));
+    let t0 = sim.phase_times();
+    let mut laps = Vec::new();
+    for _ in 0..steps {
+        let start = Instant::now();
+        sim.step();
+        laps.push(start.elapsed().as_secs_f64());
+    }
+    let t1 = sim.phase_times();
+    let robots = (squads * 10) as f64;
+    let per = median(laps);
+    let mut phases = serde_json::Map::new();
+    let total: f64 = (0..6).map(|k| (t1[k] - t0[k]) as f64).sum();
+    for (k, p) in Phase::ALL.iter().enumerate() {
+        phases.insert(
+            format!("ns_{}", p.name()),
+            json!((t1[k] - t0[k]) as f64 / (steps as f64 * robots)),
+        );
+    }
+    let rays = sc_rays(&text) * squads as f64;
+    let sense_s = (t1[1] - t0[1]) as f64 * 1e-9;
+    let mut v = json!({
+        "workload": "squads", "robots": robots as usize, "threads": threads(), "steps": steps,
+        "robot_steps_per_s": robots / per, "ns_per_robot_step": per * 1e9 / robots,
+        "bytes_per_robot": bytes, "obstacles": n / 5,
+        "ns_per_ray_upper_bound": sense_s * 1e9 / (rays * steps as f64),
+        "phase_share": total / (steps as f64 * robots),
+    });
+    v.as_object_mut().expect("object").extend(phases);
+    emit(json, v);
+    Ok(())
+}
+
+fn sc_rays(_text: &str) -> f64 {
+    formica_core::sensing::RangeSensor::default().rays as f64
+}
+
+/// RVO2's parameters.
+const RADIUS: f64 = 1.5;
+const SPEED: f64 = 2.0;
+const DT: f64 = 0.25;
+const NEIGHBOUR_DIST: f64 = 15.0;
+const MAX_NEIGHBOURS: usize = 10;
+
+fn crowd(kind: &str, n: usize, steps: Option<u64>, json: bool) -> Result<()> {
+    let (start, goal): (Vec<Vec2>, Vec<Vec2>) = match kind {
+        "ring" => (0..n)
+            .map(|i| {
+                let p =
+                    Vec2::from_polar(std::f64::consts::TAU * i as f64 / n as f64, 0.8 * n as f64);
+                (p, -p)
+            })
+            .unzip(),
+        _ => {
+            let k = ((n as f64 / std::f64::consts::FRAC_PI_4).sqrt().ceil() as i64) | 1;
+            let mut pts: Vec<Vec2> = (0..k * k)
+                .map(|i| {
+                    Vec2::new(
+                        4.0 * ((i % k) - k / 2) as f64,
+                        4.0 * ((i / k) - k / 2) as f64,
+                    )
+                })
+                .collect();
+            pts.sort_by(|a, b| {
+                a.length()
+                    .total_cmp(&b.length())
+                    .then(a.angle().total_cmp(&b.angle()))
+            });
+            pts.truncate(n);
+            pts.iter().map(|&p| (p, -p)).unzip()
+        }
+    };
+    let n = start.len();
+    let limits = Limits {
+        v_max: SPEED,
+        omega_max: 4.0,
+        accel_max: None,
+        alpha_max: None,
+    };
+    let params = SafetyParams {
+        enabled: true,
+        margin_m: 0.05,
+    };
+    let mut pose: Vec<Pose> = start
+        .iter()
+        .zip(&goal)
+        .map(|(p, g)| Pose::new(p.x, p.y, (*g - *p).angle()))
+        .collect();
+    let mut prev = vec![Command::STOP; n];
+    let mut modes = vec![DriveMode::default(); n];
+    // Contact gap above the safety margin plus the arc's bulge at this step.
+    let drive_params = DriveParams {
+        slide_range_m: 2.0,
+        contact_gap_m: 0.25,
+        ..DriveParams::default()
+    };
+    let mut grid = RobotGrid::default();
+    let mut positions: Vec<Vec2> = Vec::with_capacity(n);
+    let max_steps = steps.unwrap_or(if n <= 1000 { 20_000 } else { 400 });
+    let mut laps = Vec::new();
+    let mut min_sep = f64::INFINITY;
+    let mut arrived_at = None;
+    let before = rss();
+    for step in 0..max_steps {
+        let t = Instant::now();
+        positions.clear();
+        positions.extend(pose.iter().map(|p| p.pos));
+        grid.rebuild(&positions, NEIGHBOUR_DIST);
+        let cmds: Vec<(Command, DriveMode)> = {
+            use rayon::prelude::*;
+            (0..n)
+                .into_par_iter()
+                .with_min_len(64)
+                .map(|i| {
+                    let p = pose[i];
+                    let mut nb: Vec<(f64, Neighbour)> = Vec::with_capacity(16);
+                    grid.for_each_near(&positions, p.pos, NEIGHBOUR_DIST, |k| {
+                        if k != i {
+                            nb.push((
+                                positions[k].distance(p.pos),
+                                Neighbour {
+                                    id: RobotId(k as u32),
+                                    pos: positions[k],
+                                    active: true,
+                                },
+                            ));
+                        }
+                    });
+                    nb.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    nb.truncate(MAX_NEIGHBOURS);
+                    let nbs: Vec<Neighbour> = nb.into_iter().map(|x| x.1).collect();
+                    // formica's own drive law toward a still goal (it slides
+                    // round neighbours), then the safety layer.
+                    let reference = Reference {
+                        pose: Pose {
+                            pos: goal[i],
+                            theta: p.theta,
+                        },
+                        v: 0.0,
+                        omega: 0.0,
+                    };
+                    let env = Surroundings {
+                        radius: RADIUS,
+                        near: &[],
+                        neighbours: &nbs,
+                    };
+                    let mut mode = modes[i];
+                    let (want, _) = drive(&mut mode, p, &reference, SPEED, &env, &drive_params);
+                    let want = limits.clamp(want, prev[i], DT);
+                    let at = Situation {
+                        pose: p,
+                        radius: RADIUS,
+                        prev: prev[i],
+                        limits: &limits,
+                        dt: DT,
+                        near: &[],
+                        neighbours: &nbs,
+                    };
+                    (safety::filter(&params, &at, want).cmd, mode)
+                })
+                .collect()
+        };
+        for i in 0..n {
+            pose[i] = integrate(pose[i], cmds[i].0, DT);
+            prev[i] = cmds[i].0;
+            modes[i] = cmds[i].1;
+        }
+        laps.push(t.elapsed().as_secs_f64());
+        if n <= 20_000 {
+            positions.clear();
+            positions.extend(pose.iter().map(|p| p.pos));
+            grid.rebuild(&positions, NEIGHBOUR_DIST);
+            for i in 0..n {
+                grid.for_each_near(&positions, positions[i], 4.0 * RADIUS, |k| {
+                    if k > i {
+                        min_sep = min_sep.min(positions[i].distance(positions[k]));
+                    }
+                });
+            }
+        }
+        if arrived_at.is_none()
+            && pose
+                .iter()
+                .zip(&goal)
+                .all(|(p, g)| p.pos.distance(*g) < RADIUS)
+        {
+            arrived_at = Some(step + 1);
+            break;
+        }
+    }
+    let bytes = rss().saturating_sub(before) as f64 / n as f64;
+    let per = median(laps.clone());
+    emit(
+        json,
+        json!({
+            "workload": format!("crowd-{kind}"), "robots": n, "threads": threads(), "steps": laps.len(),
+            "robot_steps_per_s": n as f64 / per, "ns_per_robot_step": per * 1e9 / n as f64,
+            "bytes_per_robot": bytes,
+            "steps_until_all_arrived": arrived_at, "overlap": min_sep < 2.0 * RADIUS - 1e-9,
+            "min_separation": if min_sep.is_finite() { json!(min_sep) } else { json!(null) },
+        }),
+    );
+    Ok(())
+}
+
+/// The formation kernel on `n` followers in struct-of-arrays form.
+fn kernel(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
+    let steps = steps.unwrap_or(((5e7 / n as f64) as u64).clamp(3, 2000));
+    let g = Gains::default();
+    let goal = Slot::new(2.0, 2.6);
+    let mut slot_r = vec![1.0; n];
+    let mut slot_b = vec![0.5; n];
+    let mut x: Vec<f64> = (0..n).map(|i| (i % 100) as f64).collect();
+    let mut y: Vec<f64> = (0..n).map(|i| (i / 100) as f64).collect();
+    let mut th = vec![0.0; n];
+    let leader = Pose::new(0.0, 0.0, 0.3);
+    let dt = 0.05;
+    let time = |f: &mut dyn FnMut()| {
+        let mut laps = Vec::new();
+        for _ in 0..steps {
+            let t = Instant::now();
+            f();
+            laps.push(t.elapsed().as_secs_f64());
+        }
+        median(laps)
+    };
+    let formation = time(&mut || {
+        for i in 0..n {
+            let s = gradient::step(
+                Slot {
+                    range: slot_r[i],
+                    bearing: slot_b[i],
+                },
+                goal,
+                0.05,
+            );
+            slot_r[i] = s.range;
+            slot_b[i] = s.bearing;
+            let d = gradient::desired_point(leader, s);
+            let c = Pose {
+                pos: Vec2::new(x[i], y[i]),
+                theta: th[i],
+            };
+            let e = posture_error(
+                c,
+                Pose {
+                    pos: d,
+                    theta: leader.theta,
+                },
+            );
+            let cmd = kanayama(e, 0.5, 0.0, g);
+            let p = integrate(
+                c,
+                Command::new(cmd.v.clamp(-1.0, 1.0), cmd.omega.clamp(-2.0, 2.0)),
+                dt,
+            );
+            x[i] = p.pos.x;
+            y[i] = p.pos.y;
+            th[i] = p.theta;
+        }
+    });
+    let bare = time(&mut || {
+        for i in 0..n {
+            let c = Pose {
+                pos: Vec2::new(x[i], y[i]),
+                theta: th[i],
+            };
+            let e = posture_error(c, leader);
+            let cmd = kanayama(e, 0.5, 0.0, g);
+            let p = integrate(
+                c,
+                Command::new(cmd.v.clamp(-1.0, 1.0), cmd.omega.clamp(-2.0, 2.0)),
+                dt,
+            );
+            x[i] = p.pos.x;
+            y[i] = p.pos.y;
+            th[i] = p.theta;
+        }
+    });
+    std::hint::black_box((&x, &y, &th, &slot_r, &slot_b));
+    emit(
+        json,
+        json!({
+            "workload": "kernel", "robots": n, "threads": 1, "steps": steps,
+            "robot_steps_per_s": n as f64 / formation, "ns_per_robot_step": formation * 1e9 / n as f64,
+            "bare_loop_robot_steps_per_s": n as f64 / bare, "bytes_per_robot": 5 * 8,
+        }),
+    );
+    Ok(())
+}
+
+pub fn bench(args: &BenchArgs) -> Result<()> {
+    crate::set_threads(args.threads)?;
+    let sizes: Vec<usize> = match args.robots {
+        Some(0) => return Err(BadInput("--robots 0: expected at least 1".into()).into()),
+        Some(n) => vec![n],
+        None => vec![100, 1_000, 10_000, 100_000],
+    };
+    let all = args.workload == "all";
+    let mut known = false;
+    if all || args.workload == "paper" {
+        known = true;
+        paper(args.json)?;
+    }
+    for &n in &sizes {
+        if all || args.workload == "squads" {
+            known = true;
+            squads(n, args.steps, args.json)?;
+        }
+        for kind in ["ring", "disk"] {
+            if all || args.workload == format!("crowd-{kind}") || args.workload == "crowd" {
+                known = true;
+                crowd(kind, n, args.steps, args.json)?;
+            }
+        }
+        if all || args.workload == "kernel" {
+            known = true;
+            kernel(n, args.steps, args.json)?;
+        }
+    }
+    if !known {
+        return Err(BadInput(format!(
+            "bench {:?}: expected paper, squads, crowd, crowd-ring, crowd-disk, kernel or all",
+            args.workload
+        ))
+        .into());
+    }
+    Ok(())
+}
