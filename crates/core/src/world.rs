@@ -376,19 +376,32 @@ impl World {
     }
 
     /// Like [`World::clearance`], looking only within `radius` m: beyond
-    /// it the answer is `radius` or more.
+    /// it the answer is `radius` or more. Circles are exact; near a
+    /// polygon's edges the whole polygon is consulted, so a point inside
+    /// one reads negative.
     pub fn clearance_within(&self, p: Vec2, radius: f64) -> f64 {
-        let mut ids: Vec<ObstacleId> = Vec::new();
+        let mut best = f64::INFINITY;
+        let mut polygon: Option<ObstacleId> = None;
         let bb = Aabb::around([p]).grown(radius);
         self.grid.for_each_in(bb, |k| {
-            let id = self.prims[k as usize].1;
-            if !ids.contains(&id) {
-                ids.push(id);
-            }
+            let (prim, id) = self.prims[k as usize];
+            let d = match prim {
+                Primitive::Circle { center, radius } => p.distance(center) - radius,
+                Primitive::Segment { .. } => {
+                    if matches!(self.obstacles[id.0 as usize], Obstacle::Polygon { .. }) {
+                        polygon = Some(id);
+                    }
+                    p.distance(prim.nearest(p))
+                }
+            };
+            best = best.min(d);
         });
-        ids.iter()
-            .map(|id| self.obstacles[id.0 as usize].signed_distance(p))
-            .fold(f64::INFINITY, f64::min)
+        match polygon {
+            // Inside a polygon only if near one of its edges or deeper:
+            // settle it exactly.
+            Some(_) if best < radius => self.clearance(p).min(best),
+            _ => best,
+        }
     }
 }
 

@@ -196,3 +196,84 @@ fn lyapunov_of_followers_falls_once_the_formation_holds() {
         "followers' total V went from {first} to {last}"
     );
 }
+
+const SWARM: &str = "seed = 9\n[sim]\nduration = 8.0\n[swarm]\nsquads = 40\nrobots = 10\nfield = [200.0, 200.0]\nobstacles = 150\n";
+
+/// Every robot's state, bit for bit, over a whole run.
+fn bits_of_run(text: &str) -> Vec<u64> {
+    let sc = formica_scenario::parse(text, "swarm", "swarm").unwrap();
+    let mut sim = Simulation::new(sc.config);
+    let mut bits = Vec::new();
+    while !sim.done() {
+        sim.step();
+        for s in sim.samples() {
+            bits.extend([
+                s.pose.pos.x.to_bits(),
+                s.pose.pos.y.to_bits(),
+                s.pose.theta.to_bits(),
+                s.cmd.v.to_bits(),
+                s.lyapunov.to_bits(),
+            ]);
+        }
+    }
+    bits
+}
+
+#[test]
+fn the_trace_does_not_depend_on_the_thread_count() {
+    let run_on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| bits_of_run(SWARM))
+    };
+    let one = run_on(1);
+    assert!(one.len() > 100_000);
+    assert!(one == run_on(2), "1 and 2 threads differ");
+    assert!(one == run_on(3), "1 and 3 threads differ");
+}
+
+#[test]
+fn swarm_generator_places_many_squads_clear_of_each_other_and_of_obstacles() {
+    let sc = formica_scenario::parse(SWARM, "swarm", "swarm").unwrap();
+    assert_eq!(sc.config.squads.len(), 40);
+    assert!(sc.config.obstacles.len() > 100);
+    let world = formica_core::world::World::new(sc.config.obstacles.clone());
+    let all: Vec<_> = sc
+        .config
+        .squads
+        .iter()
+        .flat_map(|s| s.start.iter().map(|p| p.pos))
+        .collect();
+    assert_eq!(all.len(), 400);
+    for (i, p) in all.iter().enumerate() {
+        assert!(
+            world.clearance(*p) > sc.config.robot.radius,
+            "robot {i} in an obstacle"
+        );
+        for q in &all[i + 1..] {
+            assert!(
+                p.distance(*q) > 2.0 * sc.config.robot.radius,
+                "robots overlap at {p:?}"
+            );
+        }
+    }
+    let mut sim = Simulation::new(sc.config.clone());
+    for _ in 0..100 {
+        sim.step();
+    }
+    assert_eq!(sim.summary().collisions, 0);
+    assert_eq!(
+        sim.roles().iter().filter(|r| **r == Role::Leader).count(),
+        40
+    );
+    // A field too small for its squads is refused, naming the key.
+    let e = formica_scenario::parse(
+        "[swarm]\nsquads = 1000\nrobots = 10\nfield = [50.0, 50.0]\n",
+        "s.toml",
+        "s",
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("swarm.field"), "{e}");
+}

@@ -287,6 +287,18 @@ impl Crossing {
     /// One planning step.
     pub fn plan(&mut self, input: &PilotInput, params: &CrossingParams) -> Plan {
         let mut events = Vec::new();
+        // Nothing in sight: nothing to cross, nothing to go round.
+        if self.phase == Phase::Free && input.scan.iter().all(|b| b.obstacle.is_none()) {
+            self.confirm = 0;
+            self.candidate = None;
+            self.detouring = false;
+            return Plan {
+                goal: Goal::Target,
+                crossing_formation: false,
+                gap: None,
+                events,
+            };
+        }
         if self.phase == Phase::Free {
             self.look_for_gap(input, params, &mut events);
         }

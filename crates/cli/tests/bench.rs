@@ -1,0 +1,57 @@
+//! `formica bench` prints, for every workload, one JSON object per line
+//! with the fields the performance page and scripts read. (The figures
+//! themselves are measured, never asserted.)
+
+use std::process::Command;
+
+fn bench(args: &[&str]) -> Vec<serde_json::Value> {
+    let o = Command::new(env!("CARGO_BIN_EXE_formica"))
+        .arg("bench")
+        .args(args)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn every_workload_reports_its_fields() {
+    let mut rows = bench(&["squads", "--robots", "100", "--steps", "3"]);
+    rows.extend(bench(&["kernel", "--robots", "100", "--steps", "3"]));
+    rows.extend(bench(&["crowd", "--robots", "30", "--steps", "5"]));
+    rows.extend(bench(&["paper"]));
+    let names: Vec<&str> = rows
+        .iter()
+        .map(|r| r["workload"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        ["squads", "kernel", "crowd-ring", "crowd-disk", "paper"]
+    );
+    for r in &rows {
+        for k in [
+            "workload",
+            "robots",
+            "threads",
+            "steps",
+            "robot_steps_per_s",
+            "ns_per_robot_step",
+            "bytes_per_robot",
+        ] {
+            assert!(r.get(k).is_some(), "{} lacks {k}", r["workload"]);
+        }
+        assert!(r["robot_steps_per_s"].as_f64().unwrap() > 0.0);
+    }
+    assert!(rows[0].get("ns_sense").is_some() && rows[0].get("ns_control").is_some());
+    assert!(rows[2].get("overlap").is_some() && rows[2].get("steps_until_all_arrived").is_some());
+    assert!(rows[4]["real_time_factor"].as_f64().unwrap() > 1.0);
+    let o = Command::new(env!("CARGO_BIN_EXE_formica"))
+        .args(["bench", "warp"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}

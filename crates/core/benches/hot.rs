@@ -1,0 +1,114 @@
+//! Criterion benches for the hot functions: a ray cast among 2,000
+//! obstacles, a range scan, the safety filter, the gradient step with
+//! tracking, the neighbour grid, and one step of a 1,000-robot swarm.
+//! Run with `cargo bench -p formica-core`; recorded figures are in
+//! docs/performance.md.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use formica_core::avoidance::safety::{filter, SafetyParams, Situation};
+use formica_core::formation::{gradient, Slot};
+use formica_core::geometry::{Ray, Vec2};
+use formica_core::rng::Rng;
+use formica_core::robot::{Command, Limits, Pose, RobotId};
+use formica_core::sensing::{Neighbour, RangeSensor, RobotGrid};
+use formica_core::tracking::{kanayama, posture_error, Gains};
+use formica_core::world::{Obstacle, World};
+
+fn field(n: usize, side: f64) -> World {
+    let mut rng = Rng::new(1);
+    World::new(
+        (0..n)
+            .map(|_| Obstacle::Circle {
+                center: Vec2::new(rng.uniform(-side, side), rng.uniform(-side, side)),
+                radius: rng.uniform(0.5, 2.0),
+            })
+            .collect(),
+    )
+}
+
+fn sensing(c: &mut Criterion) {
+    let world = field(2000, 300.0);
+    let mut rng = Rng::new(2);
+    let rays: Vec<Ray> = (0..1024)
+        .map(|_| Ray {
+            origin: Vec2::new(rng.uniform(-300.0, 300.0), rng.uniform(-300.0, 300.0)),
+            dir: Vec2::from_angle(rng.uniform(-std::f64::consts::PI, std::f64::consts::PI)),
+        })
+        .collect();
+    let mut k = 0;
+    c.bench_function("ray cast, 2000 obstacles, 5 m", |b| {
+        b.iter(|| {
+            k = (k + 1) % rays.len();
+            black_box(world.cast_ray(&rays[k], 5.0))
+        })
+    });
+    let sensor = RangeSensor::default();
+    let mut out = Vec::new();
+    c.bench_function("range scan, 91 rays", |b| {
+        b.iter(|| {
+            k = (k + 1) % rays.len();
+            sensor.scan(
+                &world,
+                Pose {
+                    pos: rays[k].origin,
+                    theta: 0.3,
+                },
+                &mut out,
+            );
+            black_box(out.len())
+        })
+    });
+    let positions: Vec<Vec2> = (0..10_000)
+        .map(|_| Vec2::new(rng.uniform(-500.0, 500.0), rng.uniform(-500.0, 500.0)))
+        .collect();
+    let mut grid = RobotGrid::default();
+    c.bench_function("neighbour grid rebuild, 10k robots", |b| {
+        b.iter(|| grid.rebuild(black_box(&positions), 1.5))
+    });
+}
+
+fn control(c: &mut Criterion) {
+    let limits = Limits::default();
+    let params = SafetyParams::default();
+    let neighbours: Vec<Neighbour> = (0..8)
+        .map(|i| Neighbour {
+            id: RobotId(i),
+            pos: Vec2::from_polar(i as f64 * 0.8, 0.6),
+            active: true,
+        })
+        .collect();
+    let at = Situation {
+        pose: Pose::new(0.0, 0.0, 0.2),
+        radius: 0.15,
+        prev: Command::STOP,
+        limits: &limits,
+        dt: 0.05,
+        near: &[],
+        neighbours: &neighbours,
+    };
+    c.bench_function("safety filter, 8 neighbours", |b| {
+        b.iter(|| black_box(filter(&params, black_box(&at), Command::new(0.8, 0.4))))
+    });
+    let goal = Slot::new(2.0, 2.618);
+    let leader = Pose::new(1.0, 2.0, 0.4);
+    let mut s = Slot::new(1.0, 0.5);
+    c.bench_function("gradient step + eq 15 + tracking law", |b| {
+        b.iter(|| {
+            s = gradient::step(s, goal, 0.05);
+            let d = gradient::desired_point(leader, s);
+            let e = posture_error(
+                Pose::new(0.0, 0.0, 0.0),
+                Pose {
+                    pos: d,
+                    theta: leader.theta,
+                },
+            );
+            black_box(kanayama(e, 0.5, 0.1, Gains::default()))
+        })
+    });
+}
+
+criterion_group!(benches, sensing, control);
+criterion_main!(benches);
