@@ -278,6 +278,7 @@ fn crowd(kind: &str, n: usize, steps: Option<u64>, json: bool) -> Result<()> {
                                     id: RobotId(k as u32),
                                     pos: positions[k],
                                     active: true,
+                                    vel: Vec2::ZERO,
                                 },
                             ));
                         }

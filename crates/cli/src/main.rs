@@ -141,6 +141,14 @@ pub fn check_dir(dir: &std::path::Path, quiet: bool) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    // Piped into `head`, end quietly as command-line tools do instead of
+    // panicking on a closed stdout.
+    // SAFETY: restoring a signal's default disposition at start-up, before
+    // any thread exists.
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run::run(&args),

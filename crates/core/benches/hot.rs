@@ -77,6 +77,7 @@ fn control(c: &mut Criterion) {
             id: RobotId(i),
             pos: Vec2::from_polar(i as f64 * 0.8, 0.6),
             active: true,
+            vel: Vec2::ZERO,
         })
         .collect();
     let at = Situation {

@@ -98,6 +98,9 @@ fn main() {
         stall_window_s: 20.0,
         stall_progress_m: 0.25,
         stop_on_stall: false,
+        faults: Vec::new(),
+        on_loss: LossPolicy::Shrink,
+        leader_timeout_s: 1.0,
         settle_s: 5.0,
     };
     let mut sim = formica_core::simulation::Simulation::new(cfg);

@@ -64,6 +64,52 @@ pub struct SquadSpec {
     pub assignment: Assignment,
 }
 
+/// What happens to a robot that fails.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FaultKind {
+    /// It stops where it is and no longer answers.
+    Stop,
+    /// It dies: a static obstacle from then on.
+    Die,
+    /// It drives on uncontrolled at `v` m/s, turning at `omega` rad/s.
+    Drift { v: f64, omega: f64 },
+}
+
+/// Which robot a fault strikes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FaultWho {
+    Robot(crate::robot::RobotId),
+    /// Whoever leads the squad at the time.
+    Leader(crate::robot::SquadId),
+}
+
+/// A fault at a given time, or at random with a rate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Fault {
+    At {
+        t: f64,
+        who: FaultWho,
+        kind: FaultKind,
+    },
+    /// Every living robot fails with probability `per_s`·dt each step
+    /// (from `start` on), drawn from its own seeded stream.
+    Rate {
+        per_s: f64,
+        start: f64,
+        kind: FaultKind,
+    },
+}
+
+/// How a squad takes the loss of a follower.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LossPolicy {
+    /// The formation shrinks to the robots left: they take its first
+    /// slots, reassigned by the squad's rule.
+    Shrink,
+    /// The formation keeps its shape with a gap where the robot was.
+    Gap,
+}
+
 /// Which method every squad runs.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MethodSpec {
@@ -104,6 +150,12 @@ pub struct SimConfig {
     pub stall_progress_m: f64,
     /// End the run once every squad has caught its target or stalled.
     pub stop_on_stall: bool,
+    /// Faults to inject.
+    pub faults: Vec<Fault>,
+    pub on_loss: LossPolicy,
+    /// How long followers wait for a silent leader before electing a new
+    /// one, s.
+    pub leader_timeout_s: f64,
     /// Time after the start and after each formation change that the
     /// "settled" formation error leaves out, s.
     pub settle_s: f64,

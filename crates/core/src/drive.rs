@@ -86,7 +86,16 @@ fn deflect(d: Vec2, n: Vec2, gap: f64, range: f64, contact: f64) -> Vec2 {
         return d;
     }
     let w = ((range - gap) / (range - contact).max(1e-9)).clamp(0.0, 1.0);
-    let out = d - n * (into * w);
+    let mut along = d - n * into;
+    // Nearly head on, the part along the surface is too small to steer by
+    // (and would leave only the push away, straight back): go round by
+    // the side the heading leans to.
+    if along.length() < 0.3 * d.length() {
+        let side = Vec2::new(-n.y, n.x);
+        let s = if along.dot(side) < 0.0 { -1.0 } else { 1.0 };
+        along = side * (s * d.length());
+    }
+    let out = along + n * (into * (1.0 - w));
     if gap < contact {
         out + n * (0.3 * d.length())
     } else {

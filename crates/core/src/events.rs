@@ -15,6 +15,10 @@ pub enum EventKind {
     ScheduleApplied,
     Caught,
     Stalled,
+    RobotLost,
+    LeaderLost,
+    SlotsReassigned,
+    Quarantined,
     Collision,
 }
 
@@ -31,6 +35,10 @@ impl EventKind {
             EventKind::ScheduleApplied => "schedule_applied",
             EventKind::Caught => "caught",
             EventKind::Stalled => "stalled",
+            EventKind::RobotLost => "robot_lost",
+            EventKind::LeaderLost => "leader_lost",
+            EventKind::SlotsReassigned => "slots_reassigned",
+            EventKind::Quarantined => "quarantined",
             EventKind::Collision => "collision",
         }
     }

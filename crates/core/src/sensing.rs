@@ -82,8 +82,10 @@ impl RangeSensor {
 pub struct Neighbour {
     pub id: RobotId,
     pub pos: Vec2,
-    /// Whether it moves on its own (a lost robot does not).
+    /// Whether it keeps clear on its own (a lost robot does not).
     pub active: bool,
+    /// Its velocity as the sensor estimates it, m/s.
+    pub vel: Vec2,
 }
 
 /// A uniform grid over robot positions for fixed-radius neighbour queries,

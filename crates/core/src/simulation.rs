@@ -7,7 +7,7 @@
 //! holds one row per robot for the time the step started at.
 
 use crate::avoidance::crossing::{CrossingEvent, Gap};
-use crate::config::{MethodSpec, SimConfig, SquadSpec};
+use crate::config::{Fault, FaultKind, FaultWho, LossPolicy, MethodSpec, SimConfig, SquadSpec};
 use crate::controller::{
     Body as CtlBody, FollowerMemory, FollowerView, FormationPlan, LeaderMemory, LeaderMsg,
     LeaderView, Limited, Method, Paper, Readings, Report, Safe,
@@ -18,6 +18,7 @@ use crate::formation::gradient;
 use crate::formation::Formation;
 use crate::geometry::Vec2;
 use crate::metrics::{Metrics, Summary};
+use crate::rng::Rng;
 use crate::robot::{integrate, Body, Command, Pose, RobotId, SquadId};
 use crate::sensing::{Beam, Neighbour, RobotGrid};
 use crate::target::{Target, TargetState};
@@ -136,6 +137,8 @@ struct Robot {
     slot_index: usize,
     memory: FollowerMemory,
     inbox: Option<LeaderMsg>,
+    /// An uncontrolled robot's command (a drifting fault).
+    drift: Option<Command>,
 }
 
 /// A squad's state.
@@ -159,6 +162,8 @@ pub struct Squad {
     pub max_slot_error: f64,
     /// When the squad was found stalled, s.
     pub stalled_at: Option<f64>,
+    /// When its leader was lost, while no new one is elected, s.
+    pub leader_lost_at: Option<f64>,
     /// The leader's position and range to the target, sampled every
     /// quarter second over the stall window.
     history: std::collections::VecDeque<(f64, Vec2, f64)>,
@@ -270,6 +275,7 @@ impl Simulation {
                 slot_index: 0,
                 memory: FollowerMemory::default(),
                 inbox: None,
+                drift: None,
             });
         }
         let mut schedule = spec.schedule.clone();
@@ -290,6 +296,7 @@ impl Simulation {
             gap: None,
             max_slot_error: 0.0,
             stalled_at: None,
+            leader_lost_at: None,
             history: std::collections::VecDeque::new(),
             schedule,
             next_keyframe: 0,
@@ -343,7 +350,10 @@ impl Simulation {
         let lp = self.robots[leader.index()].body.pose;
         let squad = &self.squads[s];
         let (scale, rotation) = (squad.scale, squad.rotation);
-        let slots = squad.formations[squad.cruise].slots.clone();
+        let mut slots = squad.formations[squad.cruise].slots.clone();
+        if self.cfg.on_loss == LossPolicy::Shrink {
+            slots.truncate(followers.len());
+        }
         let cost: Vec<Vec<f64>> = followers
             .iter()
             .map(|f| {
@@ -381,6 +391,7 @@ impl Simulation {
         let mut clock = std::time::Instant::now();
         self.reset_samples();
         self.apply_schedule();
+        self.apply_faults();
         self.lap(Phase::Schedule, &mut clock);
         self.sense();
         self.lap(Phase::Sense, &mut clock);
@@ -410,6 +421,144 @@ impl Simulation {
     /// which wrap the controller.
     pub fn phase_times(&self) -> [u64; 6] {
         self.phase_ns
+    }
+
+    /// Faults: robots fail at their times (or at random with a rate); a
+    /// squad that lost its leader elects a new one once its followers have
+    /// heard nothing for `leader_timeout_s`.
+    fn apply_faults(&mut self) {
+        let dt = self.cfg.dt;
+        let faults = self.cfg.faults.clone();
+        for f in faults {
+            match f {
+                Fault::At { t, who, kind } if t <= self.t + 1e-9 && t > self.t - dt + 1e-9 => {
+                    let victim = match who {
+                        FaultWho::Robot(r) => Some(r),
+                        FaultWho::Leader(s) => self.squads.get(s.index()).and_then(|q| q.leader),
+                    };
+                    if let Some(r) = victim {
+                        self.lose(r, kind);
+                    }
+                }
+                Fault::Rate { per_s, start, kind } if self.t >= start => {
+                    for i in 0..self.robots.len() {
+                        if self.robots[i].role == Role::Lost {
+                            continue;
+                        }
+                        let mut rng =
+                            Rng::stream(self.cfg.seed ^ 0xFA17, (i as u64) << 32 | self.steps);
+                        if rng.unit() < per_s * dt {
+                            self.lose(RobotId(i as u32), kind);
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+        for s in 0..self.squads.len() {
+            if let Some(at) = self.squads[s].leader_lost_at {
+                if self.t - at >= self.cfg.leader_timeout_s - 1e-9 {
+                    self.squads[s].leader_lost_at = None;
+                    self.elect_and_assign(s);
+                }
+            }
+        }
+    }
+
+    /// Robot `r` fails: it becomes `lost` (an obstacle to the others), and
+    /// its squad reacts.
+    fn lose(&mut self, r: RobotId, kind: FaultKind) {
+        let Some(robot) = self.robots.get_mut(r.index()) else {
+            return;
+        };
+        if robot.role == Role::Lost {
+            return;
+        }
+        let was = robot.role;
+        robot.role = Role::Lost;
+        robot.drift = match kind {
+            FaultKind::Drift { v, omega } => Some(Command::new(v, omega)),
+            _ => None,
+        };
+        let s = robot.squad.index();
+        let sid = robot.squad;
+        let what = match kind {
+            FaultKind::Stop => "stopped".to_string(),
+            FaultKind::Die => "died".to_string(),
+            FaultKind::Drift { v, omega } => format!("drifting at {v} m/s, {omega} rad/s"),
+        };
+        self.event(
+            sid,
+            Some(r),
+            EventKind::RobotLost,
+            format!("{} {what}", was.name()),
+        );
+        if was == Role::Leader {
+            let sq = &mut self.squads[s];
+            sq.leader = None;
+            sq.broadcast = None;
+            sq.leader_lost_at = Some(self.t);
+            self.event(
+                sid,
+                Some(r),
+                EventKind::LeaderLost,
+                format!("a new leader within {} s", self.cfg.leader_timeout_s),
+            );
+        } else if self.cfg.on_loss == LossPolicy::Shrink {
+            self.reassign(s);
+        }
+    }
+
+    /// The living followers of squad `s` take the first slots of its
+    /// formations, by the squad's rule: the formation shrinks.
+    fn reassign(&mut self, s: usize) {
+        let Some(leader) = self.squads[s].leader else {
+            return;
+        };
+        let followers: Vec<RobotId> = self.squads[s]
+            .members
+            .iter()
+            .copied()
+            .filter(|r| self.robots[r.index()].role == Role::Follower)
+            .collect();
+        let lp = self.robots[leader.index()].body.pose;
+        let sq = &self.squads[s];
+        let slots: Vec<_> = sq.formations[sq.active]
+            .slots
+            .iter()
+            .take(followers.len())
+            .copied()
+            .collect();
+        let cost: Vec<Vec<f64>> = followers
+            .iter()
+            .map(|f| {
+                let p = self.robots[f.index()].body.pose.pos;
+                slots
+                    .iter()
+                    .map(|sl| {
+                        p.distance(gradient::desired_point(
+                            lp,
+                            gradient::commanded(*sl, sq.scale, sq.rotation),
+                        ))
+                    })
+                    .collect()
+            })
+            .collect();
+        let chosen = assign(self.cfg.squads[s].assignment, &cost);
+        for (f, k) in followers.iter().zip(&chosen) {
+            self.robots[f.index()].slot_index = *k;
+        }
+        let sid = self.squads[s].id;
+        self.event(
+            sid,
+            None,
+            EventKind::SlotsReassigned,
+            format!(
+                "{} followers on the first {} slots",
+                followers.len(),
+                followers.len()
+            ),
+        );
     }
 
     /// One row per robot, by id; lost robots keep theirs as they are.
@@ -495,10 +644,12 @@ impl Simulation {
                 out.clear();
                 grid.for_each_near(positions, pose.pos, spec.neighbour_range_m, |k| {
                     if k != i {
+                        let b = robots[k].body;
                         out.push(Neighbour {
                             id: RobotId(k as u32),
                             pos: positions[k],
                             active: robots[k].role != Role::Lost,
+                            vel: b.pose.heading() * b.cmd.v,
                         });
                     }
                 });
@@ -760,8 +911,10 @@ impl Simulation {
             .with_min_len(256)
             .map(|r| {
                 if r.role == Role::Lost {
-                    r.body.cmd = Command::STOP;
-                    return (0.0, 0.0);
+                    r.body.cmd = r.drift.unwrap_or(Command::STOP);
+                    if r.drift.is_none() {
+                        return (0.0, 0.0);
+                    }
                 }
                 let cmd = Command::new(
                     r.body.cmd.v.clamp(-limits.v_max, limits.v_max),

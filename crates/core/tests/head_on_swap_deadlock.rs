@@ -31,6 +31,7 @@ fn robots_swapping_places_slide_past_each_other() {
                 id: RobotId(1 - i as u32),
                 pos: pose[1 - i].pos,
                 active: true,
+                vel: Vec2::ZERO,
             };
             let nb = [other];
             let env = Surroundings {

@@ -28,7 +28,50 @@ pub struct File {
     /// Many squads at once, generated.
     pub swarm: Option<Swarm>,
     #[serde(default)]
+    pub faults: Vec<FaultDef>,
+    #[serde(default)]
+    pub recovery: Recovery,
+    #[serde(default)]
     pub expect: Expect,
+}
+
+/// A fault: at time `t` a robot (by id, or "leader" of `squad`) fails;
+/// or, with `rate`, every robot may fail at random.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultDef {
+    pub t: Option<f64>,
+    pub rate: Option<f64>,
+    #[serde(default)]
+    pub start: f64,
+    pub robot: Option<toml::Value>,
+    #[serde(default)]
+    pub squad: u32,
+    pub kind: String,
+    #[serde(default = "default_drift_speed")]
+    pub speed: f64,
+    #[serde(default)]
+    pub turn_rate: f64,
+}
+
+fn default_drift_speed() -> f64 {
+    0.3
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Recovery {
+    pub on_loss: String,
+    pub leader_timeout: f64,
+}
+
+impl Default for Recovery {
+    fn default() -> Self {
+        Recovery {
+            on_loss: "shrink".into(),
+            leader_timeout: 1.0,
+        }
+    }
 }
 
 /// A generator: `squads` squads of `robots`, each on its own patch of a

@@ -141,6 +141,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         taken.extend(spec.start.iter().map(|p| p.pos));
         squads.push(spec);
     }
+    let robots_total: usize = squads.iter().map(|s| s.start.len()).sum();
     let config = SimConfig {
         dt,
         duration,
@@ -160,6 +161,13 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         stall_window_s: positive("sim.stall_window", file.sim.stall_window)?,
         stall_progress_m: positive("sim.stall_progress", file.sim.stall_progress)?,
         stop_on_stall: file.sim.stop_on_stall,
+        faults: faults(&file.faults, robots_total)?,
+        on_loss: match file.recovery.on_loss.as_str() {
+            "shrink" => formica_core::config::LossPolicy::Shrink,
+            "gap" => formica_core::config::LossPolicy::Gap,
+            other => return invalid("recovery.on_loss", format!("{other:?}"), "\"shrink\" (the formation shrinks to the robots left) or \"gap\" (it keeps its shape)"),
+        },
+        leader_timeout_s: non_negative("recovery.leader_timeout", file.recovery.leader_timeout)?,
         settle_s: non_negative("sim.settle_time", file.sim.settle_time)?,
     };
     expect(&file.expect, &config)?;
@@ -169,6 +177,75 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         config,
         expect: file.expect,
     })
+}
+
+fn faults(list: &[schema::FaultDef], robots: usize) -> Check<Vec<formica_core::config::Fault>> {
+    use formica_core::config::{Fault, FaultKind, FaultWho};
+    let mut out = Vec::new();
+    for (i, f) in list.iter().enumerate() {
+        let k = |s: &str| format!("faults[{i}].{s}");
+        let kind = match f.kind.as_str() {
+            "stop" => FaultKind::Stop,
+            "die" => FaultKind::Die,
+            "drift" => FaultKind::Drift {
+                v: finite(&k("speed"), f.speed)?,
+                omega: finite(&k("turn_rate"), f.turn_rate)?,
+            },
+            other => {
+                return invalid(
+                    k("kind"),
+                    format!("{other:?}"),
+                    "\"stop\", \"die\" or \"drift\"",
+                )
+            }
+        };
+        match (f.t, f.rate) {
+            (Some(t), None) => {
+                let t = non_negative(&k("t"), t)?;
+                let who = match &f.robot {
+                    Some(toml::Value::String(s)) if s == "leader" => {
+                        FaultWho::Leader(formica_core::robot::SquadId(f.squad))
+                    }
+                    Some(toml::Value::Integer(n)) if *n >= 0 && (*n as usize) < robots => {
+                        FaultWho::Robot(formica_core::robot::RobotId(*n as u32))
+                    }
+                    other => {
+                        return invalid(
+                            k("robot"),
+                            format!("{other:?}"),
+                            format!(
+                                "a robot id from 0 to {} or \"leader\"",
+                                robots.saturating_sub(1)
+                            ),
+                        )
+                    }
+                };
+                out.push(Fault::At { t, who, kind });
+            }
+            (None, Some(rate)) => {
+                let per_s = non_negative(&k("rate"), rate)?;
+                ensure(
+                    f.robot.is_none(),
+                    &k("robot"),
+                    "(given)",
+                    "no robot with `rate`: every robot may fail",
+                )?;
+                out.push(Fault::Rate {
+                    per_s,
+                    start: non_negative(&k("start"), f.start)?,
+                    kind,
+                });
+            }
+            _ => {
+                return invalid(
+                    k("t"),
+                    "(t and rate)",
+                    "exactly one of `t` (a time, s) or `rate` (failures per robot per s)",
+                )
+            }
+        }
+    }
+    Ok(out)
 }
 
 fn expect(e: &schema::Expect, cfg: &SimConfig) -> Check<()> {
@@ -196,8 +273,12 @@ fn expect(e: &schema::Expect, cfg: &SimConfig) -> Check<()> {
     if let Some(t) = e.final_shape_error {
         positive("expect.final_shape_error", t)?;
     }
-    const KINDS: [&str; 11] = [
+    const KINDS: [&str; 15] = [
         "stalled",
+        "robot_lost",
+        "leader_lost",
+        "slots_reassigned",
+        "quarantined",
         "leader_elected",
         "slot_assigned",
         "crossing_started",

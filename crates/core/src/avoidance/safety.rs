@@ -105,12 +105,17 @@ pub fn speed_interval(
         }
     }
     for nb in neighbours {
-        let dist = pose.pos.distance(nb.pos);
-        sp.half_plane(
-            away(nb.pos, pose),
-            u,
-            (dist - 2.0 * radius - g_min).max(0.0) / 2.0,
-        );
+        let n = away(nb.pos, pose);
+        let gap = pose.pos.distance(nb.pos) - 2.0 * radius - g_min;
+        // A robot that keeps clear takes half the gap; one that does not
+        // (a lost robot, perhaps drifting) leaves all of it, less what its
+        // own motion closes, to this one.
+        let slack = if nb.active {
+            gap / 2.0
+        } else {
+            gap - n.dot(nb.vel) * dt
+        };
+        sp.half_plane(n, u, slack.max(0.0));
     }
     (sp.lo.min(0.0), sp.hi.max(0.0))
 }
@@ -231,11 +236,13 @@ mod tests {
                     id: crate::robot::RobotId(1),
                     pos: b.pos,
                     active: true,
+                    vel: Vec2::ZERO,
                 }];
                 let nb = [Neighbour {
                     id: crate::robot::RobotId(0),
                     pos: a.pos,
                     active: true,
+                    vel: Vec2::ZERO,
                 }];
                 let fa = filter(
                     &params,

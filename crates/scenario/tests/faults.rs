@@ -1,0 +1,108 @@
+//! Faults survived: a lost leader is replaced within its bound and the
+//! mission goes on; a lost follower's slots are reassigned and the shape
+//! error comes back under its tolerance within a bounded time.
+
+use std::path::PathBuf;
+
+use formica_core::events::EventKind;
+use formica_core::simulation::{Role, Simulation};
+
+fn scenario(name: &str) -> formica_scenario::Scenario {
+    formica_scenario::load(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenarios")
+            .join(name),
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_lost_leader_is_replaced_within_the_timeout_and_the_target_is_caught() {
+    let sc = scenario("lost-leader.toml");
+    let timeout = sc.config.leader_timeout_s;
+    let mut sim = Simulation::new(sc.config.clone());
+    let mut lost_at = None;
+    let mut elected_after = None;
+    while !sim.done() {
+        sim.step();
+        for e in sim.drain_events() {
+            match e.kind {
+                EventKind::LeaderLost => lost_at = Some(e.t),
+                EventKind::LeaderElected if lost_at.is_some() => {
+                    elected_after = Some(e.t - lost_at.unwrap())
+                }
+                _ => {}
+            }
+        }
+    }
+    let after = elected_after.expect("a new leader");
+    assert!(
+        after <= timeout + sc.config.dt + 1e-9,
+        "new leader after {after} s"
+    );
+    let s = sim.summary();
+    assert!(s.caught, "the mission did not go on");
+    assert_eq!(s.collisions, 0);
+    let roles = sim.roles();
+    assert_eq!(roles.iter().filter(|r| **r == Role::Leader).count(), 1);
+    assert_eq!(roles.iter().filter(|r| **r == Role::Lost).count(), 1);
+}
+
+#[test]
+fn a_lost_follower_leaves_a_formation_that_reforms() {
+    let sc = scenario("lost-follower.toml");
+    let mut sim = Simulation::new(sc.config.clone());
+    let mut lost_at = None;
+    let mut recovered_after = None;
+    while !sim.done() && recovered_after.is_none() {
+        sim.step();
+        if sim
+            .drain_events()
+            .iter()
+            .any(|e| e.kind == EventKind::SlotsReassigned)
+            && lost_at.is_none()
+        {
+            lost_at = Some(sim.time());
+        }
+        if let Some(t0) = lost_at {
+            let worst = sim.squads()[0].max_slot_error;
+            if sim.time() - t0 > 1.0 && worst < 0.15 {
+                recovered_after = Some(sim.time() - t0);
+            }
+        }
+    }
+    let after = recovered_after.expect("the formation never re-formed");
+    assert!(after < 15.0, "took {after} s to re-form");
+    // The stopped robot is out of every formation: four followers left.
+    let followers = sim.roles().iter().filter(|r| **r == Role::Follower).count();
+    assert_eq!(followers, 4);
+}
+
+#[test]
+fn random_failures_are_seeded_and_thread_independent() {
+    let text = "seed = 4\n[sim]\nduration = 20.0\n[[faults]]\nrate = 0.02\nkind = \"die\"\n[swarm]\nsquads = 10\nrobots = 10\nfield = [100.0, 100.0]\n";
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let sc = formica_scenario::parse(text, "f", "f").unwrap();
+                let mut sim = Simulation::new(sc.config);
+                let mut lost = Vec::new();
+                while !sim.done() {
+                    sim.step();
+                    lost.extend(
+                        sim.drain_events()
+                            .into_iter()
+                            .filter(|e| e.kind == EventKind::RobotLost)
+                            .map(|e| (e.robot, e.t.to_bits())),
+                    );
+                }
+                lost
+            })
+    };
+    let a = run(1);
+    assert!(a.len() >= 10, "{} failures", a.len());
+    assert_eq!(a, run(2));
+}
