@@ -4,6 +4,11 @@
 //! Rows are computed in any order but written in job order, and no run
 //! depends on another, so the table is the same for any number of threads
 //! and for any split into shards, but for the `wall_*` columns.
+//!
+//! Nothing is lost: each finished row is appended at once to
+//! `results.partial.csv` (headed by a fingerprint of the sweep); an
+//! interrupted sweep started again with the same file and shard skips the
+//! runs already there, and `results.csv` appears, whole, only at the end.
 
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -149,7 +154,7 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
         return Err(BadInput("--threads 0: expected at least 1".into()).into());
     }
     let instances = family::instances(&sweep);
-    let mut jobs = Vec::new();
+    let mut jobs: Vec<Job> = Vec::new();
     for inst in &instances {
         for &seed in &sweep.seeds {
             for method in &sweep.methods {
@@ -169,6 +174,17 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
     }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let text = std::fs::read_to_string(&args.file).unwrap_or_default();
+    let stamp = format!(
+        "# formica sweep {:016x} shard {}",
+        fingerprint(&text),
+        args.shard.as_deref().unwrap_or("all")
+    );
+    let partial_path = args.out.join("results.partial.csv");
+    let done = resume(&partial_path, &stamp);
+    let resumed = done.len();
+    jobs.retain(|j| !done.contains_key(&j.index));
+    let partial = std::sync::Mutex::new(open_partial(&partial_path, &stamp, resumed > 0)?);
     let traces = args.keep_traces.then(|| args.out.join("traces"));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))
@@ -184,22 +200,39 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let start = Instant::now();
-    let rows: Vec<Result<String>> = pool.install(|| {
+    let rows: Vec<Result<(usize, String)>> = pool.install(|| {
         jobs.par_iter()
             .map(|j| {
-                let r = run_job(j, traces.as_deref());
+                let r = run_job(j, traces.as_deref())?;
+                {
+                    let mut f = partial
+                        .lock()
+                        .map_err(|_| anyhow::anyhow!("a worker failed"))?;
+                    writeln!(f, "{r}")?;
+                    f.flush()?;
+                }
                 bar.inc(1);
-                r
+                Ok((j.index, r))
             })
             .collect()
     });
     bar.finish_and_clear();
+    let mut all: Vec<(usize, String)> = done.into_iter().collect();
+    for r in rows {
+        all.push(r?);
+    }
+    all.sort_by_key(|r| r.0);
     let mut out = AtomicFile::create(&args.out.join("results.csv"))?;
     writeln!(out.writer(), "{HEADER}")?;
-    for r in rows {
-        writeln!(out.writer(), "{}", r?)?;
+    for (_, r) in &all {
+        writeln!(out.writer(), "{r}")?;
     }
     out.commit()?;
+    drop(partial);
+    let _ = std::fs::remove_file(&partial_path);
+    if resumed > 0 && !args.quiet {
+        println!("resumed: {resumed} runs were already done");
+    }
     if !args.quiet {
         println!(
             "{} runs ({} of {total} jobs{}) in {:.1} s -> {}",
@@ -211,6 +244,58 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+fn fingerprint(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// The rows of an interrupted run of the same sweep, by job.
+fn resume(path: &Path, stamp: &str) -> std::collections::BTreeMap<usize, String> {
+    let mut done = std::collections::BTreeMap::new();
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return done;
+    };
+    let mut lines = text.lines();
+    if lines.next() != Some(stamp) || lines.next() != Some(HEADER) {
+        return done;
+    }
+    let fields = HEADER.split(',').count();
+    for l in lines {
+        // A row cut short by the interruption is run again.
+        if l.split(',').count() == fields {
+            if let Some(j) = l.split(',').next().and_then(|j| j.parse().ok()) {
+                done.insert(j, l.to_string());
+            }
+        }
+    }
+    done
+}
+
+fn open_partial(
+    path: &Path,
+    stamp: &str,
+    append: bool,
+) -> Result<std::io::BufWriter<std::fs::File>> {
+    if append {
+        // Drop a torn last line before appending.
+        let text = std::fs::read_to_string(path)?;
+        let keep: String = match text.rfind('\n') {
+            Some(i) => text[..=i].to_string(),
+            None => String::new(),
+        };
+        std::fs::write(path, keep)?;
+        let f = std::fs::OpenOptions::new().append(true).open(path)?;
+        return Ok(std::io::BufWriter::new(f));
+    }
+    let mut f = std::io::BufWriter::new(
+        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?,
+    );
+    writeln!(f, "{stamp}\n{HEADER}")?;
+    f.flush()?;
+    Ok(f)
 }
 
 /// `formica merge`: joins shard tables into one, in job order.

@@ -943,11 +943,48 @@ impl Simulation {
         }
     }
 
-    /// Measure: catches, stalls, contacts, clearances.
+    /// Measure: quarantine, catches, stalls, contacts, clearances.
     fn measure(&mut self) {
+        self.quarantine();
         self.measure_catch();
         self.measure_stall();
         self.measure_contacts();
+    }
+
+    /// A robot whose state turned non-finite is stopped where it last was
+    /// sane and taken out of action (`lost`), and the trace says so: it
+    /// must not poison its neighbours' readings.
+    fn quarantine(&mut self) {
+        let mut bad = Vec::new();
+        for (i, r) in self.robots.iter_mut().enumerate() {
+            if !r.body.pose.is_finite()
+                || !r.body.cmd.v.is_finite()
+                || !r.body.cmd.omega.is_finite()
+            {
+                let last = self
+                    .samples
+                    .get(i)
+                    .map(|s| s.pose)
+                    .filter(|p| p.is_finite())
+                    .unwrap_or_default();
+                r.body = Body {
+                    pose: last,
+                    cmd: Command::STOP,
+                };
+                r.drift = None;
+                bad.push(i);
+            }
+        }
+        for i in bad {
+            let sq = self.robots[i].squad;
+            self.event(
+                sq,
+                Some(RobotId(i as u32)),
+                EventKind::Quarantined,
+                "state turned non-finite; stopped and taken out".into(),
+            );
+            self.lose(RobotId(i as u32), FaultKind::Stop);
+        }
     }
 
     /// A squad stalls when, over the last `stall_window_s`, its leader has
@@ -1151,6 +1188,14 @@ impl Simulation {
 
     pub fn method_name(&self) -> &str {
         self.method.name()
+    }
+
+    /// Overwrites robot `id`'s pose, as a disturbance from outside (tests,
+    /// and front ends that drive robots by hand).
+    pub fn set_pose(&mut self, id: RobotId, pose: Pose) {
+        if let Some(r) = self.robots.get_mut(id.index()) {
+            r.body.pose = pose;
+        }
     }
 
     /// The robots' poses now, by id.

@@ -26,7 +26,8 @@ pub struct Region {
 
 /// `n` poses drawn uniformly in the region with headings in [−π, π),
 /// each at least `gap` m from the others' discs (and those at `taken`) and
-/// from obstacles. Gives up after a bounded number of draws.
+/// from obstacles. Gives up after a bounded number of draws. Linear in `n`:
+/// placed robots are kept in a hash grid of one robot diameter plus gap.
 pub fn random_poses(
     rng: &mut Rng,
     n: usize,
@@ -40,6 +41,22 @@ pub fn random_poses(
         radius,
         gap,
     } = *region;
+    let cell = (2.0 * radius + gap).max(1e-6);
+    let key = |p: Vec2| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64);
+    let mut grid: std::collections::HashMap<(i64, i64), Vec<Vec2>> =
+        std::collections::HashMap::new();
+    for &q in taken {
+        grid.entry(key(q)).or_default().push(q);
+    }
+    let clear = |grid: &std::collections::HashMap<(i64, i64), Vec<Vec2>>, p: Vec2| {
+        let (cx, cy) = key(p);
+        (-1..=1).all(|dx| {
+            (-1..=1).all(|dy| {
+                grid.get(&(cx + dx, cy + dy))
+                    .is_none_or(|v| v.iter().all(|q| q.distance(p) >= cell))
+            })
+        })
+    };
     let mut out: Vec<Pose> = Vec::with_capacity(n);
     let mut tries = 0usize;
     let budget = 1000 * n.max(1);
@@ -47,12 +64,8 @@ pub fn random_poses(
         tries += 1;
         let p = Vec2::new(rng.uniform(min.x, max.x), rng.uniform(min.y, max.y));
         let theta = rng.uniform(-std::f64::consts::PI, std::f64::consts::PI);
-        let clear_of_robots = out
-            .iter()
-            .map(|q| q.pos)
-            .chain(taken.iter().copied())
-            .all(|q| q.distance(p) >= 2.0 * radius + gap);
-        if clear_of_robots && world.clearance(p) >= radius + gap {
+        if clear(&grid, p) && world.clearance_within(p, radius + gap + 1.0) >= radius + gap {
+            grid.entry(key(p)).or_default().push(p);
             out.push(Pose::new(p.x, p.y, theta));
         }
     }

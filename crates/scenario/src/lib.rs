@@ -51,7 +51,7 @@ pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
 pub fn parse(text: &str, file: &str, name: &str) -> Result<Scenario, ScenarioError> {
     let raw: schema::File = toml::from_str(text).map_err(|e| ScenarioError::Parse {
         file: file.to_string(),
-        message: e.to_string().trim_end().to_string(),
+        message: with_suggestion(e.to_string().trim_end()),
     })?;
     validate::validate(raw, name).map_err(|invalid| ScenarioError::Invalid {
         file: file.to_string(),
@@ -59,5 +59,65 @@ pub fn parse(text: &str, file: &str, name: &str) -> Result<Scenario, ScenarioErr
     })
 }
 
+/// Levenshtein distance, for "did you mean".
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != *cb))
+                .min(row[j] + 1)
+                .min(row[j + 1] + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+/// Adds "did you mean `x`?" to serde's "unknown field `y`, expected one
+/// of `a`, `b`" when one of the expected keys is close.
+fn with_suggestion(message: &str) -> String {
+    let Some(start) = message.find("unknown field `") else {
+        return message.to_string();
+    };
+    let rest = &message[start + 15..];
+    let Some(end) = rest.find('`') else {
+        return message.to_string();
+    };
+    let bad = &rest[..end];
+    let expected: Vec<&str> = rest[end..].split('`').skip(1).step_by(2).collect();
+    match expected.iter().min_by_key(|k| edit_distance(bad, k)) {
+        Some(best) if edit_distance(bad, best) <= 2.max(bad.len() / 3) => {
+            format!("{message}\ndid you mean `{best}`?")
+        }
+        _ => message.to_string(),
+    }
+}
+
 /// The paper's scenario, built in: what `formica run` runs with no file.
 pub const PAPER_SIX_ROBOTS: &str = include_str!("../../../scenarios/paper-six-robots.toml");
+
+/// The fuzz target: parse and validate `text`, and if it is a scenario of
+/// a size a short run can afford, run a few steps. It must never panic,
+/// whatever `text` is; `fuzz/` drives it with cargo-fuzz, the test suite
+/// with seeded mutations of the included scenarios.
+pub fn exercise(text: &str) {
+    let Ok(sc) = parse(text, "fuzz.toml", "fuzz") else {
+        return;
+    };
+    let robots: usize = sc.config.squads.iter().map(|s| s.start.len()).sum();
+    if robots > 2_000 {
+        return;
+    }
+    let mut sim = formica_core::simulation::Simulation::new(sc.config);
+    for _ in 0..40 {
+        if sim.done() {
+            break;
+        }
+        sim.step();
+    }
+    let _ = sim.summary();
+}

@@ -515,11 +515,13 @@ fn squad(
 ) -> Check<SquadSpec> {
     let n = sq.robots as usize;
     ensure(n >= 1, &format!("{key}.robots"), n, "at least 1 robot")?;
+    // Slot assignment costs n² memory (greedy) or n³ time (optimal): one
+    // squad stays within what a run can afford; many squads scale.
     ensure(
-        n <= 1_000_000,
+        n <= 5_000,
         &format!("{key}.robots"),
         n,
-        "at most 1000000 robots",
+        "at most 5000 robots in one squad (use more squads, or [swarm], for more robots)",
     )?;
     let spacing = positive(&format!("{key}.spacing"), sq.spacing)?;
     let assignment = match sq.assignment.as_str() {
@@ -533,6 +535,12 @@ fn squad(
             )
         }
     };
+    ensure(
+        assignment == Assignment::Greedy || n <= 1_500,
+        &format!("{key}.assignment"),
+        "\"optimal\"",
+        &format!("\"greedy\" for a squad of {n} robots (the optimal assignment is O(n³): at most 1500 robots)"),
+    )?;
     let table = formations(key, sq, n.saturating_sub(1), spacing)?;
     let find = |k: &str, name: &str| -> Check<usize> {
         match table.iter().position(|f| f.name == name) {

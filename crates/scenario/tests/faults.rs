@@ -106,3 +106,37 @@ fn random_failures_are_seeded_and_thread_independent() {
     assert!(a.len() >= 10, "{} failures", a.len());
     assert_eq!(a, run(2));
 }
+
+#[test]
+fn a_robot_gone_non_finite_is_quarantined_and_poisons_no_one() {
+    let sc = scenario("form-up.toml");
+    let mut sim = Simulation::new(sc.config.clone());
+    for _ in 0..100 {
+        sim.step();
+    }
+    let victim = formica_core::robot::RobotId(3);
+    sim.set_pose(
+        victim,
+        formica_core::robot::Pose {
+            pos: formica_core::geometry::Vec2::new(f64::NAN, 1.0),
+            theta: 0.0,
+        },
+    );
+    let mut quarantined = false;
+    for _ in 0..400 {
+        sim.step();
+        quarantined |= sim
+            .drain_events()
+            .iter()
+            .any(|e| e.kind == EventKind::Quarantined && e.robot == Some(victim));
+        for (i, p) in sim.poses().iter().enumerate() {
+            assert!(
+                p.is_finite(),
+                "robot {i} turned non-finite at t = {}",
+                sim.time()
+            );
+        }
+    }
+    assert!(quarantined, "no quarantine event");
+    assert_eq!(sim.roles()[3], Role::Lost);
+}

@@ -1,0 +1,163 @@
+//! Nothing lost: a run killed halfway (SIGKILL, SIGINT) leaves no file
+//! that looks complete but is not, and an interrupted sweep, started
+//! again, skips the runs it had finished and ends with the same table.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_formica"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("formica-int-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const LONG: &str = "[sim]\nduration = 100000.0\nstop_on_catch = false\n[swarm]\nsquads = 100\nrobots = 10\nfield = [300.0, 300.0]\nobstacles = 200\n";
+
+fn wait_for(path: &Path, what: impl Fn(&Path) -> bool) {
+    let start = Instant::now();
+    while !what(path) {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "{} never appeared",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn killed_run(signal: i32, name: &str) {
+    let d = scratch(name);
+    let f = d.join("long.toml");
+    std::fs::write(&f, LONG).unwrap();
+    let out = d.join("out");
+    let mut child = bin()
+        .args([
+            "run",
+            f.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--no-render",
+            "-q",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Halfway: the trace is being written.
+    wait_for(&out.join("trace.csv.tmp"), |p| {
+        std::fs::metadata(p).is_ok_and(|m| m.len() > 100_000)
+    });
+    // SAFETY: sending a signal to our own child process.
+    unsafe {
+        libc::kill(child.id() as i32, signal);
+    }
+    child.wait().unwrap();
+    assert!(
+        !out.join("summary.json").exists(),
+        "a summary vouches for a run that did not finish"
+    );
+    for f in ["trace.csv", "target.csv", "events.csv"] {
+        assert!(
+            !out.join(f).exists(),
+            "{f} looks complete but the run was killed"
+        );
+    }
+    let o = bin()
+        .args(["check", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "check must refuse an unfinished run"
+    );
+    let o = bin()
+        .args(["render", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "render must refuse an unfinished run"
+    );
+}
+
+#[test]
+fn a_killed_run_leaves_nothing_that_looks_complete() {
+    killed_run(libc::SIGKILL, "kill");
+}
+
+#[test]
+fn an_interrupted_run_leaves_nothing_that_looks_complete() {
+    killed_run(libc::SIGINT, "int");
+}
+
+fn table(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |x| x.0).to_string())
+        .collect()
+}
+
+#[test]
+fn an_interrupted_sweep_resumes_where_it_stopped() {
+    let d = scratch("sweep");
+    let f = d.join("sweep.toml");
+    std::fs::write(&f, "methods = [\"paper\", \"potential_field\"]\nseeds = [1, 2]\nduration = 60.0\n[[families]]\nname = \"o\"\nkind = \"open\"\ninstances = 60\nrobots = [10]\n").unwrap();
+    let out = d.join("out");
+    let mut child = bin()
+        .args([
+            "sweep",
+            f.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--threads",
+            "1",
+            "-q",
+        ])
+        .spawn()
+        .unwrap();
+    let partial = out.join("results.partial.csv");
+    wait_for(&partial, |p| {
+        std::fs::read_to_string(p).is_ok_and(|t| t.lines().count() > 12)
+    });
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !out.join("results.csv").exists(),
+        "results.csv appeared before the sweep ended"
+    );
+    let o = bin()
+        .args(["sweep", f.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(said.contains("resumed: "), "{said}");
+    assert!(!partial.exists());
+    let fresh = d.join("fresh");
+    let o = bin()
+        .args([
+            "sweep",
+            f.to_str().unwrap(),
+            "--out",
+            fresh.to_str().unwrap(),
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let (a, b) = (
+        table(&out.join("results.csv")),
+        table(&fresh.join("results.csv")),
+    );
+    assert_eq!(a.len(), 1 + 240);
+    assert_eq!(a, b, "the resumed table differs from a fresh one");
+}
