@@ -145,9 +145,17 @@ fn squad_mistakes_are_refused() {
         ("wrong pose count", squad_with("", TARGET, r#"{ kind = "poses", poses = [[0.0,0.0,0.0]] }"#), &["squads[0].spawn.poses", "one pose per robot (4)"]),
         (
             "crowded spawn region",
-            "seed = 1\n[[squads]]\nrobots = 1000000\nspawn = { kind = \"random\", min = [0.0, 0.0], max = [1.0, 1.0] }\ntarget = { path = \"fixed\", point = [3.0, 0.0] }\n".to_string(),
+            "seed = 1\n[[squads]]\nrobots = 4000\nspawn = { kind = \"random\", min = [0.0, 0.0], max = [1.0, 1.0] }\ntarget = { path = \"fixed\", point = [3.0, 0.0] }\n".to_string(),
             &["squads[0].spawn.max", "region of at least"],
         ),
+        (
+            "a million robots in one squad",
+            "seed = 1\n[[squads]]\nrobots = 1000000\nspawn = { kind = \"random\", min = [0.0, 0.0], max = [1.0, 1.0] }\ntarget = { path = \"fixed\", point = [3.0, 0.0] }\n".to_string(),
+            &["squads[0].robots", "at most 5000"],
+        ),
+        ("bad fault kind", format!("{GOOD}\n[[faults]]\nt = 1.0\nrobot = 0\nkind = \"explode\"\n"), &["faults[0].kind", "die"]),
+        ("fault on a robot that is not there", format!("{GOOD}\n[[faults]]\nt = 1.0\nrobot = 9\nkind = \"die\"\n"), &["faults[0].robot", "0 to 3"]),
+        ("bad loss policy", format!("[recovery]\non_loss = \"panic\"\n{GOOD}"), &["recovery.on_loss", "shrink"]),
         ("bad schedule formation", squad_with("schedule = [{ t = 5.0, formation = \"blob\" }]", TARGET, SPAWN), &["squads[0].schedule[0].formation"]),
         ("bad schedule scale", squad_with("schedule = [{ t = 5.0, scale = 0.0 }]", TARGET, SPAWN), &["squads[0].schedule[0].scale"]),
         ("bad expectation", format!("{GOOD}\n[expect]\nfinal_formation = \"blob\"\n"), &["expect.final_formation"]),
