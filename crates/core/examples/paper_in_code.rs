@@ -99,6 +99,7 @@ fn main() {
         stall_progress_m: 0.25,
         stop_on_stall: false,
         faults: Vec::new(),
+        noise: Noise::default(),
         on_loss: LossPolicy::Shrink,
         leader_timeout_s: 1.0,
         settle_s: 5.0,

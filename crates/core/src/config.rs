@@ -64,6 +64,25 @@ pub struct SquadSpec {
     pub assignment: Assignment,
 }
 
+/// Sensor and communication realism; everything off by default.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Noise {
+    /// Standard deviation of range readings, m.
+    pub range_sigma_m: f64,
+    /// Probability that a ray returns nothing.
+    pub ray_dropout: f64,
+    /// Standard deviation of each robot's own position estimate, m.
+    pub pose_sigma_m: f64,
+    /// ... and of its heading estimate, rad.
+    pub heading_sigma_rad: f64,
+    /// Followers farther than this from their leader hear nothing, m.
+    pub comm_range_m: Option<f64>,
+    /// Probability that a follower misses a broadcast.
+    pub packet_loss: f64,
+    /// Steps a broadcast takes to arrive.
+    pub comm_delay_steps: u32,
+}
+
 /// What happens to a robot that fails.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum FaultKind {
@@ -152,6 +171,7 @@ pub struct SimConfig {
     pub stop_on_stall: bool,
     /// Faults to inject.
     pub faults: Vec<Fault>,
+    pub noise: Noise,
     pub on_loss: LossPolicy,
     /// How long followers wait for a silent leader before electing a new
     /// one, s.

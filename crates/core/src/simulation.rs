@@ -171,6 +171,8 @@ pub struct Squad {
     next_keyframe: usize,
     memory: LeaderMemory,
     broadcast: Option<LeaderMsg>,
+    /// Broadcasts on their way (the communication delay).
+    outbox: std::collections::VecDeque<Option<LeaderMsg>>,
     reports: Vec<Report>,
     last_change_t: f64,
 }
@@ -183,6 +185,8 @@ struct SenseBuffers {
     scans: Vec<Vec<Beam>>,
     near: Vec<Vec<SurfacePoint>>,
     neighbours: Vec<Vec<Neighbour>>,
+    /// Each robot's estimate of its own pose (the truth without noise).
+    estimates: Vec<Pose>,
 }
 
 /// A running simulation.
@@ -302,6 +306,7 @@ impl Simulation {
             next_keyframe: 0,
             memory: LeaderMemory::default(),
             broadcast: None,
+            outbox: std::collections::VecDeque::new(),
             reports: Vec::new(),
             last_change_t: 0.0,
         });
@@ -617,7 +622,23 @@ impl Simulation {
             scans,
             near,
             neighbours,
+            estimates,
         } = &mut self.sense;
+        let noise = self.cfg.noise;
+        let (seed, step) = (self.cfg.seed, self.steps);
+        estimates.clear();
+        estimates.extend(self.robots.iter().enumerate().map(|(i, r)| {
+            if noise.pose_sigma_m == 0.0 && noise.heading_sigma_rad == 0.0 {
+                return r.body.pose;
+            }
+            let mut g = Rng::stream(seed ^ 0x9051, (i as u64) << 32 | step);
+            let p = r.body.pose;
+            Pose::new(
+                p.pos.x + noise.pose_sigma_m * g.normal(),
+                p.pos.y + noise.pose_sigma_m * g.normal(),
+                p.theta + noise.heading_sigma_rad * g.normal(),
+            )
+        }));
         positions.clear();
         positions.extend(self.robots.iter().map(|r| r.body.pose.pos));
         scans.resize_with(n, Vec::new);
@@ -637,6 +658,18 @@ impl Simulation {
                 let pose = r.body.pose;
                 if r.role == Role::Leader {
                     spec.sensor.scan(world, pose, scan);
+                    if noise.range_sigma_m > 0.0 || noise.ray_dropout > 0.0 {
+                        let mut g = Rng::stream(seed ^ 0x5CA4, (i as u64) << 32 | step);
+                        for b in scan.iter_mut() {
+                            if g.unit() < noise.ray_dropout {
+                                b.distance = spec.sensor.max_range;
+                                b.obstacle = None;
+                            } else if b.obstacle.is_some() {
+                                b.distance = (b.distance + noise.range_sigma_m * g.normal())
+                                    .clamp(0.0, spec.sensor.max_range);
+                            }
+                        }
+                    }
                 } else {
                     scan.clear();
                 }
@@ -659,7 +692,7 @@ impl Simulation {
     fn readings(&self, i: usize) -> Readings<'_> {
         let r = &self.robots[i];
         Readings {
-            pose: r.body.pose,
+            pose: self.sense.estimates.get(i).copied().unwrap_or(r.body.pose),
             prev_cmd: r.body.cmd,
             scan: &self.sense.scans[i],
             near: &self.sense.near[i],
@@ -801,13 +834,42 @@ impl Simulation {
     }
 
     /// Communicate: every follower receives its leader's broadcast.
+    /// Communicate: followers receive their leader's broadcast, `delay`
+    /// steps late, unless they are out of range or the packet is lost;
+    /// one that misses it keeps the last it had.
     fn communicate(&mut self) {
-        for r in &mut self.robots {
-            if r.role == Role::Follower {
-                if let Some(m) = self.squads[r.squad.index()].broadcast {
-                    r.inbox = Some(m);
-                }
+        let noise = self.cfg.noise;
+        for sq in &mut self.squads {
+            sq.outbox.push_back(sq.broadcast);
+            while sq.outbox.len() > noise.comm_delay_steps as usize + 1 {
+                sq.outbox.pop_front();
             }
+        }
+        let (seed, step) = (self.cfg.seed, self.steps);
+        for (i, r) in self.robots.iter_mut().enumerate() {
+            if r.role != Role::Follower {
+                continue;
+            }
+            let sq = &self.squads[r.squad.index()];
+            let Some(Some(m)) = (if sq.outbox.len() > noise.comm_delay_steps as usize {
+                sq.outbox.front().copied()
+            } else {
+                None
+            }) else {
+                continue;
+            };
+            if noise
+                .comm_range_m
+                .is_some_and(|range| r.body.pose.pos.distance(m.leader.pos) > range)
+            {
+                continue;
+            }
+            if noise.packet_loss > 0.0
+                && Rng::stream(seed ^ 0xC0AA, (i as u64) << 32 | step).unit() < noise.packet_loss
+            {
+                continue;
+            }
+            r.inbox = Some(m);
         }
     }
 
@@ -869,9 +931,13 @@ impl Simulation {
         let s = r.squad.index();
         let sq = &self.squads[s];
         let pos = r.body.pose.pos;
-        let slot_error = d.goal.map_or(0.0, |g| g.distance(pos));
-        sq_err[s].0 += slot_error * slot_error;
-        sq_err[s].1 += 1;
+        // A follower that has never heard its leader is nowhere near its
+        // slot as far as the leader is concerned.
+        let slot_error = d.goal.map_or(f64::INFINITY, |g| g.distance(pos));
+        if slot_error.is_finite() {
+            sq_err[s].0 += slot_error * slot_error;
+            sq_err[s].1 += 1;
+        }
         let (formation, scale, rotation) =
             r.inbox.map_or((sq.active, sq.scale, sq.rotation), |m| {
                 (m.formation, m.scale, m.rotation)

@@ -32,6 +32,8 @@ pub struct File {
     #[serde(default)]
     pub recovery: Recovery,
     #[serde(default)]
+    pub noise: NoiseDef,
+    #[serde(default)]
     pub expect: Expect,
 }
 
@@ -56,6 +58,19 @@ pub struct FaultDef {
 
 fn default_drift_speed() -> f64 {
     0.3
+}
+
+/// Sensor and communication realism, all off by default.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseDef {
+    pub range_sigma: f64,
+    pub ray_dropout: f64,
+    pub pose_sigma: f64,
+    pub heading_sigma_deg: f64,
+    pub comm_range: Option<f64>,
+    pub packet_loss: f64,
+    pub comm_delay: f64,
 }
 
 #[derive(Clone, Debug, Deserialize)]

@@ -162,6 +162,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         stall_progress_m: positive("sim.stall_progress", file.sim.stall_progress)?,
         stop_on_stall: file.sim.stop_on_stall,
         faults: faults(&file.faults, robots_total)?,
+        noise: noise(&file.noise, dt)?,
         on_loss: match file.recovery.on_loss.as_str() {
             "shrink" => formica_core::config::LossPolicy::Shrink,
             "gap" => formica_core::config::LossPolicy::Gap,
@@ -176,6 +177,33 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         description: file.description.unwrap_or_default(),
         config,
         expect: file.expect,
+    })
+}
+
+fn noise(n: &schema::NoiseDef, dt: f64) -> Check<formica_core::config::Noise> {
+    let prob = |k: &str, p: f64| -> Check<f64> {
+        ensure(
+            p.is_finite() && (0.0..=1.0).contains(&p),
+            k,
+            p,
+            "a probability in [0, 1]",
+        )?;
+        Ok(p)
+    };
+    Ok(formica_core::config::Noise {
+        range_sigma_m: non_negative("noise.range_sigma", n.range_sigma)?,
+        ray_dropout: prob("noise.ray_dropout", n.ray_dropout)?,
+        pose_sigma_m: non_negative("noise.pose_sigma", n.pose_sigma)?,
+        heading_sigma_rad: non_negative("noise.heading_sigma_deg", n.heading_sigma_deg)?
+            .to_radians(),
+        comm_range_m: n
+            .comm_range
+            .map(|r| positive("noise.comm_range", r))
+            .transpose()?,
+        packet_loss: prob("noise.packet_loss", n.packet_loss)?,
+        comm_delay_steps: (non_negative("noise.comm_delay", n.comm_delay)? / dt)
+            .round()
+            .min(10_000.0) as u32,
     })
 }
 

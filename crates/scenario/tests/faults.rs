@@ -140,3 +140,43 @@ fn a_robot_gone_non_finite_is_quarantined_and_poisons_no_one() {
     assert!(quarantined, "no quarantine event");
     assert_eq!(sim.roles()[3], Role::Lost);
 }
+
+fn noisy_paper(noise: &str, seed: u64) -> formica_core::metrics::Summary {
+    let text = std::fs::read_to_string(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper-six-robots.toml"),
+    )
+    .unwrap();
+    let i = text.find("[expect]").unwrap();
+    let text = format!("{}[noise]\n{noise}\n{}", &text[..i], &text[i..])
+        .replace("seed = 7", &format!("seed = {seed}"));
+    let sc = formica_scenario::parse(&text, "noisy", "noisy").unwrap();
+    let mut sim = Simulation::new(sc.config);
+    while !sim.done() {
+        sim.step();
+    }
+    sim.summary()
+}
+
+#[test]
+fn with_mild_noise_the_paper_scenario_still_succeeds_over_many_seeds() {
+    let noise = "range_sigma = 0.02\npose_sigma = 0.01\nheading_sigma_deg = 0.5\npacket_loss = 0.05\nray_dropout = 0.02\ncomm_delay = 0.1";
+    let runs: Vec<_> = (1..=12).map(|s| noisy_paper(noise, s)).collect();
+    let caught = runs.iter().filter(|s| s.caught).count();
+    assert!(caught >= 11, "caught {caught} of 12");
+    assert!(
+        runs.iter().all(|s| s.collisions == 0),
+        "contacts with mild noise"
+    );
+}
+
+#[test]
+fn followers_that_hear_nothing_keep_still() {
+    let s = noisy_paper("packet_loss = 1.0", 7);
+    assert!(
+        !s.caught,
+        "the leader must wait for a formation that cannot form"
+    );
+    let paths: f64 =
+        s.path_length.iter().sum::<f64>() - s.path_length.iter().copied().fold(0.0, f64::max);
+    assert!(paths < 1e-9, "followers moved {paths} m without a message");
+}
