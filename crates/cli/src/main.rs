@@ -82,6 +82,9 @@ fn validate(files: &[PathBuf]) -> anyhow::Result<()> {
     for f in files {
         match formica_scenario::load(f) {
             Ok(s) => {
+                for w in &s.warnings {
+                    eprintln!("{}: warning: {w}", f.display());
+                }
                 let robots: usize = s.config.squads.iter().map(|q| q.start.len()).sum();
                 println!(
                     "{}: ok ({} squads, {robots} robots, {} obstacles)",

@@ -91,6 +91,9 @@ fn override_seed(text: &str, seed: u64) -> String {
 pub fn run(args: &RunArgs) -> Result<()> {
     crate::set_threads(args.threads)?;
     let (scenario, hash) = load(args)?;
+    for w in &scenario.warnings {
+        eprintln!("warning: {w}");
+    }
     let out = args
         .out
         .clone()

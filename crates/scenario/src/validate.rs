@@ -91,6 +91,9 @@ pub struct Scenario {
     pub config: SimConfig,
     /// What the scenario claims of its run.
     pub expect: schema::Expect,
+    /// Things that are allowed but probably not meant, e.g. a target path
+    /// through an obstacle.
+    pub warnings: Vec<String>,
 }
 
 /// Checks `file` and builds the run it describes.
@@ -172,12 +175,43 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         settle_s: non_negative("sim.settle_time", file.sim.settle_time)?,
     };
     expect(&file.expect, &config)?;
+    let warnings = path_warnings(&config);
     Ok(Scenario {
         name: file.name.unwrap_or_else(|| fallback_name.to_string()),
         description: file.description.unwrap_or_default(),
         config,
         expect: file.expect,
+        warnings,
     })
+}
+
+/// Each squad's target path, walked in 0.25 m steps for the run's
+/// duration: a warning where it enters an obstacle (the leader cannot
+/// catch a target inside one). Large swarms are sampled, not walked.
+fn path_warnings(cfg: &SimConfig) -> Vec<String> {
+    if cfg.obstacles.is_empty() {
+        return Vec::new();
+    }
+    let world = World::new(cfg.obstacles.clone());
+    let mut out = Vec::new();
+    for (k, sq) in cfg.squads.iter().enumerate().take(200) {
+        let mut t = sq.target.clone();
+        let speed = t.speed.max(1e-9);
+        let dt = 0.25 / speed;
+        let steps = ((cfg.duration / dt) as usize).min(4000);
+        for _ in 0..=steps {
+            let p = t.state().pose.pos;
+            if world.clearance_within(p, 1.0) < 0.0 {
+                out.push(format!("squads[{k}].target: its path passes through an obstacle near ({:.2}, {:.2}); the leader cannot catch it there", p.x, p.y));
+                break;
+            }
+            if t.finished() {
+                break;
+            }
+            t.advance(dt);
+        }
+    }
+    out
 }
 
 fn noise(n: &schema::NoiseDef, dt: f64) -> Check<formica_core::config::Noise> {

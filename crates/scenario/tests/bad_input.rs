@@ -197,3 +197,16 @@ fn errors_are_typed() {
         Err(ScenarioError::Invalid { .. })
     ));
 }
+
+#[test]
+fn a_target_path_through_an_obstacle_is_a_warning_not_an_error() {
+    let text =
+        format!("[[obstacles]]\nkind = \"circle\"\ncenter = [6.0, 0.0]\nradius = 1.0\n{GOOD}");
+    let sc = parse(&text, "w.toml", "w").unwrap();
+    assert_eq!(sc.warnings.len(), 1, "{:?}", sc.warnings);
+    assert!(
+        sc.warnings[0].contains("squads[0].target")
+            && sc.warnings[0].contains("through an obstacle")
+    );
+    assert!(parse(GOOD, "g.toml", "g").unwrap().warnings.is_empty());
+}
