@@ -10,28 +10,13 @@
 //! two obstacles, a least number of crossings.
 
 use std::collections::BTreeMap;
-use std::fs;
 use std::path::Path;
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, bail, Result};
 use formica_core::formation::assignment::optimal;
 use serde_json::Value;
 
-/// One robot at one sample, as read back from `trace.csv`.
-#[derive(Clone, Debug)]
-pub struct Row {
-    pub t: f64,
-    pub id: u32,
-    pub role: String,
-    pub x: f64,
-    pub y: f64,
-    pub theta: f64,
-    pub v: f64,
-    pub omega: f64,
-    pub formation: String,
-    pub scale: f64,
-    pub rotation: f64,
-}
+pub use formica_viz::data::Row;
 
 /// A run read back from its files.
 pub struct Run {
@@ -43,95 +28,21 @@ pub struct Run {
     pub events: Vec<(f64, String)>,
 }
 
-fn columns(header: &str) -> BTreeMap<String, usize> {
-    header
-        .split(',')
-        .enumerate()
-        .map(|(i, c)| (c.trim().to_string(), i))
-        .collect()
-}
-
-fn field<'a>(cols: &BTreeMap<String, usize>, parts: &[&'a str], name: &str) -> Result<&'a str> {
-    let i = cols
-        .get(name)
-        .ok_or_else(|| anyhow!("missing column {name}"))?;
-    parts.get(*i).copied().ok_or_else(|| anyhow!("short row"))
-}
-
-fn num(cols: &BTreeMap<String, usize>, parts: &[&str], name: &str) -> Result<f64> {
-    let s = field(cols, parts, name)?;
-    s.parse()
-        .with_context(|| format!("column {name}: {s:?} is not a number"))
-}
-
-fn read_trace(path: &Path) -> Result<Vec<Vec<Row>>> {
-    let text =
-        fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut lines = text.lines();
-    let cols = columns(
-        lines
-            .next()
-            .ok_or_else(|| anyhow!("{} is empty", path.display()))?,
-    );
-    let mut frames: Vec<Vec<Row>> = Vec::new();
-    for (n, line) in lines.enumerate() {
-        let p: Vec<&str> = line.split(',').collect();
-        let row = Row {
-            t: num(&cols, &p, "t")?,
-            id: num(&cols, &p, "id")? as u32,
-            role: field(&cols, &p, "role")?.to_string(),
-            x: num(&cols, &p, "x")?,
-            y: num(&cols, &p, "y")?,
-            theta: num(&cols, &p, "theta")?,
-            v: num(&cols, &p, "v")?,
-            omega: num(&cols, &p, "omega")?,
-            formation: field(&cols, &p, "formation")?.to_string(),
-            scale: num(&cols, &p, "scale")?,
-            rotation: num(&cols, &p, "rotation")?,
-        };
-        match frames.last_mut() {
-            Some(f) if f[0].t == row.t => f.push(row),
-            _ => frames.push(vec![row]),
-        }
-        let _ = n;
-    }
-    Ok(frames)
-}
-
 impl Run {
+    /// Reads the run in `dir` (with the viewer's reader of the output
+    /// contract).
     pub fn read(dir: &Path) -> Result<Run> {
-        let wtext = fs::read_to_string(dir.join("world.json"))
-            .with_context(|| format!("cannot read {}", dir.join("world.json").display()))?;
-        let world: Value = serde_json::from_str(&wtext).context("world.json")?;
-        let frames = read_trace(&dir.join("trace.csv"))?;
-        let ttext = fs::read_to_string(dir.join("target.csv")).context("target.csv")?;
-        let mut lines = ttext.lines();
-        let cols = columns(lines.next().unwrap_or(""));
-        let mut targets = Vec::new();
-        for line in lines {
-            let p: Vec<&str> = line.split(',').collect();
-            if num(&cols, &p, "squad")? == 0.0 {
-                targets.push((
-                    num(&cols, &p, "t")?,
-                    num(&cols, &p, "x")?,
-                    num(&cols, &p, "y")?,
-                ));
-            }
-        }
-        let etext = fs::read_to_string(dir.join("events.csv")).context("events.csv")?;
-        let events = etext
-            .lines()
-            .skip(1)
-            .filter_map(|l| {
-                let p: Vec<&str> = l.splitn(5, ',').collect();
-                Some((p.first()?.parse().ok()?, p.get(3)?.to_string()))
-            })
-            .collect();
+        let data = formica_viz::data::RunData::read(dir).map_err(|e| anyhow!("{e}"))?;
         Ok(Run {
-            world,
-            frames,
-            targets,
-            events,
+            targets: data
+                .targets
+                .iter()
+                .filter(|t| t.squad == 0)
+                .map(|t| (t.t, t.x, t.y))
+                .collect(),
+            events: data.events.iter().map(|e| (e.t, e.kind.clone())).collect(),
+            frames: data.frames.into_iter().map(|f| f.robots).collect(),
+            world: data.world,
         })
     }
 

@@ -16,13 +16,12 @@
 //! schema, which helps a schema-based robot out of local minima, is left
 //! out so that runs stay deterministic; the report says so.
 
-use super::{error_to, follow_vector, slot_point};
+use super::{follow_decision, follow_vector, lead_decision, slot_point};
 use crate::controller::{
     FollowerDecision, FollowerMemory, FollowerView, LeaderDecision, LeaderMemory, LeaderView,
     Method, Readings,
 };
 use crate::geometry::Vec2;
-use crate::tracking::Reference;
 
 /// Gains and zones of the schemas.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -130,33 +129,14 @@ impl Method for Behaviour {
             (to_goal + self.avoidance(pose.pos, view.body.radius, &view.readings)) * k.cruise_speed;
         let near_goal = pose.pos.distance(view.target.pose.pos).min(1.0);
         let cmd = follow_vector(pose, f * near_goal.max(0.2), k.cruise_speed, k.heading_gain);
-        let (error, v) = error_to(pose, view.target.pose.pos, view.target.pose.theta);
-        LeaderDecision {
-            cmd,
-            reference: Reference {
-                pose: view.target.pose,
-                v: view.target.v,
-                omega: view.target.omega,
-            },
-            error,
-            lyapunov: v,
-            formation: view.plan.cruise,
-            gap: None,
-            events: Vec::new(),
-        }
+        lead_decision(cmd, view)
     }
 
     fn follow(&self, _mem: &mut FollowerMemory, view: &FollowerView) -> FollowerDecision {
         let k = &self.params;
         let pose = view.readings.pose;
         let Some(msg) = view.msg else {
-            return FollowerDecision {
-                cmd: crate::robot::Command::STOP,
-                desired: None,
-                goal: None,
-                error: Default::default(),
-                lyapunov: 0.0,
-            };
+            return follow_decision(crate::robot::Command::STOP, pose, None);
         };
         let slot = slot_point(msg, view.formations, view.slot_index);
         let team = Vec2::from_angle(msg.leader.theta)
@@ -170,17 +150,7 @@ impl Method for Behaviour {
             view.body.limits.v_max,
             k.heading_gain,
         );
-        let (error, v) = error_to(pose, slot, msg.leader.theta);
-        FollowerDecision {
-            cmd,
-            desired: Some(crate::robot::Pose {
-                pos: slot,
-                theta: msg.leader.theta,
-            }),
-            goal: Some(slot),
-            error,
-            lyapunov: v,
-        }
+        follow_decision(cmd, pose, Some((slot, msg.leader.theta)))
     }
 }
 

@@ -61,3 +61,55 @@ pub fn error_to(pose: Pose, point: Vec2, heading: f64) -> (PostureError, f64) {
     );
     (e, lyapunov(e, Gains::default()))
 }
+
+/// A baseline leader's decision: `cmd`, toward the target, in the cruise
+/// formation (baselines never switch).
+pub fn lead_decision(
+    cmd: Command,
+    view: &crate::controller::LeaderView,
+) -> crate::controller::LeaderDecision {
+    let t = view.target;
+    let (error, v) = error_to(view.readings.pose, t.pose.pos, t.pose.theta);
+    crate::controller::LeaderDecision {
+        cmd,
+        reference: crate::tracking::Reference {
+            pose: t.pose,
+            v: t.v,
+            omega: t.omega,
+        },
+        error,
+        lyapunov: v,
+        formation: view.plan.cruise,
+        gap: None,
+        events: Vec::new(),
+    }
+}
+
+/// A baseline follower's decision: `cmd`, toward its slot point held at
+/// the leader's heading; standing still without a message.
+pub fn follow_decision(
+    cmd: Command,
+    pose: Pose,
+    goal: Option<(Vec2, f64)>,
+) -> crate::controller::FollowerDecision {
+    let Some((goal, heading)) = goal else {
+        return crate::controller::FollowerDecision {
+            cmd: Command::STOP,
+            desired: None,
+            goal: None,
+            error: PostureError::default(),
+            lyapunov: 0.0,
+        };
+    };
+    let (error, v) = error_to(pose, goal, heading);
+    crate::controller::FollowerDecision {
+        cmd,
+        desired: Some(Pose {
+            pos: goal,
+            theta: heading,
+        }),
+        goal: Some(goal),
+        error,
+        lyapunov: v,
+    }
+}

@@ -17,13 +17,12 @@
 //! of 1 m, about the proximity range; none tuned against formica's
 //! scenarios.
 
-use super::{error_to, follow_vector, slot_point};
+use super::{follow_decision, follow_vector, lead_decision, slot_point};
 use crate::controller::{
     FollowerDecision, FollowerMemory, FollowerView, LeaderDecision, LeaderMemory, LeaderView,
     Method,
 };
 use crate::geometry::Vec2;
-use crate::tracking::Reference;
 
 /// Gains of the potential field.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -138,33 +137,14 @@ impl Method for PotentialField {
             f += repulsion(pose.pos, q, d - view.body.radius, k.repulse, k.influence_m);
         }
         let cmd = follow_vector(pose, f, k.cruise_speed, k.heading_gain);
-        let (error, v) = error_to(pose, view.target.pose.pos, view.target.pose.theta);
-        LeaderDecision {
-            cmd,
-            reference: Reference {
-                pose: view.target.pose,
-                v: view.target.v,
-                omega: view.target.omega,
-            },
-            error,
-            lyapunov: v,
-            formation: view.plan.cruise,
-            gap: None,
-            events: Vec::new(),
-        }
+        lead_decision(cmd, view)
     }
 
     fn follow(&self, _mem: &mut FollowerMemory, view: &FollowerView) -> FollowerDecision {
         let k = &self.params;
         let pose = view.readings.pose;
         let Some(msg) = view.msg else {
-            return FollowerDecision {
-                cmd: crate::robot::Command::STOP,
-                desired: None,
-                goal: None,
-                error: Default::default(),
-                lyapunov: 0.0,
-            };
+            return follow_decision(crate::robot::Command::STOP, pose, None);
         };
         let goal = slot_point(msg, view.formations, view.slot_index);
         let mut f = attraction(pose.pos, goal, k.attract, k.well_m);
@@ -172,17 +152,7 @@ impl Method for PotentialField {
         f += Vec2::from_angle(msg.leader.theta) * msg.leader_cmd.v;
         f += self.repulsions(pose.pos, view.body.radius, &view.readings);
         let cmd = follow_vector(pose, f, view.body.limits.v_max, k.heading_gain);
-        let (error, v) = error_to(pose, goal, msg.leader.theta);
-        FollowerDecision {
-            cmd,
-            desired: Some(crate::robot::Pose {
-                pos: goal,
-                theta: msg.leader.theta,
-            }),
-            goal: Some(goal),
-            error,
-            lyapunov: v,
-        }
+        follow_decision(cmd, pose, Some((goal, msg.leader.theta)))
     }
 }
 
