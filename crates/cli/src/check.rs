@@ -23,8 +23,8 @@ pub struct Run {
     pub world: Value,
     /// Rows grouped by sample time, in file order.
     pub frames: Vec<Vec<Row>>,
-    /// Target positions by sample time (squad 0).
-    pub targets: Vec<(f64, f64, f64)>,
+    /// Target positions: (squad, t, x, y).
+    pub targets: Vec<(u32, f64, f64, f64)>,
     pub events: Vec<(f64, String)>,
 }
 
@@ -37,8 +37,7 @@ impl Run {
             targets: data
                 .targets
                 .iter()
-                .filter(|t| t.squad == 0)
-                .map(|t| (t.t, t.x, t.y))
+                .map(|t| (t.squad, t.t, t.x, t.y))
                 .collect(),
             events: data.events.iter().map(|e| (e.t, e.kind.clone())).collect(),
             frames: data.frames.into_iter().map(|f| f.robots).collect(),
@@ -260,29 +259,64 @@ pub fn shape_error(
         .fold(0.0, f64::max))
 }
 
-fn check_catch(run: &Run, want: bool, before: Option<f64>) -> Result<Verdict> {
-    let cr = run.f("catch_radius")?;
-    let mut first = None;
+/// When each squad's leader first came within the catch radius of its
+/// target; `None` for a squad that never did.
+fn catch_times(run: &Run, cr: f64) -> Vec<Option<f64>> {
+    let squads = run
+        .targets
+        .iter()
+        .map(|t| t.0)
+        .max()
+        .map_or(0, |m| m as usize + 1);
+    let mut first = vec![None; squads];
+    let mut targets: BTreeMap<(u32, u64), (f64, f64)> = BTreeMap::new();
+    for &(s, t, x, y) in &run.targets {
+        targets.insert((s, t.to_bits()), (x, y));
+    }
     for frame in &run.frames {
-        let Some(l) = leader_of(frame) else { continue };
-        if let Some(&(_, tx, ty)) = run.targets.iter().find(|t| (t.0 - frame[0].t).abs() < 1e-9) {
-            if (l.x - tx).hypot(l.y - ty) <= cr + 1e-9 {
-                first = Some(frame[0].t);
-                break;
+        for l in frame.iter().filter(|r| r.role == "leader") {
+            let s = l.squad as usize;
+            if s >= squads || first[s].is_some() {
+                continue;
+            }
+            if let Some(&(tx, ty)) = targets.get(&(l.squad, l.t.to_bits())) {
+                if (l.x - tx).hypot(l.y - ty) <= cr + 1e-9 {
+                    first[s] = Some(l.t);
+                }
             }
         }
     }
-    let ok = first.is_some() == want
-        && match (first, before) {
-            (Some(t), Some(b)) => t <= b,
-            _ => true,
-        };
-    let what = match first {
-        Some(t) => format!(
-            "leader within {cr} m of the target at t = {t:.2} s (expected caught = {want}{})",
+    first
+}
+
+/// Every squad caught its target (by `before`, if given), or, with
+/// `want = false`, some squad did not.
+fn check_catch(run: &Run, want: bool, before: Option<f64>) -> Result<Verdict> {
+    let cr = run.f("catch_radius")?;
+    let times = catch_times(run, cr);
+    let all = times.iter().all(Option::is_some);
+    let last = times
+        .iter()
+        .flatten()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let ok = all == want && (!all || before.is_none_or(|b| last <= b));
+    let what = if all {
+        format!(
+            "every leader within {cr} m of its target, the last at t = {last:.2} s (expected caught = {want}{})",
             before.map_or(String::new(), |b| format!(" by {b} s"))
-        ),
-        None => format!("leader never within {cr} m of the target (expected caught = {want})"),
+        )
+    } else {
+        let missed: Vec<String> = times
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| t.is_none())
+            .map(|(s, _)| s.to_string())
+            .collect();
+        format!(
+            "squads {} never within {cr} m of their targets (expected caught = {want})",
+            missed.join(", ")
+        )
     };
     Ok(verdict(ok, what))
 }
