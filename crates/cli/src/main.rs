@@ -7,6 +7,8 @@
 mod bench;
 mod check;
 mod compare;
+#[cfg(feature = "mcap")]
+mod mcap_out;
 mod output;
 mod render;
 mod run;
@@ -48,6 +50,14 @@ enum Command {
         /// Shard tables.
         #[arg(required = true)]
         inputs: Vec<PathBuf>,
+    },
+    /// Export a finished run: `--mcap` writes run.mcap for Foxglove.
+    Export {
+        /// A run folder written by `formica run`.
+        dir: PathBuf,
+        /// Write run.mcap (Foxglove's log format: 3D scene, poses, metrics).
+        #[arg(long)]
+        mcap: bool,
     },
     /// Judge a finished run from its files: limits, slip, contacts, and the scenario's claims.
     Check {
@@ -100,6 +110,33 @@ fn validate(files: &[PathBuf]) -> anyhow::Result<()> {
         Ok(())
     } else {
         Err(BadInput(bad.join("\n")).into())
+    }
+}
+
+/// `formica export`.
+pub fn export(dir: &std::path::Path, mcap: bool, quiet: bool) -> anyhow::Result<()> {
+    if !dir.join("summary.json").exists() {
+        return Err(BadInput(format!(
+            "{}: no summary.json: not a finished run",
+            dir.display()
+        ))
+        .into());
+    }
+    if !mcap {
+        return Err(BadInput("export: say what to export (--mcap)".into()).into());
+    }
+    #[cfg(feature = "mcap")]
+    {
+        let out = mcap_out::export(dir)?;
+        if !quiet {
+            println!("  -> {}", out.display());
+        }
+        Ok(())
+    }
+    #[cfg(not(feature = "mcap"))]
+    {
+        let _ = quiet;
+        Err(BadInput("this formica was built without the `mcap` feature".into()).into())
     }
 }
 
@@ -157,6 +194,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(&args),
         Command::Validate { files } => validate(&files),
         Command::Check { dir, quiet } => check_dir(&dir, quiet),
+        Command::Export { dir, mcap } => export(&dir, mcap, false),
         Command::Sweep(args) => sweep::sweep(&args),
         Command::Bench(args) => bench::bench(&args),
         Command::Compare(args) => compare::compare(&args),

@@ -36,6 +36,9 @@ pub struct RunArgs {
     /// Then judge the run from its files (as `formica check`); exit 1 if a claim fails.
     #[arg(long)]
     pub check: bool,
+    /// Also write run.mcap for Foxglove (as `formica export --mcap`).
+    #[arg(long)]
+    pub mcap: bool,
     /// Do not draw the pictures (as `formica render` would).
     #[arg(long)]
     pub no_render: bool,
@@ -126,6 +129,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     if !args.no_render {
         crate::render::render(&out, &args.render, args.quiet)?;
+    }
+    if args.mcap {
+        crate::export(&out, true, args.quiet)?;
     }
     if args.check {
         crate::check_dir(&out, args.quiet)?;

@@ -1,0 +1,270 @@
+//! `run.mcap`: a finished run as a Foxglove MCAP log (JSON encoding).
+//!
+//! Topics:
+//! - `/scene` (`foxglove.SceneUpdate`): obstacles, robots (blue leader,
+//!   green followers, black lost), the target, the followers' slots and
+//!   the leader's range-sensor rays, as a 3D scene;
+//! - `/robots/<id>/pose` (`foxglove.PoseInFrame`): each robot's pose;
+//! - `/metrics` (`formica.Metrics`): range to the target, RMS formation
+//!   error, and V of every robot, as plottable numbers.
+//!
+//! Made from the run's files alone, like the pictures.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use anyhow::{anyhow, Context, Result};
+use formica_core::robot::Pose;
+use formica_core::sensing::{Beam, RangeSensor};
+use formica_core::world::{Obstacle, World};
+use formica_viz::data::{Frame, RunData, Shape};
+use mcap::records::MessageHeader;
+use serde_json::{json, Value};
+
+/// At most this many scene frames a second of simulated time.
+const SCENE_HZ: f64 = 10.0;
+
+fn stamp(t: f64) -> Value {
+    let ns = (t * 1e9).round() as u64;
+    json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+
+fn quat(theta: f64) -> Value {
+    json!({"x": 0.0, "y": 0.0, "z": (theta / 2.0).sin(), "w": (theta / 2.0).cos()})
+}
+
+fn pose(x: f64, y: f64, z: f64, theta: f64) -> Value {
+    json!({"position": {"x": x, "y": y, "z": z}, "orientation": quat(theta)})
+}
+
+fn color(r: f64, g: f64, b: f64, a: f64) -> Value {
+    json!({"r": r, "g": g, "b": b, "a": a})
+}
+
+fn entity(t: f64, id: &str) -> serde_json::Map<String, Value> {
+    let mut e = serde_json::Map::new();
+    e.insert("timestamp".into(), stamp(t));
+    e.insert("frame_id".into(), json!("world"));
+    e.insert("id".into(), json!(id));
+    e.insert("lifetime".into(), json!({"sec": 0, "nsec": 0}));
+    e.insert("frame_locked".into(), json!(false));
+    e.insert("metadata".into(), json!([]));
+    for k in [
+        "arrows",
+        "cubes",
+        "spheres",
+        "cylinders",
+        "lines",
+        "triangles",
+        "texts",
+        "models",
+    ] {
+        e.insert(k.into(), json!([]));
+    }
+    e
+}
+
+fn line(points: Vec<(f64, f64)>, c: Value, thickness: f64, closed: bool) -> Value {
+    json!({
+        "type": if closed { 1 } else { 0 },
+        "pose": pose(0.0, 0.0, 0.0, 0.0),
+        "thickness": thickness,
+        "scale_invariant": false,
+        "points": points.iter().map(|p| json!({"x": p.0, "y": p.1, "z": 0.0})).collect::<Vec<_>>(),
+        "color": c,
+        "colors": [],
+        "indices": [],
+    })
+}
+
+fn obstacles_entity(data: &RunData) -> Value {
+    let mut e = entity(0.0, "obstacles");
+    let grey = color(0.45, 0.45, 0.45, 1.0);
+    let mut cylinders = Vec::new();
+    let mut lines = Vec::new();
+    for o in &data.obstacles {
+        match o {
+            Shape::Circle { center, radius } => cylinders.push(json!({
+                "pose": pose(center.0, center.1, 0.25, 0.0),
+                "size": {"x": 2.0 * radius, "y": 2.0 * radius, "z": 0.5},
+                "bottom_scale": 1.0, "top_scale": 1.0, "color": grey,
+            })),
+            Shape::Polygon(p) => lines.push(line(p.clone(), grey.clone(), 0.08, true)),
+            Shape::Segment(a, b) => lines.push(line(vec![*a, *b], grey.clone(), 0.08, false)),
+        }
+    }
+    e.insert("cylinders".into(), json!(cylinders));
+    e.insert("lines".into(), json!(lines));
+    Value::Object(e)
+}
+
+fn world_of(data: &RunData) -> World {
+    let v = |p: (f64, f64)| formica_core::geometry::Vec2::new(p.0, p.1);
+    World::new(
+        data.obstacles
+            .iter()
+            .map(|o| match o {
+                Shape::Circle { center, radius } => Obstacle::Circle {
+                    center: v(*center),
+                    radius: *radius,
+                },
+                Shape::Polygon(p) => Obstacle::Polygon {
+                    points: p.iter().map(|&q| v(q)).collect(),
+                },
+                Shape::Segment(a, b) => Obstacle::Segment { a: v(*a), b: v(*b) },
+            })
+            .collect(),
+    )
+}
+
+fn robots_entity(
+    data: &RunData,
+    f: &Frame,
+    world: &World,
+    sensor: &RangeSensor,
+    beams: &mut Vec<Beam>,
+) -> Value {
+    let mut e = entity(f.t, "robots");
+    let r = data.robot_radius();
+    let mut spheres = Vec::new();
+    let mut arrows = Vec::new();
+    let mut lines = Vec::new();
+    for row in &f.robots {
+        let c = match row.role.as_str() {
+            "leader" => color(0.12, 0.31, 0.86, 1.0),
+            "follower" => color(0.08, 0.59, 0.16, 1.0),
+            _ => color(0.0, 0.0, 0.0, 1.0),
+        };
+        spheres.push(json!({"pose": pose(row.x, row.y, r, row.theta), "size": {"x": 2.0 * r, "y": 2.0 * r, "z": 2.0 * r}, "color": c}));
+        arrows.push(json!({"pose": pose(row.x, row.y, 2.0 * r, row.theta), "shaft_length": 2.0 * r, "shaft_diameter": r / 3.0, "head_length": r, "head_diameter": r, "color": color(0.0, 0.0, 0.0, 1.0)}));
+        if let Some(g) = row.goal {
+            spheres.push(json!({"pose": pose(g.0, g.1, 0.02, 0.0), "size": {"x": r, "y": r, "z": 0.04}, "color": color(0.08, 0.59, 0.16, 0.4)}));
+        }
+        if row.role == "leader" {
+            sensor.scan(world, Pose::new(row.x, row.y, row.theta), beams);
+            for b in beams.iter().step_by(3) {
+                let a = row.theta + b.bearing;
+                let alpha = if b.obstacle.is_some() { 0.6 } else { 0.15 };
+                lines.push(line(
+                    vec![
+                        (row.x, row.y),
+                        (row.x + b.distance * a.cos(), row.y + b.distance * a.sin()),
+                    ],
+                    color(1.0, 0.55, 0.0, alpha),
+                    0.01,
+                    false,
+                ));
+            }
+        }
+    }
+    if let Some(t) = data.target_at(0, f.t) {
+        spheres.push(json!({"pose": pose(t.x, t.y, r, t.theta), "size": {"x": 2.0 * r, "y": 2.0 * r, "z": 2.0 * r}, "color": color(0.86, 0.12, 0.12, 1.0)}));
+    }
+    e.insert("spheres".into(), json!(spheres));
+    e.insert("arrows".into(), json!(arrows));
+    e.insert("lines".into(), json!(lines));
+    Value::Object(e)
+}
+
+/// The JSON Schema of `formica.Metrics`.
+const METRICS_SCHEMA: &str = r#"{"type":"object","properties":{"t":{"type":"number"},"range_to_target":{"type":"number"},"formation_rms_error":{"type":"number"},"lyapunov":{"type":"object","additionalProperties":{"type":"number"}}}}"#;
+
+/// Minimal JSON Schemas for the Foxglove types; Foxglove's panels know
+/// these types by name.
+const SCENE_SCHEMA: &str = r#"{"title":"foxglove.SceneUpdate","type":"object","properties":{"deletions":{"type":"array"},"entities":{"type":"array"}}}"#;
+const POSE_SCHEMA: &str = r#"{"title":"foxglove.PoseInFrame","type":"object","properties":{"timestamp":{"type":"object"},"frame_id":{"type":"string"},"pose":{"type":"object"}}}"#;
+
+/// Writes `run.mcap` in `dir` from the run's files.
+pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
+    let data = RunData::read(dir).map_err(|e| anyhow!("{e}"))?;
+    let tmp = dir.join("run.tmp.mcap");
+    let file = std::io::BufWriter::new(
+        std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?,
+    );
+    let mut w = mcap::Writer::new(file)?;
+    let none = BTreeMap::new();
+    let scene_schema = w.add_schema(
+        "foxglove.SceneUpdate",
+        "jsonschema",
+        SCENE_SCHEMA.as_bytes(),
+    )?;
+    let pose_schema = w.add_schema("foxglove.PoseInFrame", "jsonschema", POSE_SCHEMA.as_bytes())?;
+    let metrics_schema =
+        w.add_schema("formica.Metrics", "jsonschema", METRICS_SCHEMA.as_bytes())?;
+    let scene = w.add_channel(scene_schema, "/scene", "json", &none)?;
+    let metrics = w.add_channel(metrics_schema, "/metrics", "json", &none)?;
+    let mut pose_channels = BTreeMap::new();
+    for id in data.ids() {
+        pose_channels.insert(
+            id,
+            w.add_channel(pose_schema, &format!("/robots/{id}/pose"), "json", &none)?,
+        );
+    }
+    let world = world_of(&data);
+    let s = &data.world["sensor"];
+    let sensor = RangeSensor {
+        rays: s["rays"].as_u64().unwrap_or(91) as usize,
+        fov: s["fov"].as_f64().unwrap_or(std::f64::consts::PI),
+        max_range: s["range"].as_f64().unwrap_or(5.0),
+    };
+    let mut seq = 0u32;
+    let mut put = |w: &mut mcap::Writer<_>, channel_id: u16, t: f64, msg: &Value| -> Result<()> {
+        let ns = (t * 1e9).round() as u64;
+        seq += 1;
+        w.write_to_known_channel(
+            &MessageHeader {
+                channel_id,
+                sequence: seq,
+                log_time: ns,
+                publish_time: ns,
+            },
+            msg.to_string().as_bytes(),
+        )?;
+        Ok(())
+    };
+    let mut beams = Vec::new();
+    let mut last_tick = i64::MIN;
+    let errors = formica_viz::plots::formation_error_series(&data);
+    for f in &data.frames {
+        for row in &f.robots {
+            let msg = json!({"timestamp": stamp(f.t), "frame_id": "world", "pose": pose(row.x, row.y, 0.0, row.theta)});
+            put(&mut w, pose_channels[&row.id], f.t, &msg)?;
+        }
+        let lead = f.leader(0);
+        let range = lead
+            .zip(data.target_at(0, f.t))
+            .map(|(l, t)| (l.x - t.x).hypot(l.y - t.y));
+        let rms = errors.iter().find(|e| e.0 == f.t).map(|e| e.1);
+        let v: serde_json::Map<String, Value> = f
+            .robots
+            .iter()
+            .map(|r| (r.id.to_string(), json!(r.lyapunov)))
+            .collect();
+        put(
+            &mut w,
+            metrics,
+            f.t,
+            &json!({"t": f.t, "range_to_target": range, "formation_rms_error": rms, "lyapunov": v}),
+        )?;
+        // Tick by tick of 1/SCENE_HZ s, robust to rounding in t.
+        let tick = (f.t * SCENE_HZ + 1e-6).floor() as i64;
+        if tick > last_tick {
+            last_tick = tick;
+            let entities = vec![
+                obstacles_entity(&data),
+                robots_entity(&data, f, &world, &sensor, &mut beams),
+            ];
+            put(
+                &mut w,
+                scene,
+                f.t,
+                &json!({"deletions": [], "entities": entities}),
+            )?;
+        }
+    }
+    w.finish()?;
+    drop(w);
+    let out = dir.join("run.mcap");
+    std::fs::rename(&tmp, &out).with_context(|| format!("cannot rename {}", tmp.display()))?;
+    Ok(out)
+}
