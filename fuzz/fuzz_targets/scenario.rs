@@ -1,7 +1,8 @@
 //! cargo-fuzz target: any bytes through the scenario parser, validator and
 //! a short run. On stable Rust:
 //!   cargo install cargo-fuzz
-//!   cargo fuzz run --sanitizer none scenario -- -max_total_time=60 ../scenarios
+//!   mkdir -p corpus && cargo fuzz run --sanitizer none scenario corpus ../scenarios -- -max_total_time=60
+//! (libFuzzer writes new inputs to the first folder: keep it `corpus`).
 #![no_main]
 
 libfuzzer_sys::fuzz_target!(|data: &[u8]| {
