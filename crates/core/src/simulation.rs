@@ -233,7 +233,10 @@ impl Simulation {
     /// (step B), followers assigned to slots (step C).
     pub fn new(cfg: SimConfig) -> Simulation {
         let world = World::new(cfg.obstacles.clone());
-        let method = make_method(&cfg.method, cfg.safety);
+        // A robot unsure of its own position by σ keeps 3σ more margin.
+        let mut safety = cfg.safety;
+        safety.margin_m += 3.0 * cfg.noise.pose_sigma_m;
+        let method = make_method(&cfg.method, safety);
         let mut sim = Simulation {
             world,
             method,

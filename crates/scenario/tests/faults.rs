@@ -180,3 +180,14 @@ fn followers_that_hear_nothing_keep_still() {
         s.path_length.iter().sum::<f64>() - s.path_length.iter().copied().fold(0.0, f64::max);
     assert!(paths < 1e-9, "followers moved {paths} m without a message");
 }
+
+#[test]
+fn with_strong_noise_the_widened_margin_keeps_robots_apart() {
+    let noise = "range_sigma = 0.1\npose_sigma = 0.05\nheading_sigma_deg = 2.0\npacket_loss = 0.3\nray_dropout = 0.1\ncomm_delay = 0.1";
+    let runs: Vec<_> = (1..=8).map(|s| noisy_paper(noise, s)).collect();
+    assert!(runs.iter().filter(|s| s.caught).count() >= 7);
+    assert!(
+        runs.iter().all(|s| s.collisions == 0),
+        "contacts under strong noise"
+    );
+}
