@@ -16,7 +16,7 @@ use std::path::Path;
 use anyhow::{anyhow, Context, Result};
 use formica_core::robot::Pose;
 use formica_core::sensing::{Beam, RangeSensor};
-use formica_core::world::{Obstacle, World};
+use formica_core::world::World;
 use formica_viz::data::{Frame, RunData, Shape};
 use mcap::records::MessageHeader;
 use serde_json::{json, Value};
@@ -96,25 +96,6 @@ fn obstacles_entity(data: &RunData) -> Value {
     e.insert("cylinders".into(), json!(cylinders));
     e.insert("lines".into(), json!(lines));
     Value::Object(e)
-}
-
-fn world_of(data: &RunData) -> World {
-    let v = |p: (f64, f64)| formica_core::geometry::Vec2::new(p.0, p.1);
-    World::new(
-        data.obstacles
-            .iter()
-            .map(|o| match o {
-                Shape::Circle { center, radius } => Obstacle::Circle {
-                    center: v(*center),
-                    radius: *radius,
-                },
-                Shape::Polygon(p) => Obstacle::Polygon {
-                    points: p.iter().map(|&q| v(q)).collect(),
-                },
-                Shape::Segment(a, b) => Obstacle::Segment { a: v(*a), b: v(*b) },
-            })
-            .collect(),
-    )
 }
 
 fn robots_entity(
@@ -200,13 +181,8 @@ pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
             w.add_channel(pose_schema, &format!("/robots/{id}/pose"), "json", &none)?,
         );
     }
-    let world = world_of(&data);
-    let s = &data.world["sensor"];
-    let sensor = RangeSensor {
-        rays: s["rays"].as_u64().unwrap_or(91) as usize,
-        fov: s["fov"].as_f64().unwrap_or(std::f64::consts::PI),
-        max_range: s["range"].as_f64().unwrap_or(5.0),
-    };
+    let world = formica_viz::anim::world_of(&data);
+    let sensor = formica_viz::anim::sensor_of(&data);
     let mut seq = 0u32;
     let mut put = |w: &mut mcap::Writer<_>, channel_id: u16, t: f64, msg: &Value| -> Result<()> {
         let ns = (t * 1e9).round() as u64;

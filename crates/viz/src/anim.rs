@@ -38,7 +38,8 @@ impl Default for AnimOptions {
     }
 }
 
-fn world_of(data: &RunData) -> World {
+/// The run's obstacles as a core [`World`] (to redraw the leader's rays).
+pub fn world_of(data: &RunData) -> World {
     let v = |p: (f64, f64)| Vec2::new(p.0, p.1);
     World::new(
         data.obstacles
@@ -57,7 +58,8 @@ fn world_of(data: &RunData) -> World {
     )
 }
 
-fn sensor_of(data: &RunData) -> RangeSensor {
+/// The leaders' range sensor as `world.json` describes it.
+pub fn sensor_of(data: &RunData) -> RangeSensor {
     let s = &data.world["sensor"];
     RangeSensor {
         rays: s["rays"].as_u64().unwrap_or(91) as usize,
