@@ -218,8 +218,16 @@ impl Grid {
             let b = p.aabb();
             [b.min, b.max]
         }));
-        let nx = (((bb.max.x - bb.min.x) / cell).floor() as usize + 1).min(4096);
-        let ny = (((bb.max.y - bb.min.y) / cell).floor() as usize + 1).min(4096);
+        // At most a few cells per primitive: memory stays linear in the
+        // obstacles however large the field they span.
+        let (w, h) = (
+            (bb.max.x - bb.min.x).max(0.0),
+            (bb.max.y - bb.min.y).max(0.0),
+        );
+        let most = (4 * prims.len()).clamp(64, 1 << 20) as f64;
+        let cell = cell.max((w * h / most).sqrt());
+        let nx = ((w / cell).floor() as usize + 1).min(4096);
+        let ny = ((h / cell).floor() as usize + 1).min(4096);
         let cell = cell
             .max((bb.max.x - bb.min.x) / nx as f64)
             .max((bb.max.y - bb.min.y) / ny as f64)

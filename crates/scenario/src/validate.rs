@@ -73,12 +73,15 @@ fn finite(key: &str, v: f64) -> Check<f64> {
     Ok(v)
 }
 
+/// How far from the origin anything may be, m.
+const FAR: f64 = 1e6;
+
 fn point(key: &str, p: [f64; 2]) -> Check<Vec2> {
     ensure(
-        p[0].is_finite() && p[1].is_finite(),
+        p[0].is_finite() && p[1].is_finite() && p[0].abs() <= FAR && p[1].abs() <= FAR,
         key,
         format!("{p:?}"),
-        "a point [x, y] of finite numbers",
+        "a point [x, y] of finite numbers within 10^6 m of the origin",
     )?;
     Ok(Vec2::new(p[0], p[1]))
 }
@@ -529,7 +532,16 @@ fn obstacle(key: &str, o: &schema::Obstacle) -> Check<Obstacle> {
     Ok(match o {
         schema::Obstacle::Circle { center, radius } => Obstacle::Circle {
             center: point(&format!("{key}.center"), *center)?,
-            radius: positive(&format!("{key}.radius"), *radius)?,
+            radius: {
+                let r = positive(&format!("{key}.radius"), *radius)?;
+                ensure(
+                    r <= FAR,
+                    &format!("{key}.radius"),
+                    r,
+                    "a radius of at most 10^6 m",
+                )?;
+                r
+            },
         },
         schema::Obstacle::Polygon { points } => {
             let pts = points

@@ -104,3 +104,17 @@ fn random_bytes_never_panic() {
         );
     }
 }
+
+#[test]
+fn fuzz_crash_enormous_radius_is_refused() {
+    // The input cargo-fuzz found (see core's huge_obstacle_grid test).
+    let text = "[[obstacles]]\nkind = \"circle\"\ncenter = [6.0, 1.2]\nradius = 1999999999999999999999999999999999999999999999999999999999999.0\n[[squads]]\nrobots = 5\nspawn = { kind = \"random\", min = [-2.0, 21.5], max = [1.0, 1.5] }\ntarget = { path = \"line\", from = [2.0, 0.0], to = [14.0, 0.0] }\n";
+    let e = formica_scenario::parse(text, "f.toml", "f")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("obstacles[0].radius") && e.contains("at most 10^6 m"),
+        "{e}"
+    );
+    formica_scenario::exercise(text);
+}
