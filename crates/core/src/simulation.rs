@@ -362,21 +362,7 @@ impl Simulation {
         if self.cfg.on_loss == LossPolicy::Shrink {
             slots.truncate(followers.len());
         }
-        let cost: Vec<Vec<f64>> = followers
-            .iter()
-            .map(|f| {
-                let p = self.robots[f.index()].body.pose.pos;
-                slots
-                    .iter()
-                    .map(|sl| {
-                        p.distance(gradient::desired_point(
-                            lp,
-                            gradient::commanded(*sl, scale, rotation),
-                        ))
-                    })
-                    .collect()
-            })
-            .collect();
+        let cost = self.slot_costs(&followers, lp, &slots, scale, rotation);
         let rule = self.cfg.squads[s].assignment;
         let chosen = assign(rule, &cost);
         for (f, k) in followers.iter().zip(chosen) {
@@ -473,6 +459,33 @@ impl Simulation {
         }
     }
 
+    /// Distance of each follower to each slot's point (slots at `scale`
+    /// and `rotation`, leader at `lp`): the cost matrix of step C.
+    fn slot_costs(
+        &self,
+        followers: &[RobotId],
+        lp: Pose,
+        slots: &[crate::formation::Slot],
+        scale: f64,
+        rotation: f64,
+    ) -> Vec<Vec<f64>> {
+        followers
+            .iter()
+            .map(|f| {
+                let p = self.robots[f.index()].body.pose.pos;
+                slots
+                    .iter()
+                    .map(|sl| {
+                        p.distance(gradient::desired_point(
+                            lp,
+                            gradient::commanded(*sl, scale, rotation),
+                        ))
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
     /// Robot `r` fails: it becomes `lost` (an obstacle to the others), and
     /// its squad reacts.
     fn lose(&mut self, r: RobotId, kind: FaultKind) {
@@ -537,21 +550,7 @@ impl Simulation {
             .take(followers.len())
             .copied()
             .collect();
-        let cost: Vec<Vec<f64>> = followers
-            .iter()
-            .map(|f| {
-                let p = self.robots[f.index()].body.pose.pos;
-                slots
-                    .iter()
-                    .map(|sl| {
-                        p.distance(gradient::desired_point(
-                            lp,
-                            gradient::commanded(*sl, sq.scale, sq.rotation),
-                        ))
-                    })
-                    .collect()
-            })
-            .collect();
+        let cost = self.slot_costs(&followers, lp, &slots, sq.scale, sq.rotation);
         let chosen = assign(self.cfg.squads[s].assignment, &cost);
         for (f, k) in followers.iter().zip(&chosen) {
             self.robots[f.index()].slot_index = *k;
