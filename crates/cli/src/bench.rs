@@ -117,14 +117,17 @@ fn paper(json: bool) -> Result<()> {
         std::fs::create_dir_all(&dir)?;
         let start = Instant::now();
         let mut sim = Simulation::new(sc.config.clone());
-        crate::output::write_json(
+        formica_scenario::output::write_json(
             &dir.join("world.json"),
-            &crate::output::world_json(&sim, &sc),
+            &formica_scenario::output::world_json(&sim, &sc),
         )?;
-        let mut rec = crate::output::CsvRecorder::create(&dir, &sim)?;
+        let mut rec = formica_scenario::output::CsvRecorder::create(&dir, &sim)?;
         let sum = formica_core::simulation::run(&mut sim, &mut rec, 1, |_| {});
         rec.finish()?;
-        crate::output::write_json(&dir.join("summary.json"), &json!({"steps": sum.steps}))?;
+        formica_scenario::output::write_json(
+            &dir.join("summary.json"),
+            &json!({"steps": sum.steps}),
+        )?;
         with_files.push(start.elapsed().as_secs_f64());
     }
     let _ = std::fs::remove_dir_all(&dir);

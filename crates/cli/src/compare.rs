@@ -290,11 +290,11 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
     });
     std::fs::create_dir_all(&out)?;
     let (md, csv) = report(&runs);
-    let mut f = crate::output::AtomicFile::create(&out.join("compare.md"))?;
+    let mut f = formica_scenario::output::AtomicFile::create(&out.join("compare.md"))?;
     f.writer()
         .write_all_str(&format!("# Comparison: {}\n\n{md}", args.results.display()))?;
     f.commit()?;
-    let mut f = crate::output::AtomicFile::create(&out.join("compare.csv"))?;
+    let mut f = formica_scenario::output::AtomicFile::create(&out.join("compare.csv"))?;
     f.writer().write_all_str(&csv)?;
     f.commit()?;
     let mut methods: Vec<String> = Vec::new();

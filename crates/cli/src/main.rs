@@ -9,7 +9,6 @@ mod check;
 mod compare;
 #[cfg(feature = "mcap")]
 mod mcap_out;
-mod output;
 mod render;
 mod run;
 mod sweep;

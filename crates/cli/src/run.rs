@@ -5,14 +5,13 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use formica_core::metrics::Summary;
 use formica_core::simulation::{run as run_sim, Simulation};
 use formica_scenario::Scenario;
-use serde_json::json;
 
-use crate::output::{world_json, write_json, CsvRecorder};
 use crate::BadInput;
+use formica_scenario::output::{self, scenario_hash, CsvRecorder};
 
 #[derive(clap::Args)]
 pub struct RunArgs {
@@ -46,16 +45,6 @@ pub struct RunArgs {
     pub render: crate::render::RenderOptions,
 }
 
-/// FNV-1a, 64 bits: a stable fingerprint of the scenario text.
-fn fnv1a(text: &str) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    format!("{h:016x}")
-}
-
 fn load(args: &RunArgs) -> Result<(Scenario, String)> {
     let (text, file) = match &args.file {
         Some(p) => (
@@ -74,21 +63,12 @@ fn load(args: &RunArgs) -> Result<(Scenario, String)> {
         .and_then(|p| p.file_stem())
         .and_then(|s| s.to_str())
         .unwrap_or("paper-six-robots");
-    let mut sc =
-        formica_scenario::parse(&text, &file, stem).map_err(|e| BadInput(e.to_string()))?;
-    if let Some(seed) = args.seed {
-        // Re-validate so that random spawns are drawn from the new seed.
-        let text2 = override_seed(&text, seed);
-        sc = formica_scenario::parse(&text2, &file, stem).map_err(|e| BadInput(e.to_string()))?;
+    let sc = match args.seed {
+        None => formica_scenario::parse(&text, &file, stem),
+        Some(seed) => formica_scenario::parse_with_seed(&text, &file, stem, seed),
     }
-    Ok((sc, fnv1a(&text)))
-}
-
-/// The scenario text with its top-level `seed` replaced.
-fn override_seed(text: &str, seed: u64) -> String {
-    let mut doc: toml::Table = text.parse().unwrap_or_default();
-    doc.insert("seed".into(), toml::Value::Integer(seed as i64));
-    doc.to_string()
+    .map_err(|e| BadInput(e.to_string()))?;
+    Ok((sc, scenario_hash(&text)))
 }
 
 pub fn run(args: &RunArgs) -> Result<()> {
@@ -101,16 +81,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
-    fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    // A summary from an earlier run must not vouch for this one's files.
-    let summary_path = out.join("summary.json");
-    if summary_path.exists() {
-        fs::remove_file(&summary_path)
-            .with_context(|| format!("cannot remove {}", summary_path.display()))?;
-    }
     let start = Instant::now();
     let mut sim = Simulation::new(scenario.config.clone());
-    write_json(&out.join("world.json"), &world_json(&sim, &scenario))?;
+    output::begin(&out, &sim, &scenario)?;
     let mut rec = CsvRecorder::create(&out, &sim)?;
     let duration = scenario.config.duration;
     let mut progress = Progress::new(!args.quiet && std::io::stderr().is_terminal());
@@ -120,9 +93,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
     progress.clear();
     rec.finish()?;
     let wall = start.elapsed().as_secs_f64();
-    write_json(
-        &summary_path,
-        &summary_json(&summary, &scenario, &hash, wall),
+    output::write_json(
+        &out.join("summary.json"),
+        &output::summary_json(&summary, &scenario, &hash, wall),
     )?;
     if !args.quiet {
         print_summary(&summary, &scenario, wall, &out);
@@ -137,33 +110,6 @@ pub fn run(args: &RunArgs) -> Result<()> {
         crate::check_dir(&out, args.quiet)?;
     }
     Ok(())
-}
-
-fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall: f64) -> serde_json::Value {
-    let finite = |x: f64| if x.is_finite() { json!(x) } else { json!(null) };
-    json!({
-        "scenario": sc.name,
-        "caught": s.caught,
-        "catch_time": s.catch_time,
-        "squad_catch_times": s.squad_catch_times,
-        "collisions": s.collisions,
-        "min_obstacle_clearance": finite(s.min_obstacle_clearance),
-        "min_robot_separation": finite(s.min_separation),
-        "formation_rms_error": s.formation_rms,
-        "formation_rms_error_settled": s.formation_rms_settled,
-        "formation_max_error_settled": s.max_settled_rms,
-        "path_length_total": s.path_length_total,
-        "path_lengths": s.path_length,
-        "control_effort": s.control_effort,
-        "stalled": s.stalled,
-        "crossings": s.crossings,
-        "formation_switches": s.formation_switches,
-        "steps": s.steps,
-        "sim_time": s.sim_time,
-        "wall_time_s": wall,
-        "seed": sc.config.seed,
-        "scenario_hash": hash,
-    })
 }
 
 fn print_summary(s: &Summary, sc: &Scenario, wall: f64, out: &std::path::Path) {

@@ -19,8 +19,8 @@ use formica_core::simulation::Simulation;
 use formica_scenario::family::{self, Instance, SweepFile};
 use rayon::prelude::*;
 
-use crate::output::AtomicFile;
 use crate::BadInput;
+use formica_scenario::output::AtomicFile;
 
 #[derive(clap::Args)]
 pub struct SweepArgs {
@@ -99,11 +99,11 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<String> {
             let d = dir.join(format!("{name}-s{}-{}", job.seed, job.method));
             std::fs::create_dir_all(&d)?;
             std::fs::write(d.join("scenario.toml"), &text)?;
-            crate::output::write_json(
+            formica_scenario::output::write_json(
                 &d.join("world.json"),
-                &crate::output::world_json(&sim, &sc),
+                &formica_scenario::output::world_json(&sim, &sc),
             )?;
-            let mut rec = crate::output::CsvRecorder::create(&d, &sim)?;
+            let mut rec = formica_scenario::output::CsvRecorder::create(&d, &sim)?;
             let s = formica_core::simulation::run(&mut sim, &mut rec, 1, |_| {});
             rec.finish()?;
             s

@@ -139,7 +139,48 @@ struct Robot {
     inbox: Option<LeaderMsg>,
     /// An uncontrolled robot's command (a drifting fault).
     drift: Option<Command>,
+    /// A command set from outside for the next step (see
+    /// [`Simulation::command`]).
+    manual: Option<Manual>,
 }
+
+/// A command given from outside the controller, for one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Manual {
+    pub cmd: Command,
+    /// Whether it still goes through the safety layer.
+    pub safety: bool,
+}
+
+/// Why [`Simulation::command`] refused a command.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CommandError {
+    /// No robot has this id; the second field is the highest id.
+    NoRobot(u32, usize),
+    /// The robot is out of action.
+    Lost(u32),
+    NotFinite {
+        id: u32,
+        what: &'static str,
+        value: f64,
+    },
+}
+
+impl std::fmt::Display for CommandError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CommandError::NoRobot(id, last) => {
+                write!(f, "no robot {id} (ids run from 0 to {last})")
+            }
+            CommandError::Lost(id) => write!(f, "robot {id} is lost and takes no commands"),
+            CommandError::NotFinite { id, what, value } => {
+                write!(f, "robot {id}: {what} = {value} is not a finite number")
+            }
+        }
+    }
+}
+
+impl std::error::Error for CommandError {}
 
 /// A squad's state.
 pub struct Squad {
@@ -194,6 +235,8 @@ pub struct Simulation {
     cfg: SimConfig,
     world: World,
     method: Box<dyn Method>,
+    /// The safety layer's parameters, as the method's filter uses them.
+    safety: crate::avoidance::safety::SafetyParams,
     t: f64,
     steps: u64,
     robots: Vec<Robot>,
@@ -240,6 +283,7 @@ impl Simulation {
         let mut sim = Simulation {
             world,
             method,
+            safety,
             t: 0.0,
             steps: 0,
             robots: Vec::new(),
@@ -283,6 +327,7 @@ impl Simulation {
                 memory: FollowerMemory::default(),
                 inbox: None,
                 drift: None,
+                manual: None,
             });
         }
         let mut schedule = spec.schedule.clone();
@@ -395,6 +440,9 @@ impl Simulation {
         self.control();
         self.lap(Phase::Control, &mut clock);
         self.integrate();
+        for r in &mut self.robots {
+            r.manual = None;
+        }
         self.advance_targets();
         self.lap(Phase::Integrate, &mut clock);
         self.steps += 1;
@@ -758,13 +806,14 @@ impl Simulation {
         let li = leader.index();
         self.log_crossing(s, leader, &d.events);
         self.switch_formation(s, leader, d.formation);
+        let cmd = self.take_manual(li, d.cmd);
         let sq = &mut self.squads[s];
         sq.gap = d.gap;
         let r = &mut self.robots[li];
-        r.body.cmd = d.cmd;
+        r.body.cmd = cmd;
         sq.broadcast = Some(LeaderMsg {
             leader: r.body.pose,
-            leader_cmd: d.cmd,
+            leader_cmd: cmd,
             formation: sq.active,
             scale: sq.scale,
             rotation: sq.rotation,
@@ -776,7 +825,7 @@ impl Simulation {
             squad: sq.id,
             role: Role::Leader,
             pose: r.body.pose,
-            cmd: d.cmd,
+            cmd,
             formation: sq.active,
             scale: sq.scale,
             rotation: sq.rotation,
@@ -947,16 +996,17 @@ impl Simulation {
         self.squads[s].reports.push(Report { pos, slot_error });
         let m = &mut self.squads[s].max_slot_error;
         *m = m.max(slot_error);
+        let cmd = self.take_manual(i, d.cmd);
         let r = &mut self.robots[i];
         r.memory = memory;
-        r.body.cmd = d.cmd;
+        r.body.cmd = cmd;
         self.samples[i] = RobotSample {
             t: self.t,
             id: r.id,
             squad: r.squad,
             role: Role::Follower,
             pose: r.body.pose,
-            cmd: d.cmd,
+            cmd,
             formation,
             scale,
             rotation,
@@ -1001,6 +1051,57 @@ impl Simulation {
             self.metrics.path_length[i] += d;
             self.metrics.control_effort += e;
         }
+    }
+
+    /// The command robot `i` carries out this step: its controller's
+    /// `cmd`, unless one was set from outside, which then goes through
+    /// the robot's limits and (unless turned off) the safety layer.
+    fn take_manual(&mut self, i: usize, cmd: Command) -> Command {
+        let Some(m) = self.robots[i].manual.take() else {
+            return cmd;
+        };
+        let r = self.readings(i);
+        let limits = self.cfg.robot.limits;
+        let asked = limits.clamp(m.cmd, r.prev_cmd, self.cfg.dt);
+        if !m.safety {
+            return asked;
+        }
+        let at = crate::avoidance::safety::Situation {
+            pose: r.pose,
+            radius: self.cfg.robot.radius,
+            prev: r.prev_cmd,
+            limits: &limits,
+            dt: self.cfg.dt,
+            near: r.near,
+            neighbours: r.neighbours,
+        };
+        crate::avoidance::safety::filter(&self.safety, &at, asked).cmd
+    }
+
+    /// Drives robot `id` with `cmd` for the next step instead of its
+    /// controller (which still runs, so its memory stays current). The
+    /// robot's speed and turn limits always apply; with `safety` the
+    /// command also goes through the safety layer, as the controller's
+    /// would. A robot that is lost by the time the step runs ignores it.
+    pub fn command(&mut self, id: RobotId, cmd: Command, safety: bool) -> Result<(), CommandError> {
+        let n = self.robots.len();
+        let Some(r) = self.robots.get_mut(id.index()) else {
+            return Err(CommandError::NoRobot(id.0, n.saturating_sub(1)));
+        };
+        for (what, value) in [("v", cmd.v), ("omega", cmd.omega)] {
+            if !value.is_finite() {
+                return Err(CommandError::NotFinite {
+                    id: id.0,
+                    what,
+                    value,
+                });
+            }
+        }
+        if r.role == Role::Lost {
+            return Err(CommandError::Lost(id.0));
+        }
+        r.manual = Some(Manual { cmd, safety });
+        Ok(())
     }
 
     fn advance_targets(&mut self) {
@@ -1209,6 +1310,22 @@ impl Simulation {
     /// Every robot's state now, with the commands of the last step: the
     /// closing rows of a trace.
     pub fn final_samples(&self) -> Vec<RobotSample> {
+        if self.samples.len() != self.robots.len() {
+            // Before the first step: the starting poses, nothing decided.
+            return self
+                .robots
+                .iter()
+                .map(|r| RobotSample {
+                    t: self.t,
+                    id: r.id,
+                    squad: r.squad,
+                    role: r.role,
+                    pose: r.body.pose,
+                    cmd: r.body.cmd,
+                    ..RobotSample::default()
+                })
+                .collect();
+        }
         let mut out: Vec<RobotSample> = self.samples.clone();
         for s in &mut out {
             let r = &self.robots[s.id.index()];

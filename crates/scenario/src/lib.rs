@@ -7,6 +7,7 @@
 //! `docs/scenario.md`.
 
 pub mod family;
+pub mod output;
 pub mod schema;
 pub mod swarm;
 pub mod validate;
@@ -44,6 +45,34 @@ pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         .and_then(|s| s.to_str())
         .unwrap_or("scenario");
     parse(&text, &file, stem)
+}
+
+/// Validates scenario `text` with its top-level `seed` replaced by `seed`
+/// (so that random spawns are drawn from the new seed).
+pub fn parse_with_seed(
+    text: &str,
+    file: &str,
+    name: &str,
+    seed: u64,
+) -> Result<Scenario, ScenarioError> {
+    // Parse as written first, so that a bad file reports its own lines.
+    parse(text, file, name)?;
+    let mut doc: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| ScenarioError::Parse {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+    let seed = i64::try_from(seed).map_err(|_| ScenarioError::Invalid {
+        file: file.to_string(),
+        invalid: Invalid {
+            key: "seed".into(),
+            value: seed.to_string(),
+            expected: format!("an integer from 0 to {}", i64::MAX),
+        },
+    })?;
+    doc.insert("seed".into(), toml::Value::Integer(seed));
+    parse(&doc.to_string(), file, name)
 }
 
 /// Validates scenario `text`; `file` names it in messages, `name` is the
@@ -88,7 +117,7 @@ fn with_suggestion(message: &str) -> String {
         return message.to_string();
     };
     let bad = &rest[..end];
-    let expected: Vec<&str> = rest[end..].split('`').skip(1).step_by(2).collect();
+    let expected: Vec<&str> = rest[end + 1..].split('`').skip(1).step_by(2).collect();
     match expected.iter().min_by_key(|k| edit_distance(bad, k)) {
         Some(best) if edit_distance(bad, best) <= 2.max(bad.len() / 3) => {
             format!("{message}\ndid you mean `{best}`?")

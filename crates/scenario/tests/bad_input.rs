@@ -210,3 +210,14 @@ fn a_target_path_through_an_obstacle_is_a_warning_not_an_error() {
     );
     assert!(parse(GOOD, "g.toml", "g").unwrap().warnings.is_empty());
 }
+
+#[test]
+fn a_misspelt_key_gets_the_nearest_key_suggested() {
+    let msg = refuse(&format!("[sim]\nduraton = 3.0\n{GOOD}"));
+    assert!(msg.contains("did you mean `duration`?"), "{msg}");
+    let msg = refuse(&format!("sede = 1\n{GOOD}"));
+    assert!(msg.contains("did you mean `seed`?"), "{msg}");
+    // Nothing near: no suggestion.
+    let msg = refuse(&format!("[sim]\nzzzzzzzzzzzz = 3.0\n{GOOD}"));
+    assert!(!msg.contains("did you mean"), "{msg}");
+}

@@ -1,5 +1,6 @@
 //! The output contract: `trace.csv`, `target.csv`, `events.csv`,
-//! `world.json` and `summary.json` in a run folder.
+//! `world.json` and `summary.json` in a run folder, written the same way
+//! by the command line and the Python package.
 //!
 //! Nothing half-written ever looks complete: each file is written under a
 //! `.tmp` name and renamed when whole, and `summary.json`, written last, is
@@ -10,12 +11,21 @@ use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
 use formica_core::events::Event;
+use formica_core::metrics::Summary;
 use formica_core::simulation::{Recorder, RobotSample, Simulation};
 use formica_core::target::TargetState;
 use formica_core::world::Obstacle;
 use serde_json::{json, Value};
+
+use crate::Scenario;
+
+type Result<T> = std::io::Result<T>;
+
+/// `e` with what was being done to which file in front of its message.
+fn context(e: std::io::Error, what: &str, path: &Path) -> std::io::Error {
+    std::io::Error::new(e.kind(), format!("{what} {}: {e}", path.display()))
+}
 
 /// A file written under a temporary name and renamed into place.
 pub struct AtomicFile {
@@ -30,7 +40,7 @@ impl AtomicFile {
             "{}.tmp",
             path.extension().and_then(|e| e.to_str()).unwrap_or("")
         ));
-        let f = File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        let f = File::create(&tmp).map_err(|e| context(e, "cannot create", &tmp))?;
         Ok(AtomicFile {
             tmp,
             path: path.to_path_buf(),
@@ -44,17 +54,15 @@ impl AtomicFile {
 
     /// Flushes, syncs and renames the file into place.
     pub fn commit(self) -> Result<()> {
+        let tmp = self.tmp;
         let f = self
             .out
             .into_inner()
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {}", self.tmp.display(), e.error()))?;
+            .map_err(|e| context(e.into_error(), "cannot write", &tmp))?;
         f.sync_all().ok();
-        fs::rename(&self.tmp, &self.path).with_context(|| {
-            format!(
-                "cannot rename {} to {}",
-                self.tmp.display(),
-                self.path.display()
-            )
+        fs::rename(&tmp, &self.path).map_err(|e| {
+            let to = format!("cannot rename {} to", tmp.display());
+            context(e, &to, &self.path)
         })
     }
 }
@@ -62,7 +70,7 @@ impl AtomicFile {
 /// Writes `value` as pretty JSON to `path`, atomically.
 pub fn write_json(path: &Path, value: &Value) -> Result<()> {
     let mut f = AtomicFile::create(path)?;
-    serde_json::to_writer_pretty(f.writer(), value)?;
+    serde_json::to_writer_pretty(f.writer(), value).map_err(std::io::Error::other)?;
     writeln!(f.writer())?;
     f.commit()
 }
@@ -151,7 +159,10 @@ impl CsvRecorder {
     /// Commits the three files; the caller writes `summary.json` after.
     pub fn finish(self) -> Result<()> {
         if let Some(e) = self.error {
-            return Err(e).context("cannot write the trace");
+            return Err(std::io::Error::new(
+                e.kind(),
+                format!("cannot write the trace: {e}"),
+            ));
         }
         self.trace.commit()?;
         self.target.commit()?;
@@ -211,7 +222,7 @@ fn obstacle_json(o: &Obstacle) -> Value {
 }
 
 /// `world.json`: what a reader of the trace needs to judge it.
-pub fn world_json(sim: &Simulation, scenario: &formica_scenario::Scenario) -> Value {
+pub fn world_json(sim: &Simulation, scenario: &Scenario) -> Value {
     let cfg = sim.config();
     let mut top = serde_json::Map::new();
     let squads: Vec<Value> = sim
@@ -260,4 +271,54 @@ pub fn world_json(sim: &Simulation, scenario: &formica_scenario::Scenario) -> Va
         "formations": Value::Object(top),
         "squads": squads,
     })
+}
+
+/// FNV-1a, 64 bits: a stable fingerprint of the scenario text.
+pub fn scenario_hash(text: &str) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// `summary.json`: the outcome, with what it came from.
+pub fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall_s: f64) -> Value {
+    let finite = |x: f64| if x.is_finite() { json!(x) } else { json!(null) };
+    json!({
+        "scenario": sc.name,
+        "caught": s.caught,
+        "catch_time": s.catch_time,
+        "squad_catch_times": s.squad_catch_times,
+        "collisions": s.collisions,
+        "min_obstacle_clearance": finite(s.min_obstacle_clearance),
+        "min_robot_separation": finite(s.min_separation),
+        "formation_rms_error": s.formation_rms,
+        "formation_rms_error_settled": s.formation_rms_settled,
+        "formation_max_error_settled": s.max_settled_rms,
+        "path_length_total": s.path_length_total,
+        "path_lengths": s.path_length,
+        "control_effort": s.control_effort,
+        "stalled": s.stalled,
+        "crossings": s.crossings,
+        "formation_switches": s.formation_switches,
+        "steps": s.steps,
+        "sim_time": s.sim_time,
+        "wall_time_s": wall_s,
+        "seed": sc.config.seed,
+        "scenario_hash": hash,
+    })
+}
+
+/// Prepares run folder `dir` for a new run: creates it, removes an
+/// earlier `summary.json` (which must not vouch for this run's files) and
+/// writes `world.json`.
+pub fn begin(dir: &Path, sim: &Simulation, scenario: &Scenario) -> Result<()> {
+    fs::create_dir_all(dir).map_err(|e| context(e, "cannot create", dir))?;
+    let summary = dir.join("summary.json");
+    if summary.exists() {
+        fs::remove_file(&summary).map_err(|e| context(e, "cannot remove", &summary))?;
+    }
+    write_json(&dir.join("world.json"), &world_json(sim, scenario))
 }

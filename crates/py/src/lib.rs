@@ -1,0 +1,712 @@
+//! `formica._formica`: the Rust core behind the Python package.
+//!
+//! This module is thin on purpose: the Python package (`python/formica`)
+//! gives it its API, docstrings and numpy arrays. Columns cross as
+//! `(dtype, bytearray)` pairs that numpy views without a further copy.
+//!
+//! Everything here is behind the `python` feature, which maturin turns on:
+//! without it the crate is empty and builds without a Python interpreter.
+#![cfg(feature = "python")]
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use formica_core::events::Event;
+use formica_core::robot::{Command, RobotId};
+use formica_core::simulation::{Recorder, RobotSample, Role, Simulation};
+use formica_core::target::TargetState;
+use formica_scenario::output::{self, CsvRecorder};
+use formica_scenario::Scenario;
+use pyo3::create_exception;
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyByteArray, PyDict, PyList, PyTuple};
+
+create_exception!(
+    _formica,
+    ScenarioError,
+    PyValueError,
+    "A scenario that cannot be run: the message names the file, the key, the value and what was expected, as the command line prints it."
+);
+create_exception!(
+    _formica,
+    CommandError,
+    PyValueError,
+    "A command that cannot be given: no such robot, a lost robot, or a value that is not finite."
+);
+
+fn scenario_error(e: formica_scenario::ScenarioError) -> PyErr {
+    ScenarioError::new_err(e.to_string())
+}
+
+/// A column of the trace, as numpy will see it.
+trait Column: Copy {
+    const DTYPE: &'static str;
+    fn write(self, out: &mut [u8]);
+}
+
+impl Column for f64 {
+    const DTYPE: &'static str = "<f8";
+    fn write(self, out: &mut [u8]) {
+        out.copy_from_slice(&self.to_le_bytes());
+    }
+}
+
+impl Column for u32 {
+    const DTYPE: &'static str = "<u4";
+    fn write(self, out: &mut [u8]) {
+        out.copy_from_slice(&self.to_le_bytes());
+    }
+}
+
+impl Column for u8 {
+    const DTYPE: &'static str = "u1";
+    fn write(self, out: &mut [u8]) {
+        out[0] = self;
+    }
+}
+
+/// `(dtype, bytearray)` for numpy.frombuffer: one copy, little-endian.
+fn column<'py, T: Column>(py: Python<'py>, values: &[T]) -> PyResult<Bound<'py, PyTuple>> {
+    let size = std::mem::size_of::<T>();
+    let buf = PyByteArray::new_with(py, std::mem::size_of_val(values), |bytes| {
+        for (chunk, v) in bytes.chunks_exact_mut(size).zip(values) {
+            v.write(chunk);
+        }
+        Ok(())
+    })?;
+    PyTuple::new(py, [T::DTYPE.into_pyobject(py)?.into_any(), buf.into_any()])
+}
+
+fn role_code(r: Role) -> u8 {
+    match r {
+        Role::Leader => 0,
+        Role::Follower => 1,
+        Role::Lost => 2,
+    }
+}
+
+fn or_nan(v: Option<f64>) -> f64 {
+    v.unwrap_or(f64::NAN)
+}
+
+/// The trace, column by column, as `trace.csv` has it.
+#[derive(Default)]
+struct Trace {
+    t: Vec<f64>,
+    squad: Vec<u32>,
+    id: Vec<u32>,
+    role: Vec<u8>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    theta: Vec<f64>,
+    v: Vec<f64>,
+    omega: Vec<f64>,
+    /// Index into [`Sim::formation_names`].
+    formation: Vec<u32>,
+    scale: Vec<f64>,
+    rotation: Vec<f64>,
+    slot_x: Vec<f64>,
+    slot_y: Vec<f64>,
+    goal_x: Vec<f64>,
+    goal_y: Vec<f64>,
+    xe: Vec<f64>,
+    ye: Vec<f64>,
+    thetae: Vec<f64>,
+    lyapunov: Vec<f64>,
+    gap_x: Vec<f64>,
+    gap_y: Vec<f64>,
+}
+
+/// `a` then `b`, field by field.
+macro_rules! joined {
+    ($a:expr, $b:expr, $ty:ident { $($f:ident),* }) => {
+        $ty { $($f: [$a.$f.as_slice(), $b.$f.as_slice()].concat()),* }
+    };
+}
+
+impl Trace {
+    fn then(&self, b: &Trace) -> Trace {
+        joined!(
+            self,
+            b,
+            Trace {
+                t,
+                squad,
+                id,
+                role,
+                x,
+                y,
+                theta,
+                v,
+                omega,
+                formation,
+                scale,
+                rotation,
+                slot_x,
+                slot_y,
+                goal_x,
+                goal_y,
+                xe,
+                ye,
+                thetae,
+                lyapunov,
+                gap_x,
+                gap_y
+            }
+        )
+    }
+
+    fn push(&mut self, s: &RobotSample, formation: u32) {
+        self.t.push(s.t);
+        self.squad.push(s.squad.0);
+        self.id.push(s.id.0);
+        self.role.push(role_code(s.role));
+        self.x.push(s.pose.pos.x);
+        self.y.push(s.pose.pos.y);
+        self.theta.push(s.pose.theta);
+        self.v.push(s.cmd.v);
+        self.omega.push(s.cmd.omega);
+        self.formation.push(formation);
+        self.scale.push(s.scale);
+        self.rotation.push(s.rotation);
+        self.slot_x.push(or_nan(s.slot.map(|p| p.x)));
+        self.slot_y.push(or_nan(s.slot.map(|p| p.y)));
+        self.goal_x.push(or_nan(s.goal.map(|p| p.x)));
+        self.goal_y.push(or_nan(s.goal.map(|p| p.y)));
+        self.xe.push(s.error.x);
+        self.ye.push(s.error.y);
+        self.thetae.push(s.error.theta);
+        self.lyapunov.push(s.lyapunov);
+        self.gap_x.push(or_nan(s.gap.map(|p| p.x)));
+        self.gap_y.push(or_nan(s.gap.map(|p| p.y)));
+    }
+
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("t", column(py, &self.t)?)?;
+        d.set_item("squad", column(py, &self.squad)?)?;
+        d.set_item("id", column(py, &self.id)?)?;
+        d.set_item("role", column(py, &self.role)?)?;
+        for (k, v) in [("x", &self.x), ("y", &self.y), ("theta", &self.theta)] {
+            d.set_item(k, column(py, v)?)?;
+        }
+        d.set_item("v", column(py, &self.v)?)?;
+        d.set_item("omega", column(py, &self.omega)?)?;
+        d.set_item("formation", column(py, &self.formation)?)?;
+        let rest = [
+            ("scale", &self.scale),
+            ("rotation", &self.rotation),
+            ("slot_x", &self.slot_x),
+            ("slot_y", &self.slot_y),
+            ("goal_x", &self.goal_x),
+            ("goal_y", &self.goal_y),
+            ("xe", &self.xe),
+            ("ye", &self.ye),
+            ("thetae", &self.thetae),
+            ("lyapunov", &self.lyapunov),
+            ("gap_x", &self.gap_x),
+            ("gap_y", &self.gap_y),
+        ];
+        for (k, v) in rest {
+            d.set_item(k, column(py, v)?)?;
+        }
+        Ok(d)
+    }
+}
+
+/// The targets' trace, as `target.csv` has it.
+#[derive(Default)]
+struct Targets {
+    t: Vec<f64>,
+    squad: Vec<u32>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    theta: Vec<f64>,
+    v: Vec<f64>,
+    omega: Vec<f64>,
+}
+
+impl Targets {
+    fn then(&self, b: &Targets) -> Targets {
+        joined!(
+            self,
+            b,
+            Targets {
+                t,
+                squad,
+                x,
+                y,
+                theta,
+                v,
+                omega
+            }
+        )
+    }
+
+    fn push(&mut self, t: f64, states: &[TargetState]) {
+        for (k, s) in states.iter().enumerate() {
+            self.t.push(t);
+            self.squad.push(k as u32);
+            self.x.push(s.pose.pos.x);
+            self.y.push(s.pose.pos.y);
+            self.theta.push(s.pose.theta);
+            self.v.push(s.v);
+            self.omega.push(s.omega);
+        }
+    }
+
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("t", column(py, &self.t)?)?;
+        d.set_item("squad", column(py, &self.squad)?)?;
+        let cols = [
+            ("x", &self.x),
+            ("y", &self.y),
+            ("theta", &self.theta),
+            ("v", &self.v),
+            ("omega", &self.omega),
+        ];
+        for (k, v) in cols {
+            d.set_item(k, column(py, v)?)?;
+        }
+        Ok(d)
+    }
+}
+
+/// What a run keeps in memory for Python: the trace (every `every`-th
+/// step; none when `every` is 0), the targets and the events.
+struct Memory {
+    every: u64,
+    /// Formation index of each squad's table -> index into `names`.
+    codes: Vec<Vec<u32>>,
+    trace: Trace,
+    targets: Targets,
+    events: Vec<Event>,
+}
+
+impl Memory {
+    fn new(sim: &Simulation, names: &mut Vec<String>, every: u64) -> Memory {
+        let codes = sim
+            .squads()
+            .iter()
+            .map(|sq| {
+                sq.formations
+                    .iter()
+                    .map(|f| match names.iter().position(|n| *n == f.name) {
+                        Some(k) => k as u32,
+                        None => {
+                            names.push(f.name.clone());
+                            (names.len() - 1) as u32
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        Memory {
+            every,
+            codes,
+            trace: Trace::default(),
+            targets: Targets::default(),
+            events: Vec::new(),
+        }
+    }
+}
+
+impl Recorder for Memory {
+    fn frame(&mut self, robots: &[RobotSample], targets: &[TargetState]) {
+        if self.every == 0 {
+            return;
+        }
+        for s in robots {
+            let code = self.codes[s.squad.index()][s.formation];
+            self.trace.push(s, code);
+        }
+        self.targets
+            .push(robots.first().map_or(0.0, |s| s.t), targets);
+    }
+
+    fn event(&mut self, e: &Event) {
+        self.events.push(e.clone());
+    }
+}
+
+/// Both at once: memory for Python, files for `out`.
+struct Both<'a> {
+    memory: &'a mut Memory,
+    files: &'a mut CsvRecorder,
+}
+
+impl Recorder for Both<'_> {
+    fn frame(&mut self, robots: &[RobotSample], targets: &[TargetState]) {
+        self.memory.frame(robots, targets);
+        self.files.frame(robots, targets);
+    }
+
+    fn event(&mut self, e: &Event) {
+        self.memory.event(e);
+        self.files.event(e);
+    }
+}
+
+/// A simulation driven from Python.
+#[pyclass(name = "_Simulation", module = "formica._formica")]
+struct Sim {
+    sim: Simulation,
+    scenario: Scenario,
+    hash: String,
+    formation_names: Vec<String>,
+    memory: Memory,
+    started: Instant,
+}
+
+impl Sim {
+    fn new(scenario: Scenario, hash: String, record_every: u64) -> Sim {
+        let sim = Simulation::new(scenario.config.clone());
+        let mut formation_names = Vec::new();
+        let mut sim = sim;
+        let mut memory = Memory::new(&sim, &mut formation_names, record_every);
+        // The set-up's events (election, assignment) belong to the run.
+        for e in sim.drain_events() {
+            memory.event(&e);
+        }
+        Sim {
+            sim,
+            scenario,
+            hash,
+            formation_names,
+            memory,
+            started: Instant::now(),
+        }
+    }
+
+    /// One step as `formica_core::simulation::run` takes it.
+    fn step_into(sim: &mut Simulation, every: u64, rec: &mut dyn Recorder) {
+        sim.step();
+        if every > 0 && (sim.steps() - 1).is_multiple_of(every) {
+            rec.frame(sim.samples(), sim.target_samples());
+        }
+        for e in sim.drain_events() {
+            rec.event(&e);
+        }
+    }
+}
+
+fn load_text(text: &str, file: &str, name: &str, seed: Option<u64>) -> PyResult<Scenario> {
+    match seed {
+        None => formica_scenario::parse(text, file, name),
+        Some(s) => formica_scenario::parse_with_seed(text, file, name, s),
+    }
+    .map_err(scenario_error)
+}
+
+#[pymethods]
+impl Sim {
+    /// Reads and validates the scenario file at `path`.
+    #[staticmethod]
+    #[pyo3(signature = (path, seed=None, record_every=1))]
+    fn from_file(path: PathBuf, seed: Option<u64>, record_every: u64) -> PyResult<Sim> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| ScenarioError::new_err(format!("{file}: cannot read: {e}")))?;
+        let stem = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("scenario");
+        let sc = load_text(&text, &file, stem, seed)?;
+        Ok(Sim::new(sc, output::scenario_hash(&text), record_every))
+    }
+
+    /// Validates scenario `text`; `name` names it in messages.
+    #[staticmethod]
+    #[pyo3(signature = (text, name="scenario", seed=None, record_every=1))]
+    fn from_toml(text: &str, name: &str, seed: Option<u64>, record_every: u64) -> PyResult<Sim> {
+        let file = format!("<{name}>");
+        let sc = load_text(text, &file, name, seed)?;
+        Ok(Sim::new(sc, output::scenario_hash(text), record_every))
+    }
+
+    /// A scenario given as JSON text of the TOML schema (what a Python
+    /// dict becomes through `json.dumps`).
+    #[staticmethod]
+    #[pyo3(signature = (json, name="scenario", seed=None, record_every=1))]
+    fn from_json(json: &str, name: &str, seed: Option<u64>, record_every: u64) -> PyResult<Sim> {
+        let file = format!("<{name}>");
+        let value: toml::Table = serde_json::from_str(json).map_err(|e| {
+            ScenarioError::new_err(format!(
+                "{file}: not a scenario table ({e}); values must be numbers, strings, booleans, lists or dicts, never None"
+            ))
+        })?;
+        let text =
+            toml::to_string(&value).map_err(|e| ScenarioError::new_err(format!("{file}: {e}")))?;
+        let sc = load_text(&text, &file, name, seed)?;
+        Ok(Sim::new(sc, output::scenario_hash(&text), record_every))
+    }
+
+    /// The built-in paper scenario's text.
+    #[staticmethod]
+    fn paper_toml() -> &'static str {
+        formica_scenario::PAPER_SIX_ROBOTS
+    }
+
+    /// Advances `n` steps, or until the run is over; returns the steps
+    /// taken. The GIL is released meanwhile.
+    #[pyo3(signature = (n=1))]
+    fn step(&mut self, py: Python<'_>, n: u64) -> u64 {
+        let Sim { sim, memory, .. } = self;
+        let every = memory.every;
+        py.detach(|| {
+            let mut k = 0;
+            while k < n && !sim.done() {
+                Sim::step_into(sim, every, memory);
+                k += 1;
+            }
+            k
+        })
+    }
+
+    /// Runs to the end; with `out`, also writes the run folder as
+    /// `formica run --no-render` does. Returns the summary as JSON text.
+    #[pyo3(signature = (out=None))]
+    fn run(&mut self, py: Python<'_>, out: Option<PathBuf>) -> PyResult<String> {
+        let Some(dir) = out else {
+            while !self.sim.done() {
+                self.step(py, u64::MAX);
+            }
+            return self.summary_json();
+        };
+        if self.sim.steps() > 0 {
+            return Err(PyValueError::new_err(
+                "run(out=...) writes a whole run: call it on a simulation that has not stepped yet",
+            ));
+        }
+        let files = (|| -> std::io::Result<CsvRecorder> {
+            output::begin(&dir, &self.sim, &self.scenario)?;
+            CsvRecorder::create(&dir, &self.sim)
+        })()
+        .map_err(|e| PyOSError::new_err(e.to_string()))?;
+        let mut files = files;
+        let Sim { sim, memory, .. } = self;
+        for e in &memory.events {
+            files.event(e);
+        }
+        let every = memory.every.max(1);
+        py.detach(|| {
+            let mut both = Both {
+                memory,
+                files: &mut files,
+            };
+            while !sim.done() {
+                Sim::step_into(sim, every, &mut both);
+            }
+            both.files.frame(&sim.final_samples(), &sim.target_states());
+        });
+        files
+            .finish()
+            .map_err(|e| PyOSError::new_err(e.to_string()))?;
+        let summary = self.summary_value();
+        output::write_json(&dir.join("summary.json"), &summary)
+            .map_err(|e| PyOSError::new_err(e.to_string()))?;
+        Ok(summary.to_string())
+    }
+
+    /// Drives robots `ids` with (v, omega) for the next step; the safety
+    /// layer still filters the commands unless `safety` is false.
+    #[pyo3(signature = (ids, v, omega, safety=true))]
+    fn set_commands(
+        &mut self,
+        ids: Vec<i64>,
+        v: Vec<f64>,
+        omega: Vec<f64>,
+        safety: bool,
+    ) -> PyResult<()> {
+        if ids.len() != v.len() || ids.len() != omega.len() {
+            return Err(CommandError::new_err(format!(
+                "ids, v and omega must have one entry per robot: got {}, {} and {}",
+                ids.len(),
+                v.len(),
+                omega.len()
+            )));
+        }
+        let n = self.sim.poses().len();
+        // Check all before setting any, so a bad entry changes nothing.
+        for (k, &id) in ids.iter().enumerate() {
+            if id < 0 || id as usize >= n {
+                return Err(CommandError::new_err(format!(
+                    "ids[{k}] = {id}: no such robot (ids run from 0 to {})",
+                    n.saturating_sub(1)
+                )));
+            }
+            let roles = self.sim.roles();
+            if roles[id as usize] == Role::Lost {
+                return Err(CommandError::new_err(format!(
+                    "ids[{k}] = {id}: robot {id} is lost and takes no commands"
+                )));
+            }
+            for (what, x) in [("v", v[k]), ("omega", omega[k])] {
+                if !x.is_finite() {
+                    return Err(CommandError::new_err(format!(
+                        "{what}[{k}] = {x}: expected a finite number"
+                    )));
+                }
+            }
+        }
+        for k in 0..ids.len() {
+            self.sim
+                .command(RobotId(ids[k] as u32), Command::new(v[k], omega[k]), safety)
+                .map_err(|e| CommandError::new_err(e.to_string()))?;
+        }
+        Ok(())
+    }
+
+    /// Every robot now: columns as `(dtype, bytearray)`, plus the squads'
+    /// leaders and targets.
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let rows = self.sim.final_samples();
+        let mut tr = Trace::default();
+        for s in &rows {
+            tr.push(s, self.memory.codes[s.squad.index()][s.formation]);
+        }
+        let d = tr.to_dict(py)?;
+        for k in ["t", "xe", "ye", "thetae", "gap_x", "gap_y"] {
+            d.del_item(k)?;
+        }
+        let leaders: Vec<i64> = self
+            .sim
+            .squads()
+            .iter()
+            .map(|s| s.leader.map_or(-1, |r| r.0 as i64))
+            .collect();
+        d.set_item("leaders", leaders)?;
+        let mut tg = Targets::default();
+        tg.push(self.sim.time(), &self.sim.target_states());
+        d.set_item("targets", tg.to_dict(py)?)?;
+        Ok(d)
+    }
+
+    /// The trace recorded so far, with the state now as its last rows.
+    fn trace<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        if self.memory.every == 0 {
+            let empty = PyDict::new(py);
+            return PyTuple::new(py, [empty.clone(), empty]);
+        }
+        let mut tr = Trace::default();
+        let mut tg = Targets::default();
+        let rows = self.sim.final_samples();
+        for s in &rows {
+            tr.push(s, self.memory.codes[s.squad.index()][s.formation]);
+        }
+        tg.push(self.sim.time(), &self.sim.target_states());
+        let all = self.memory.trace.then(&tr);
+        let tgs = self.memory.targets.then(&tg);
+        PyTuple::new(py, [all.to_dict(py)?, tgs.to_dict(py)?])
+    }
+
+    /// The events so far: (t, squad, robot or -1, event, detail).
+    fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let rows: Vec<(f64, u32, i64, &str, &str)> = self
+            .memory
+            .events
+            .iter()
+            .map(|e| {
+                (
+                    e.t,
+                    e.squad.0,
+                    e.robot.map_or(-1, |r| r.0 as i64),
+                    e.kind.name(),
+                    e.detail.as_str(),
+                )
+            })
+            .collect();
+        PyList::new(py, rows)
+    }
+
+    /// Names of the formations, indexed by the trace's `formation` codes.
+    #[getter]
+    fn formation_names(&self) -> Vec<String> {
+        self.formation_names.clone()
+    }
+
+    #[getter]
+    fn time(&self) -> f64 {
+        self.sim.time()
+    }
+
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.sim.steps()
+    }
+
+    #[getter]
+    fn done(&self) -> bool {
+        self.sim.done()
+    }
+
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.sim.config().dt
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        self.scenario.name.clone()
+    }
+
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.sim.config().seed
+    }
+
+    #[getter]
+    fn robots(&self) -> usize {
+        self.sim.poses().len()
+    }
+
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.scenario.warnings.clone()
+    }
+
+    /// Limits and sizes: radius, v_max, omega_max, catch_radius.
+    fn body(&self) -> (f64, f64, f64, f64) {
+        let c = self.sim.config();
+        (
+            c.robot.radius,
+            c.robot.limits.v_max,
+            c.robot.limits.omega_max,
+            c.catch_radius,
+        )
+    }
+
+    /// The world as `world.json` has it (JSON text): obstacles,
+    /// formations, squads, limits.
+    fn world_json(&self) -> String {
+        output::world_json(&self.sim, &self.scenario).to_string()
+    }
+
+    /// The outcome so far, as `summary.json` has it (JSON text).
+    fn summary_json(&self) -> PyResult<String> {
+        Ok(self.summary_value().to_string())
+    }
+}
+
+impl Sim {
+    fn summary_value(&self) -> serde_json::Value {
+        output::summary_json(
+            &self.sim.summary(),
+            &self.scenario,
+            &self.hash,
+            self.started.elapsed().as_secs_f64(),
+        )
+    }
+}
+
+/// The package's native half.
+#[pymodule]
+fn _formica(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Sim>()?;
+    m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
+    m.add("CommandError", m.py().get_type::<CommandError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

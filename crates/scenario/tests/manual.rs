@@ -1,0 +1,122 @@
+//! Driving robots from outside (`Simulation::command`, which the Python
+//! package's `set_commands` calls): the command is carried out for one
+//! step, within the robot's limits, and through the safety layer unless
+//! that is turned off.
+
+use formica_core::geometry::Vec2;
+use formica_core::robot::{Command, RobotId};
+use formica_core::simulation::{CommandError, Role, Simulation};
+
+/// Two robots; robot 0 (nearer the target) leads, robot 1 follows. A
+/// wall of a circle stands 1 m ahead of the follower.
+const WALL_AHEAD: &str = r#"
+name = "manual"
+seed = 1
+[sim]
+dt = 0.05
+duration = 60.0
+[[obstacles]]
+kind = "circle"
+center = [1.5, -3.0]
+radius = 0.5
+[[squads]]
+name = "two"
+robots = 2
+formation = "line"
+spawn = { kind = "poses", poses = [[0.0, 3.0, 0.0], [0.0, -3.0, 0.0]] }
+target = { path = "fixed", point = [0.0, 8.0] }
+[[faults]]
+t = 1.0
+robot = 0
+kind = "stop"
+"#;
+
+fn sim() -> Simulation {
+    let sc = formica_scenario::parse(WALL_AHEAD, "manual.toml", "manual").unwrap();
+    Simulation::new(sc.config)
+}
+
+#[test]
+fn a_command_is_carried_out_for_one_step_within_the_limits() {
+    let mut s = sim();
+    let lim = s.config().robot.limits;
+    let before = s.poses()[1];
+    s.command(RobotId(1), Command::new(0.1, 0.2), false)
+        .unwrap();
+    s.step();
+    let row = s.samples()[1];
+    let expect = lim.clamp(Command::new(0.1, 0.2), Command::STOP, s.config().dt);
+    assert_eq!(row.cmd, expect);
+    assert_eq!(
+        s.poses()[1],
+        formica_core::robot::integrate(before, expect, s.config().dt)
+    );
+    // Asking for more than the limits gets the limits.
+    s.command(RobotId(1), Command::new(1e3, -1e3), false)
+        .unwrap();
+    s.step();
+    let prev = row.cmd;
+    assert_eq!(
+        s.samples()[1].cmd,
+        lim.clamp(Command::new(1e3, -1e3), prev, s.config().dt)
+    );
+    // A command lasts one step: the controller drives again after it.
+    let odd = Command::new(0.0123, 0.0456);
+    s.command(RobotId(1), odd, false).unwrap();
+    s.step();
+    assert_eq!(s.samples()[1].cmd, odd);
+    s.step();
+    assert_ne!(s.samples()[1].cmd, odd);
+}
+
+/// Straight at the circle at full speed for 8 s: with the safety layer
+/// the robot stops short of it, without it the robot hits it.
+fn ram(safety: bool) -> f64 {
+    let mut s = sim();
+    let centre = Vec2::new(1.5, -3.0);
+    let mut nearest = f64::INFINITY;
+    // Turn robot 1 to face the circle first.
+    s.set_pose(
+        RobotId(1),
+        formica_core::robot::Pose {
+            pos: Vec2::new(0.0, -3.0),
+            theta: 0.0,
+        },
+    );
+    for _ in 0..160 {
+        s.command(RobotId(1), Command::new(10.0, 0.0), safety)
+            .unwrap();
+        s.step();
+        let d = s.poses()[1].pos.distance(centre) - 0.5 - s.config().robot.radius;
+        nearest = nearest.min(d);
+    }
+    nearest
+}
+
+#[test]
+fn the_safety_layer_still_applies_unless_turned_off() {
+    let with = ram(true);
+    let without = ram(false);
+    assert!(with >= 0.0, "with the safety layer, clearance {with}");
+    assert!(without < 0.0, "without it the robot drives in: {without}");
+}
+
+#[test]
+fn bad_commands_are_refused_with_a_reason() {
+    let mut s = sim();
+    let e = s.command(RobotId(7), Command::STOP, true).unwrap_err();
+    assert_eq!(e, CommandError::NoRobot(7, 1));
+    assert_eq!(e.to_string(), "no robot 7 (ids run from 0 to 1)");
+    let e = s
+        .command(RobotId(1), Command::new(f64::NAN, 0.0), true)
+        .unwrap_err();
+    assert!(e.to_string().contains("v = NaN"), "{e}");
+    while s.time() < 1.5 {
+        s.step();
+    }
+    assert_eq!(s.roles()[0], Role::Lost);
+    assert_eq!(
+        s.command(RobotId(0), Command::STOP, true),
+        Err(CommandError::Lost(0))
+    );
+}
