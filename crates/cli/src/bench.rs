@@ -264,60 +264,62 @@ fn crowd(kind: &str, n: usize, steps: Option<u64>, json: bool) -> Result<()> {
         let t = Instant::now();
         positions.clear();
         positions.extend(pose.iter().map(|p| p.pos));
-        grid.rebuild(&positions, NEIGHBOUR_DIST);
+        // Cells of a quarter of the range: the ten nearest lie within a few.
+        grid.rebuild(&positions, NEIGHBOUR_DIST / 4.0);
         let cmds: Vec<(Command, DriveMode)> = {
             use rayon::prelude::*;
             (0..n)
                 .into_par_iter()
                 .with_min_len(64)
-                .map(|i| {
-                    let p = pose[i];
-                    let mut nb: Vec<(f64, Neighbour)> = Vec::with_capacity(16);
-                    grid.for_each_near(&positions, p.pos, NEIGHBOUR_DIST, |k| {
-                        if k != i {
-                            nb.push((
-                                positions[k].distance(p.pos),
-                                Neighbour {
-                                    id: RobotId(k as u32),
-                                    pos: positions[k],
-                                    active: true,
-                                    vel: Vec2::ZERO,
-                                },
-                            ));
-                        }
-                    });
-                    nb.sort_by(|a, b| a.0.total_cmp(&b.0));
-                    nb.truncate(MAX_NEIGHBOURS);
-                    let nbs: Vec<Neighbour> = nb.into_iter().map(|x| x.1).collect();
-                    // formica's own drive law toward a still goal (it slides
-                    // round neighbours), then the safety layer.
-                    let reference = Reference {
-                        pose: Pose {
-                            pos: goal[i],
-                            theta: p.theta,
-                        },
-                        v: 0.0,
-                        omega: 0.0,
-                    };
-                    let env = Surroundings {
-                        radius: RADIUS,
-                        near: &[],
-                        neighbours: &nbs,
-                    };
-                    let mut mode = modes[i];
-                    let (want, _) = drive(&mut mode, p, &reference, SPEED, &env, &drive_params);
-                    let want = limits.clamp(want, prev[i], DT);
-                    let at = Situation {
-                        pose: p,
-                        radius: RADIUS,
-                        prev: prev[i],
-                        limits: &limits,
-                        dt: DT,
-                        near: &[],
-                        neighbours: &nbs,
-                    };
-                    (safety::filter(&params, &at, want).cmd, mode)
-                })
+                .map_init(
+                    || {
+                        (
+                            Vec::with_capacity(MAX_NEIGHBOURS + 1),
+                            Vec::with_capacity(MAX_NEIGHBOURS),
+                        )
+                    },
+                    |(best, nbs), i| {
+                        let p = pose[i];
+                        // The ten nearest within range, as RVO2 keeps them.
+                        grid.nearest(p.pos, NEIGHBOUR_DIST, MAX_NEIGHBOURS, i, best);
+                        nbs.clear();
+                        nbs.extend(best.iter().map(|&(_, k)| Neighbour {
+                            id: RobotId(k),
+                            pos: positions[k as usize],
+                            active: true,
+                            vel: Vec2::ZERO,
+                        }));
+                        let nbs: &[Neighbour] = nbs;
+                        // formica's own drive law toward a still goal (it slides
+                        // round neighbours), then the safety layer.
+                        let reference = Reference {
+                            pose: Pose {
+                                pos: goal[i],
+                                theta: p.theta,
+                            },
+                            v: 0.0,
+                            omega: 0.0,
+                        };
+                        let env = Surroundings {
+                            radius: RADIUS,
+                            near: &[],
+                            neighbours: nbs,
+                        };
+                        let mut mode = modes[i];
+                        let (want, _) = drive(&mut mode, p, &reference, SPEED, &env, &drive_params);
+                        let want = limits.clamp(want, prev[i], DT);
+                        let at = Situation {
+                            pose: p,
+                            radius: RADIUS,
+                            prev: prev[i],
+                            limits: &limits,
+                            dt: DT,
+                            near: &[],
+                            neighbours: nbs,
+                        };
+                        (safety::filter(&params, &at, want).cmd, mode)
+                    },
+                )
                 .collect()
         };
         for i in 0..n {
@@ -331,7 +333,7 @@ fn crowd(kind: &str, n: usize, steps: Option<u64>, json: bool) -> Result<()> {
             positions.extend(pose.iter().map(|p| p.pos));
             grid.rebuild(&positions, NEIGHBOUR_DIST);
             for i in 0..n {
-                grid.for_each_near(&positions, positions[i], 4.0 * RADIUS, |k| {
+                grid.for_each_near(positions[i], 4.0 * RADIUS, |k| {
                     if k > i {
                         min_sep = min_sep.min(positions[i].distance(positions[k]));
                     }

@@ -43,8 +43,11 @@ impl Vec2 {
         self.x * o.y - self.y * o.x
     }
 
+    /// The Euclidean norm. `sqrt(x² + y²)`, not `hypot`: five times
+    /// faster, and exact enough for every coordinate the scenario checks
+    /// allow (|x|, |y| ≤ 10⁶ m, far from overflow).
     pub fn length(self) -> f64 {
-        self.x.hypot(self.y)
+        (self.x * self.x + self.y * self.y).sqrt()
     }
 
     pub fn length_squared(self) -> f64 {
@@ -241,7 +244,7 @@ impl Aabb {
     pub fn distance(&self, p: Vec2) -> f64 {
         let dx = (self.min.x - p.x).max(0.0).max(p.x - self.max.x);
         let dy = (self.min.y - p.y).max(0.0).max(p.y - self.max.y);
-        dx.hypot(dy)
+        (dx * dx + dy * dy).sqrt()
     }
 }
 

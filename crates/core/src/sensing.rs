@@ -8,7 +8,7 @@
 //! - Neighbours: positions and velocities of robots within a radius,
 //!   found through a uniform grid ([`RobotGrid`]).
 
-use crate::geometry::{Ray, Vec2};
+use crate::geometry::Vec2;
 use crate::robot::{Pose, RobotId};
 use crate::world::{ObstacleId, World};
 
@@ -55,26 +55,52 @@ impl RangeSensor {
     /// Scans `world` from `pose` into `out` (cleared first).
     pub fn scan(&self, world: &World, pose: Pose, out: &mut Vec<Beam>) {
         out.clear();
-        for k in 0..self.rays {
-            let bearing = self.bearing(k);
-            let ray = Ray {
-                origin: pose.pos,
-                dir: Vec2::from_angle(pose.theta + bearing),
-            };
-            out.push(match world.cast_ray(&ray, self.max_range) {
-                Some(h) => Beam {
-                    bearing,
-                    distance: h.distance,
-                    obstacle: Some(h.obstacle),
-                },
-                None => Beam {
-                    bearing,
-                    distance: self.max_range,
-                    obstacle: None,
-                },
-            });
+        if self.rays == 0 {
+            return;
         }
+        // The rays' directions by rotation from the first: two sin_cos a
+        // scan instead of one a ray.
+        let theta0 = pose.theta + self.bearing(0);
+        let step = if self.rays > 1 {
+            self.bearing(1) - self.bearing(0)
+        } else {
+            0.0
+        };
+        let turn = Vec2::from_angle(step);
+        SCRATCH.with_borrow_mut(|(dirs, hits)| {
+            dirs.clear();
+            let mut dir = Vec2::from_angle(theta0);
+            for _ in 0..self.rays {
+                dirs.push(dir);
+                dir = Vec2::new(
+                    dir.x * turn.x - dir.y * turn.y,
+                    dir.x * turn.y + dir.y * turn.x,
+                );
+            }
+            world.cast_fan(pose.pos, dirs, theta0, step, self.max_range, hits);
+            out.extend(hits.iter().enumerate().map(|(k, h)| {
+                let bearing = self.bearing(k);
+                match h {
+                    Some(h) => Beam {
+                        bearing,
+                        distance: h.distance,
+                        obstacle: Some(h.obstacle),
+                    },
+                    None => Beam {
+                        bearing,
+                        distance: self.max_range,
+                        obstacle: None,
+                    },
+                }
+            }));
+        });
     }
+}
+
+thread_local! {
+    /// A scan's ray directions and hits, reused from scan to scan.
+    static SCRATCH: std::cell::RefCell<(Vec<Vec2>, Vec<Option<crate::world::RayHit>>)> =
+        const { std::cell::RefCell::new((Vec::new(), Vec::new())) };
 }
 
 /// Another robot as a robot perceives it.
@@ -100,6 +126,28 @@ pub struct RobotGrid {
     order: Vec<u32>,
     cell_of: Vec<u32>,
     fill: Vec<u32>,
+    /// The positions in `order`: a cell's robots side by side in memory.
+    sorted: Vec<Vec2>,
+}
+
+/// Puts `e` into `best` (sorted by distance, then index, at most `k`
+/// long) if it is among the `k` nearest so far.
+#[inline(always)]
+fn offer(best: &mut Vec<(f64, u32)>, k: usize, e: (f64, u32)) {
+    let before = |a: (f64, u32), b: (f64, u32)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
+    let full = best.len() == k;
+    if full && !before(e, best[k - 1]) {
+        return;
+    }
+    if !full {
+        best.push(e);
+    }
+    let mut at = best.len() - 1;
+    while at > 0 && before(e, best[at - 1]) {
+        best[at] = best[at - 1];
+        at -= 1;
+    }
+    best[at] = e;
 }
 
 impl RobotGrid {
@@ -146,14 +194,19 @@ impl RobotGrid {
             self.order[self.fill[c as usize] as usize] = i as u32;
             self.fill[c as usize] += 1;
         }
+        self.sorted.clear();
+        self.sorted
+            .extend(self.order.iter().map(|&i| positions[i as usize]));
     }
 
     fn coords(&self, p: Vec2) -> (usize, usize) {
         if !p.is_finite() {
             return (0, 0);
         }
-        let cx = ((p.x - self.origin.x) / self.cell).floor().max(0.0) as usize;
-        let cy = ((p.y - self.origin.y) / self.cell).floor().max(0.0) as usize;
+        // Truncation is floor for the non-negative (and `floor` is a
+        // library call on the baseline x86-64 target).
+        let cx = ((p.x - self.origin.x) / self.cell).max(0.0) as usize;
+        let cy = ((p.y - self.origin.y) / self.cell).max(0.0) as usize;
         (cx.min(self.nx - 1), cy.min(self.ny - 1))
     }
 
@@ -164,13 +217,7 @@ impl RobotGrid {
 
     /// Calls `f` with the index of every robot within `radius` m of `p`
     /// (the caller filters out itself), in a fixed order.
-    pub fn for_each_near(
-        &self,
-        positions: &[Vec2],
-        p: Vec2,
-        radius: f64,
-        mut f: impl FnMut(usize),
-    ) {
+    pub fn for_each_near(&self, p: Vec2, radius: f64, mut f: impl FnMut(usize)) {
         if self.nx == 0 {
             return;
         }
@@ -180,12 +227,70 @@ impl RobotGrid {
         for cy in y0..=y1 {
             for cx in x0..=x1 {
                 let c = cy * self.nx + cx;
-                for &k in &self.order[self.starts[c] as usize..self.starts[c + 1] as usize] {
-                    if (positions[k as usize] - p).length_squared() <= r2 {
+                let cell = self.starts[c] as usize..self.starts[c + 1] as usize;
+                for (&k, &q) in self.order[cell.clone()].iter().zip(&self.sorted[cell]) {
+                    if (q - p).length_squared() <= r2 {
                         f(k as usize);
                     }
                 }
             }
+        }
+    }
+
+    /// The `k` robots nearest `p` within `radius` m, other than `skip`,
+    /// into `best` as (squared distance, index), nearest first; ties go to
+    /// the lower index. Cells are searched in rings outward from `p`'s,
+    /// and the search stops once the ring searched covers the k-th
+    /// nearest: in a dense crowd a few cells, whatever `radius` is. No
+    /// square root, no sort, no allocation beyond `best`'s capacity.
+    pub fn nearest(&self, p: Vec2, radius: f64, k: usize, skip: usize, best: &mut Vec<(f64, u32)>) {
+        best.clear();
+        if k == 0 || self.nx == 0 || !p.is_finite() {
+            return;
+        }
+        let r2 = radius * radius;
+        let (cx, cy) = self.coords(p);
+        let (cx, cy) = (cx as i64, cy as i64);
+        let (nx, ny) = (self.nx as i64, self.ny as i64);
+        let mut ring: i64 = 0;
+        loop {
+            let (y0, y1) = ((cy - ring).max(0), (cy + ring).min(ny - 1));
+            let mut visit = |x: i64, y: i64| {
+                let c = (y * nx + x) as usize;
+                let cell = self.starts[c] as usize..self.starts[c + 1] as usize;
+                for (&j, &q) in self.order[cell.clone()].iter().zip(&self.sorted[cell]) {
+                    let d2 = (q - p).length_squared();
+                    if d2 <= r2 && j as usize != skip {
+                        offer(best, k, (d2, j));
+                    }
+                }
+            };
+            for y in y0..=y1 {
+                if y == cy - ring || y == cy + ring {
+                    for x in (cx - ring).max(0)..=(cx + ring).min(nx - 1) {
+                        visit(x, y);
+                    }
+                } else {
+                    // Inside rows: only the ring's two side cells.
+                    if cx - ring >= 0 {
+                        visit(cx - ring, y);
+                    }
+                    if cx + ring < nx {
+                        visit(cx + ring, y);
+                    }
+                }
+            }
+            // Everything within `cover` of p has been seen.
+            let lo = self.origin + Vec2::new((cx - ring) as f64, (cy - ring) as f64) * self.cell;
+            let hi = lo + Vec2::new((2 * ring + 1) as f64, (2 * ring + 1) as f64) * self.cell;
+            let cover = (p.x - lo.x).min(hi.x - p.x).min(p.y - lo.y).min(hi.y - p.y);
+            let whole =
+                cx - ring <= 0 && cy - ring <= 0 && cx + ring >= nx - 1 && cy + ring >= ny - 1;
+            let settled = best.len() == k && best[k - 1].0 <= cover * cover;
+            if whole || settled || cover >= radius {
+                return;
+            }
+            ring += 1;
         }
     }
 }
@@ -194,6 +299,34 @@ impl RobotGrid {
 mod tests {
     use super::*;
     use crate::rng::Rng;
+
+    #[test]
+    fn nearest_k_is_the_sorted_prefix_of_all_within_range() {
+        let mut g = Rng::new(11);
+        let pts: Vec<Vec2> = (0..2000)
+            .map(|_| Vec2::new(g.uniform(-50.0, 50.0), g.uniform(-50.0, 50.0)))
+            .collect();
+        let mut grid = RobotGrid::default();
+        let mut best = Vec::new();
+        // Cells smaller, equal to and larger than the radius: the ring
+        // search must stop neither early nor late.
+        for (cell, i) in [1.5, 6.0, 20.0]
+            .into_iter()
+            .flat_map(|c| (0..pts.len()).step_by(37).map(move |i| (c, i)))
+        {
+            grid.rebuild(&pts, cell);
+            for k in [0, 1, 3, 10, 500] {
+                grid.nearest(pts[i], 6.0, k, i, &mut best);
+                let mut all: Vec<(f64, u32)> = (0..pts.len())
+                    .filter(|&j| j != i && pts[j].distance(pts[i]) <= 6.0)
+                    .map(|j| ((pts[j] - pts[i]).length_squared(), j as u32))
+                    .collect();
+                all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                all.truncate(k);
+                assert_eq!(best, all, "robot {i}, k {k}");
+            }
+        }
+    }
     use crate::world::Obstacle;
 
     #[test]
@@ -230,7 +363,7 @@ mod tests {
         g.rebuild(&pos, 3.0);
         for q in pos.iter().take(50) {
             let mut got = Vec::new();
-            g.for_each_near(&pos, *q, 4.0, |k| got.push(k));
+            g.for_each_near(*q, 4.0, |k| got.push(k));
             got.sort();
             let want: Vec<usize> = (0..pos.len())
                 .filter(|&k| pos[k].distance(*q) <= 4.0)

@@ -228,6 +228,9 @@ struct SenseBuffers {
     neighbours: Vec<Vec<Neighbour>>,
     /// Each robot's estimate of its own pose (the truth without noise).
     estimates: Vec<Pose>,
+    /// Each robot's velocity (last command along its heading), as its
+    /// neighbours sense it.
+    velocities: Vec<Vec2>,
 }
 
 /// A running simulation.
@@ -673,6 +676,7 @@ impl Simulation {
             near,
             neighbours,
             estimates,
+            velocities,
         } = &mut self.sense;
         let noise = self.cfg.noise;
         let (seed, step) = (self.cfg.seed, self.steps);
@@ -691,12 +695,19 @@ impl Simulation {
         }));
         positions.clear();
         positions.extend(self.robots.iter().map(|r| r.body.pose.pos));
+        velocities.clear();
+        velocities.extend(
+            self.robots
+                .iter()
+                .map(|r| r.body.pose.heading() * r.body.cmd.v),
+        );
         scans.resize_with(n, Vec::new);
         near.resize_with(n, Vec::new);
         neighbours.resize_with(n, Vec::new);
         let spec = &self.cfg.robot;
         grid.rebuild(positions, spec.neighbour_range_m);
-        let (positions, grid, world, robots) = (&*positions, &*grid, &self.world, &self.robots);
+        let (positions, velocities, grid, world, robots) =
+            (&*positions, &*velocities, &*grid, &self.world, &self.robots);
         scans
             .par_iter_mut()
             .zip(near.par_iter_mut())
@@ -725,14 +736,13 @@ impl Simulation {
                 }
                 world.surface_near(pose.pos, spec.proximity_range_m, near);
                 out.clear();
-                grid.for_each_near(positions, pose.pos, spec.neighbour_range_m, |k| {
+                grid.for_each_near(pose.pos, spec.neighbour_range_m, |k| {
                     if k != i {
-                        let b = robots[k].body;
                         out.push(Neighbour {
                             id: RobotId(k as u32),
                             pos: positions[k],
                             active: robots[k].role != Role::Lost,
-                            vel: b.pose.heading() * b.cmd.v,
+                            vel: velocities[k],
                         });
                     }
                 });
@@ -1234,7 +1244,7 @@ impl Simulation {
                 let clearance = world.clearance_within(p, reach) - r;
                 let mut sep = f64::INFINITY;
                 let mut touching = Vec::new();
-                grid.for_each_near(positions, p, reach, |k| {
+                grid.for_each_near(p, reach, |k| {
                     if k > i {
                         let d = p.distance(positions[k]);
                         sep = sep.min(d);

@@ -260,12 +260,88 @@ impl Grid {
     }
 
     fn cell_of(&self, p: Vec2) -> (usize, usize) {
-        let cx = ((p.x - self.origin.x) / self.cell).floor();
-        let cy = ((p.y - self.origin.y) / self.cell).floor();
+        // Truncation is floor for the non-negative (and `floor` is a
+        // library call on the baseline x86-64 target).
+        let cx = ((p.x - self.origin.x) / self.cell).max(0.0);
+        let cy = ((p.y - self.origin.y) / self.cell).max(0.0);
         (
-            (cx.max(0.0) as usize).min(self.nx - 1),
-            (cy.max(0.0) as usize).min(self.ny - 1),
+            (cx as usize).min(self.nx - 1),
+            (cy as usize).min(self.ny - 1),
         )
+    }
+
+    /// Walks the cells ray `ray` crosses from its origin to `max_t`, in
+    /// order (a DDA, Amanatides & Woo), calling `f` with each primitive in
+    /// them; `f` returns the nearest hit so far, and the walk stops at the
+    /// first cell whose far side lies beyond it: nothing in a later cell
+    /// can be nearer. A primitive spanning several cells may be given more
+    /// than once.
+    fn walk(&self, ray: &Ray, max_t: f64, mut f: impl FnMut(u32) -> f64) {
+        if self.nx == 0 || max_t.is_nan() || max_t < 0.0 {
+            return;
+        }
+        let (o, d) = (ray.origin, ray.dir);
+        let hi = self.origin + Vec2::new(self.nx as f64, self.ny as f64) * self.cell;
+        // Clip the ray to the grid's box.
+        let (mut t0, mut t1) = (0.0f64, max_t);
+        for (oa, da, lo, hi) in [
+            (o.x, d.x, self.origin.x, hi.x),
+            (o.y, d.y, self.origin.y, hi.y),
+        ] {
+            if da == 0.0 {
+                if oa < lo || oa > hi {
+                    return;
+                }
+            } else {
+                let (a, b) = ((lo - oa) / da, (hi - oa) / da);
+                t0 = t0.max(a.min(b));
+                t1 = t1.min(a.max(b));
+            }
+        }
+        if t0.is_nan() || t1.is_nan() || t0 > t1 {
+            return;
+        }
+        let (mut cx, mut cy) = self.cell_of(o + d * t0);
+        // Per axis: the step, the t of the next cell boundary, the t per cell.
+        let axis = |c: usize, oa: f64, da: f64, lo: f64| -> (isize, f64, f64) {
+            if da > 0.0 {
+                (
+                    1,
+                    (lo + (c + 1) as f64 * self.cell - oa) / da,
+                    self.cell / da,
+                )
+            } else if da < 0.0 {
+                (-1, (lo + c as f64 * self.cell - oa) / da, -self.cell / da)
+            } else {
+                (0, f64::INFINITY, f64::INFINITY)
+            }
+        };
+        let (sx, mut tx, dtx) = axis(cx, o.x, d.x, self.origin.x);
+        let (sy, mut ty, dty) = axis(cy, o.y, d.y, self.origin.y);
+        let mut nearest = f64::INFINITY;
+        loop {
+            let c = cy * self.nx + cx;
+            for &k in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
+                nearest = f(k);
+            }
+            let exit = tx.min(ty);
+            if nearest <= exit || exit >= t1 {
+                return;
+            }
+            if tx <= ty {
+                let Some(n) = cx.checked_add_signed(sx).filter(|&n| n < self.nx) else {
+                    return;
+                };
+                cx = n;
+                tx += dtx;
+            } else {
+                let Some(n) = cy.checked_add_signed(sy).filter(|&n| n < self.ny) else {
+                    return;
+                };
+                cy = n;
+                ty += dty;
+            }
+        }
     }
 
     /// Calls `f` with every primitive whose box may meet `bb` (a primitive
@@ -301,6 +377,11 @@ pub struct World {
     obstacles: Vec<Obstacle>,
     prims: Vec<(Primitive, ObstacleId)>,
     grid: Grid,
+}
+
+thread_local! {
+    /// The pieces near a scan's origin, reused from scan to scan.
+    static NEAR: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// Default grid cell, m: about a sensor range.
@@ -339,9 +420,8 @@ impl World {
 
     /// The first obstacle surface along `ray` within `max_range` m.
     pub fn cast_ray(&self, ray: &Ray, max_range: f64) -> Option<RayHit> {
-        let end = ray.origin + ray.dir * max_range;
         let mut best: Option<RayHit> = None;
-        self.grid.for_each_in(Aabb::around([ray.origin, end]), |k| {
+        self.grid.walk(ray, max_range, |k| {
             let (p, id) = self.prims[k as usize];
             if let Some(t) = p.ray(ray) {
                 if t <= max_range && best.is_none_or(|b| t < b.distance) {
@@ -351,8 +431,86 @@ impl World {
                     });
                 }
             }
+            best.map_or(f64::INFINITY, |b| b.distance)
         });
         best
+    }
+
+    /// A fan of rays from `origin`: ray k along `dirs[k]`, whose angle is
+    /// `theta0 + k·step` (step > 0; `dirs` may differ from those angles by
+    /// rounding). `hits[k]` gets what [`World::cast_ray`] would return for
+    /// ray k: each piece near `origin` is tested only against the rays
+    /// within the angle it subtends (widened by a ray each side), so a ray
+    /// that meets nothing costs nothing.
+    pub fn cast_fan(
+        &self,
+        origin: Vec2,
+        dirs: &[Vec2],
+        theta0: f64,
+        step: f64,
+        max_range: f64,
+        hits: &mut Vec<Option<RayHit>>,
+    ) {
+        hits.clear();
+        hits.resize(dirs.len(), None);
+        let n = dirs.len();
+        let bad = |x: f64, least: f64| x.is_nan() || x < least;
+        if n == 0 || bad(step, f64::MIN_POSITIVE) || bad(max_range, 0.0) || !origin.is_finite() {
+            for (k, &dir) in dirs.iter().enumerate() {
+                hits[k] = self.cast_ray(&Ray { origin, dir }, max_range);
+            }
+            return;
+        }
+        let span = step * (n - 1) as f64;
+        NEAR.with_borrow_mut(|near| {
+            near.clear();
+            self.grid
+                .for_each_in(Aabb::around([origin]).grown(max_range), |k| near.push(k));
+            near.sort_unstable();
+            near.dedup();
+            for &k in near.iter() {
+                let (prim, id) = self.prims[k as usize];
+                let (c, r) = match prim {
+                    Primitive::Circle { center, radius } => (center, radius),
+                    Primitive::Segment { a, b } => ((a + b) * 0.5, a.distance(b) * 0.5),
+                };
+                let rel = c - origin;
+                let d = rel.length();
+                if d - r > max_range {
+                    continue;
+                }
+                // The rays [k0, k1] (and the same shifted by a turn) that
+                // may meet the piece's bounding circle.
+                let (mut lo, mut hi) = (0.0, span);
+                if d > r {
+                    let half = (r / d).asin();
+                    let mid = (rel.angle() - theta0).rem_euclid(std::f64::consts::TAU);
+                    (lo, hi) = (mid - half, mid + half);
+                }
+                for shift in [-std::f64::consts::TAU, 0.0, std::f64::consts::TAU] {
+                    let (a, b) = (lo + shift, hi + shift);
+                    if b < -step || a > span + step {
+                        continue;
+                    }
+                    let k0 = ((a / step).max(0.0) as usize).saturating_sub(1);
+                    let k1 = (((b / step).max(0.0) as usize) + 2).min(n - 1);
+                    for j in k0..=k1 {
+                        let ray = Ray {
+                            origin,
+                            dir: dirs[j],
+                        };
+                        if let Some(t) = prim.ray(&ray) {
+                            if t <= max_range && hits[j].is_none_or(|h| t < h.distance) {
+                                hits[j] = Some(RayHit {
+                                    distance: t,
+                                    obstacle: id,
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+        });
     }
 
     /// Nearest surface points of every convex piece within `radius` m of
@@ -468,23 +626,83 @@ mod tests {
             })
             .collect();
         let w = World::new(obstacles);
-        for _ in 0..2000 {
-            let ray = Ray {
-                origin: Vec2::new(rng.uniform(-35.0, 35.0), rng.uniform(-35.0, 35.0)),
-                dir: Vec2::from_angle(rng.uniform(-3.2, 3.2)),
+        for i in 0..6000 {
+            // Some rays along the axes (a zero direction component), some
+            // from outside the obstacles' box, some long.
+            let dir = match i % 6 {
+                0 => Vec2::new([1.0, -1.0][i / 6 % 2], 0.0),
+                1 => Vec2::new(0.0, [1.0, -1.0][i / 6 % 2]),
+                _ => Vec2::from_angle(rng.uniform(-3.2, 3.2)),
             };
+            let span = if i % 5 == 0 { 60.0 } else { 35.0 };
+            let ray = Ray {
+                origin: Vec2::new(rng.uniform(-span, span), rng.uniform(-span, span)),
+                dir,
+            };
+            let range = [12.0, 0.5, 100.0][i % 3];
             let brute = w
                 .prims
                 .iter()
                 .filter_map(|(p, _)| p.ray(&ray))
-                .filter(|&t| t <= 12.0)
+                .filter(|&t| t <= range)
                 .fold(f64::INFINITY, f64::min);
-            let got = w.cast_ray(&ray, 12.0).map_or(f64::INFINITY, |h| h.distance);
-            assert_eq!(got, brute);
+            let got = w
+                .cast_ray(&ray, range)
+                .map_or(f64::INFINITY, |h| h.distance);
+            assert_eq!(got, brute, "ray {i}: {ray:?} range {range}");
             let p = ray.origin;
             let c = w.clearance(p);
             if c < 5.0 {
                 assert!((w.clearance_within(p, 5.0) - c).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn a_fan_sees_what_each_of_its_rays_sees() {
+        let mut rng = crate::rng::Rng::new(3);
+        let obstacles: Vec<Obstacle> = (0..80)
+            .map(|i| {
+                let c = Vec2::new(rng.uniform(-20.0, 20.0), rng.uniform(-20.0, 20.0));
+                match i % 3 {
+                    0 => Obstacle::Circle {
+                        center: c,
+                        radius: rng.uniform(0.1, 2.5),
+                    },
+                    1 => square(c, rng.uniform(0.1, 2.5)),
+                    _ => Obstacle::Segment {
+                        a: c,
+                        b: c + Vec2::from_angle(rng.uniform(-3.2, 3.2)) * rng.uniform(0.1, 6.0),
+                    },
+                }
+            })
+            .collect();
+        let w = World::new(obstacles);
+        let mut hits = Vec::new();
+        for i in 0..400 {
+            let origin = Vec2::new(rng.uniform(-22.0, 22.0), rng.uniform(-22.0, 22.0));
+            // Half fans, whole turns (first and last ray nearly meet) and
+            // a few rays; short and long ranges.
+            let (n, fov) = [
+                (91, std::f64::consts::PI),
+                (360, 6.27),
+                (3, 0.4),
+                (181, std::f64::consts::TAU + 1e-4),
+            ][i % 4];
+            let range = [5.0, 15.0, 60.0][i % 3];
+            let theta0 = rng.uniform(-3.2, 3.2);
+            let step = fov / (n - 1) as f64;
+            let dirs: Vec<Vec2> = (0..n)
+                .map(|k| Vec2::from_angle(theta0 + k as f64 * step))
+                .collect();
+            w.cast_fan(origin, &dirs, theta0, step, range, &mut hits);
+            for (k, &dir) in dirs.iter().enumerate() {
+                let one = w.cast_ray(&Ray { origin, dir }, range);
+                assert_eq!(
+                    hits[k].map(|h| h.distance),
+                    one.map(|h| h.distance),
+                    "scan {i}, ray {k}"
+                );
             }
         }
     }
