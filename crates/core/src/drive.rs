@@ -175,10 +175,10 @@ fn approach(
     };
     if *mode == DriveMode::Reverse {
         let psi_back = wrap_angle(psi - PI);
-        let v = p.gains.kx * rho * psi_back.cos().max(0.0);
+        let v = p.gains.kx * rho * crate::geometry::sin_cos(psi_back).1.max(0.0);
         return Command::new(-v, p.heading_gain * psi_back);
     }
-    let v = (r.v.max(0.0) + p.gains.kx * rho) * psi.cos().max(0.0);
+    let v = (r.v.max(0.0) + p.gains.kx * rho) * crate::geometry::sin_cos(psi).1.max(0.0);
     Command::new(v, p.heading_gain * psi)
 }
 

@@ -161,7 +161,7 @@ fn sinc_half(phi: f64) -> f64 {
     if phi.abs() < SMALL_TURN {
         1.0 - h * h / 6.0
     } else {
-        h.sin() / h
+        crate::geometry::sin_cos(h).0 / h
     }
 }
 

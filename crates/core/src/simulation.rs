@@ -231,6 +231,13 @@ struct SenseBuffers {
     /// Each robot's velocity (last command along its heading), as its
     /// neighbours sense it.
     velocities: Vec<Vec2>,
+    /// The control phase's decisions, reused from step to step.
+    decisions: Vec<Option<(FollowerMemory, crate::controller::FollowerDecision)>>,
+    /// The integrate phase's (distance, effort) per robot.
+    moved: Vec<(f64, f64)>,
+    /// The measure phase's (clearance, separation) per robot, and the
+    /// robots each touches.
+    contacts: Vec<(f64, f64, Vec<usize>)>,
 }
 
 /// A running simulation.
@@ -677,6 +684,7 @@ impl Simulation {
             neighbours,
             estimates,
             velocities,
+            ..
         } = &mut self.sense;
         let noise = self.cfg.noise;
         let (seed, step) = (self.cfg.seed, self.steps);
@@ -939,39 +947,40 @@ impl Simulation {
     /// to its leader.
     fn control(&mut self) {
         let body = self.ctl_body();
+        let mut outs = std::mem::take(&mut self.sense.decisions);
         let this = &*self;
-        let outs: Vec<Option<(FollowerMemory, crate::controller::FollowerDecision)>> =
-            (0..this.robots.len())
-                .into_par_iter()
-                .with_min_len(64)
-                .map(|i| {
-                    let r = &this.robots[i];
-                    if r.role != Role::Follower {
-                        return None;
-                    }
-                    let sq = &this.squads[r.squad.index()];
-                    let view = FollowerView {
-                        t: this.t,
-                        body,
-                        readings: this.readings(i),
-                        msg: r.inbox.as_ref(),
-                        formations: &sq.formations,
-                        slot_index: r.slot_index,
-                    };
-                    let mut memory = r.memory;
-                    let d = this.method.follow(&mut memory, &view);
-                    Some((memory, d))
-                })
-                .collect();
+        (0..this.robots.len())
+            .into_par_iter()
+            .with_min_len(64)
+            .map(|i| {
+                let r = &this.robots[i];
+                if r.role != Role::Follower {
+                    return None;
+                }
+                let sq = &this.squads[r.squad.index()];
+                let view = FollowerView {
+                    t: this.t,
+                    body,
+                    readings: this.readings(i),
+                    msg: r.inbox.as_ref(),
+                    formations: &sq.formations,
+                    slot_index: r.slot_index,
+                };
+                let mut memory = r.memory;
+                let d = this.method.follow(&mut memory, &view);
+                Some((memory, d))
+            })
+            .collect_into_vec(&mut outs);
         for sq in &mut self.squads {
             sq.reports.clear();
             sq.max_slot_error = 0.0;
         }
         let mut sq_err: Vec<(f64, u32)> = vec![(0.0, 0); self.squads.len()];
-        for (i, out) in outs.into_iter().enumerate() {
-            let Some((memory, d)) = out else { continue };
+        for (i, out) in outs.iter().enumerate() {
+            let Some((memory, d)) = *out else { continue };
             self.apply_follow(i, memory, d, &mut sq_err);
         }
+        self.sense.decisions = outs;
         for (s, (sum, n)) in sq_err.into_iter().enumerate() {
             if n > 0 {
                 let settled = self.t - self.squads[s].last_change_t >= self.cfg.settle_s;
@@ -1033,8 +1042,8 @@ impl Simulation {
     fn integrate(&mut self) {
         let dt = self.cfg.dt;
         let limits = self.cfg.robot.limits;
-        let moved: Vec<(f64, f64)> = self
-            .robots
+        let mut moved = std::mem::take(&mut self.sense.moved);
+        self.robots
             .par_iter_mut()
             .with_min_len(256)
             .map(|r| {
@@ -1056,11 +1065,12 @@ impl Simulation {
                     (cmd.v * cmd.v + cmd.omega * cmd.omega) * dt,
                 )
             })
-            .collect();
-        for (i, (d, e)) in moved.into_iter().enumerate() {
+            .collect_into_vec(&mut moved);
+        for (i, &(d, e)) in moved.iter().enumerate() {
             self.metrics.path_length[i] += d;
             self.metrics.control_effort += e;
         }
+        self.sense.moved = moved;
     }
 
     /// The command robot `i` carries out this step: its controller's
@@ -1230,13 +1240,17 @@ impl Simulation {
         let r = self.cfg.robot.radius;
         let reach = (2.0 * r).max(self.cfg.robot.neighbour_range_m);
         let SenseBuffers {
-            positions, grid, ..
+            positions,
+            grid,
+            contacts,
+            ..
         } = &mut self.sense;
         positions.clear();
         positions.extend(self.robots.iter().map(|r| r.body.pose.pos));
         grid.rebuild(positions, reach);
+        let mut per = std::mem::take(contacts);
         let (positions, grid, world) = (&*positions, &*grid, &self.world);
-        let per: Vec<(f64, f64, Vec<usize>)> = (0..positions.len())
+        (0..positions.len())
             .into_par_iter()
             .with_min_len(64)
             .map(|i| {
@@ -1255,21 +1269,23 @@ impl Simulation {
                 });
                 (clearance, sep, touching)
             })
-            .collect();
+            .collect_into_vec(&mut per);
         let mut new_contacts = Vec::new();
-        for (i, (clearance, sep, touching)) in per.into_iter().enumerate() {
+        for (i, (clearance, sep, touching)) in per.iter().enumerate() {
+            let (clearance, sep) = (*clearance, *sep);
             let m = &mut self.metrics;
             m.min_obstacle_clearance = m.min_obstacle_clearance.min(clearance);
             m.min_separation = m.min_separation.min(sep);
             if m.contact((i as u32, u32::MAX), clearance < 0.0) {
                 new_contacts.push((i, None));
             }
-            for k in touching {
+            for &k in touching {
                 if m.contact((i as u32, k as u32), true) {
                     new_contacts.push((i, Some(k)));
                 }
             }
         }
+        self.sense.contacts = per;
         self.metrics.release_contacts(&self.sense.positions, r);
         for (i, other) in new_contacts {
             let sq = self.robots[i].squad;

@@ -24,7 +24,7 @@ pub struct PostureError {
 
 /// Eq 4: posture error of a robot at `c` relative to the desired pose `d`.
 pub fn posture_error(c: Pose, d: Pose) -> PostureError {
-    let (s, co) = c.theta.sin_cos();
+    let (s, co) = crate::geometry::sin_cos(c.theta);
     let dx = d.pos.x - c.pos.x;
     let dy = d.pos.y - c.pos.y;
     PostureError {
@@ -74,15 +74,16 @@ pub struct Reference {
 
 /// Kanayama's law for the error of eq 4.
 pub fn kanayama(e: PostureError, v_r: f64, omega_r: f64, g: Gains) -> Command {
+    let (sin, cos) = crate::geometry::sin_cos(e.theta);
     Command::new(
-        v_r * e.theta.cos() + g.kx * e.x,
-        omega_r + v_r * (g.ky * e.y + g.ktheta * e.theta.sin()),
+        v_r * cos + g.kx * e.x,
+        omega_r + v_r * (g.ky * e.y + g.ktheta * sin),
     )
 }
 
 /// The Lyapunov function `V = ½(x_e² + y_e²) + (1 − cos θ_e)/k_y`, m².
 pub fn lyapunov(e: PostureError, g: Gains) -> f64 {
-    0.5 * (e.x * e.x + e.y * e.y) + (1.0 - e.theta.cos()) / g.ky
+    0.5 * (e.x * e.x + e.y * e.y) + (1.0 - crate::geometry::sin_cos(e.theta).1) / g.ky
 }
 
 /// `dV/dt` along eq 5 under Kanayama's law: `−k_x x_e² − (v_r k_θ/k_y) sin² θ_e`.
