@@ -129,6 +129,8 @@ impl Neg for Vec2 {
 /// target; every heading, ray and arc goes through it. Beyond |x| = 10⁵
 /// (never a heading) it defers to the library.
 #[inline]
+// The constants as fdlibm prints them, digits beyond f64's included.
+#[allow(clippy::excessive_precision)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() > 1e5 {
         return x.sin_cos();
