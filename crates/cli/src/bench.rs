@@ -121,7 +121,7 @@ fn paper(json: bool) -> Result<()> {
             &dir.join("world.json"),
             &formica_scenario::output::world_json(&sim, &sc),
         )?;
-        let mut rec = formica_scenario::output::CsvRecorder::create(&dir, &sim)?;
+        let mut rec = formica_scenario::output::RunRecorder::create(&dir, &sim)?;
         let sum = formica_core::simulation::run(&mut sim, &mut rec, 1, |_| {});
         rec.finish()?;
         formica_scenario::output::write_json(

@@ -26,6 +26,9 @@ pub struct Run {
     /// Target positions: (squad, t, x, y).
     pub targets: Vec<(u32, f64, f64, f64)>,
     pub events: Vec<(f64, String)>,
+    /// The trace's own rounding (0 for CSV; f32 for `trace.bin`), added
+    /// to every exactness tolerance below.
+    pub resolution: f64,
 }
 
 impl Run {
@@ -42,6 +45,7 @@ impl Run {
             events: data.events.iter().map(|e| (e.t, e.kind.clone())).collect(),
             frames: data.frames.into_iter().map(|f| f.robots).collect(),
             world: data.world,
+            resolution: data.resolution,
         })
     }
 
@@ -162,12 +166,13 @@ fn check_motion(run: &Run) -> Result<Vec<Verdict>> {
             last.insert(r.id, r);
         }
     }
+    let tol = 1e-9 + run.resolution;
     Ok(vec![
         verdict(
-            worst_v <= 1e-9 && worst_w <= 1e-9 && worst_step <= 1e-9,
+            worst_v <= tol && worst_w <= tol && worst_step <= tol,
             format!("speed <= {vmax} m/s and turn rate <= {wmax} rad/s at all {n} samples (worst excess {:.2e})", worst_v.max(worst_w).max(worst_step)),
         ),
-        verdict(worst_slip <= 1e-9, format!("no sideways slip between steps (worst {worst_slip:.2e} m)")),
+        verdict(worst_slip <= tol, format!("no sideways slip between steps (worst {worst_slip:.2e} m)")),
     ])
 }
 
@@ -188,14 +193,14 @@ fn check_contacts(run: &Run, allowed: u64) -> Result<Vec<Verdict>> {
             for (k, o) in obstacles.iter().enumerate() {
                 let c = obstacle_distance(o, (a.x, a.y)).0 - r;
                 min_clear = min_clear.min(c);
-                if c < -1e-9 {
+                if c < -1e-9 - run.resolution {
                     now.insert((a.id, u32::MAX - k as u32));
                 }
             }
             for b in &frame[i + 1..] {
                 let d = (a.x - b.x).hypot(a.y - b.y);
                 min_sep = min_sep.min(d);
-                if d < 2.0 * r - 1e-9 {
+                if d < 2.0 * r - 1e-9 - run.resolution {
                     now.insert((a.id.min(b.id), a.id.max(b.id)));
                 }
             }

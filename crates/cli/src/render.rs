@@ -45,9 +45,10 @@ pub fn render(dir: &Path, o: &RenderOptions, quiet: bool) -> Result<()> {
         ))
         .into());
     }
-    if !dir.join("trace.csv").exists() || !dir.join("world.json").exists() {
+    let trace = dir.join("trace.csv").exists() || dir.join("trace.bin").exists();
+    if !trace || !dir.join("world.json").exists() {
         return Err(BadInput(format!(
-            "{}: no trace.csv and world.json: not a run folder",
+            "{}: no trace (trace.csv or trace.bin) and world.json: not a run folder",
             dir.display()
         ))
         .into());

@@ -11,7 +11,7 @@ use formica_core::simulation::{run as run_sim, Simulation};
 use formica_scenario::Scenario;
 
 use crate::BadInput;
-use formica_scenario::output::{self, scenario_hash, CsvRecorder};
+use formica_scenario::output::{self, scenario_hash, RunRecorder, TraceFormat, TraceOptions};
 
 #[derive(clap::Args)]
 pub struct RunArgs {
@@ -23,6 +23,14 @@ pub struct RunArgs {
     /// Record every k-th step in trace.csv (the last state is always recorded).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
     pub record_every: u64,
+    /// Record only these robots (ids and ranges, e.g. `0-99,250`), and
+    /// every squad's leader of the moment [default: all].
+    #[arg(long, value_name = "IDS")]
+    pub record_robots: Option<String>,
+    /// Trace format: `csv` (trace.csv), `binary` (trace.bin, packed, about a
+    /// third of the size) or `auto` (binary above 4 million rows).
+    #[arg(long, default_value = "auto", value_parser = ["csv", "binary", "auto"])]
+    pub trace: String,
     /// Worker threads for the step [default: all cores]; results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -81,10 +89,12 @@ pub fn run(args: &RunArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
+    let robots = scenario.config.squads.iter().map(|s| s.start.len()).sum();
+    let opts = trace_options(args, &scenario, robots)?;
     let start = Instant::now();
     let mut sim = Simulation::new(scenario.config.clone());
     output::begin(&out, &sim, &scenario)?;
-    let mut rec = CsvRecorder::create(&out, &sim)?;
+    let mut rec = RunRecorder::with_options(&out, &sim, &opts)?;
     let duration = scenario.config.duration;
     let mut progress = Progress::new(!args.quiet && std::io::stderr().is_terminal());
     let summary = run_sim(&mut sim, &mut rec, args.record_every, |t| {
@@ -110,6 +120,58 @@ pub fn run(args: &RunArgs) -> Result<()> {
         crate::check_dir(&out, args.quiet)?;
     }
     Ok(())
+}
+
+/// Robot ids from `0-99,250`: each below `robots`.
+pub fn parse_ids(spec: &str, robots: usize) -> Result<Vec<u32>, BadInput> {
+    let bad = |part: &str, why: &str| {
+        BadInput(format!(
+            "--record-robots {spec:?}: {part:?} {why} (expected ids or ranges like 0-99,250, ids from 0 to {})",
+            robots.saturating_sub(1)
+        ))
+    };
+    let mut ids = Vec::new();
+    for part in spec.split(',').map(str::trim) {
+        let (a, b) = part.split_once('-').unwrap_or((part, part));
+        let a: u32 = a.trim().parse().map_err(|_| bad(part, "is not an id"))?;
+        let b: u32 = b.trim().parse().map_err(|_| bad(part, "is not an id"))?;
+        if a > b {
+            return Err(bad(part, "runs backwards"));
+        }
+        if b as usize >= robots {
+            return Err(bad(part, "names a robot the scenario does not have"));
+        }
+        ids.extend(a..=b);
+    }
+    ids.sort_unstable();
+    ids.dedup();
+    Ok(ids)
+}
+
+fn trace_options(args: &RunArgs, sc: &Scenario, robots: usize) -> Result<TraceOptions> {
+    let ids = match &args.record_robots {
+        Some(spec) => Some(parse_ids(spec, robots)?),
+        None => None,
+    };
+    let kept = ids
+        .as_ref()
+        .map_or(robots, |v| v.len() + sc.config.squads.len()) as u64;
+    let frames = (sc.config.duration / sc.config.dt).ceil() as u64 / args.record_every + 2;
+    let format = match args.trace.as_str() {
+        "csv" => TraceFormat::Csv,
+        "binary" => TraceFormat::Binary,
+        _ => output::auto_format(kept, frames),
+    };
+    if args.trace == "auto" && format == TraceFormat::Binary && !args.quiet {
+        eprintln!(
+            "note: about {} trace rows: writing the packed trace.bin (--trace csv for CSV)",
+            kept * frames
+        );
+    }
+    Ok(TraceOptions {
+        robots: ids,
+        format,
+    })
 }
 
 fn print_summary(s: &Summary, sc: &Scenario, wall: f64, out: &std::path::Path) {

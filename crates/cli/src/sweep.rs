@@ -103,7 +103,7 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<String> {
                 &d.join("world.json"),
                 &formica_scenario::output::world_json(&sim, &sc),
             )?;
-            let mut rec = formica_scenario::output::CsvRecorder::create(&d, &sim)?;
+            let mut rec = formica_scenario::output::RunRecorder::create(&d, &sim)?;
             let s = formica_core::simulation::run(&mut sim, &mut rec, 1, |_| {});
             rec.finish()?;
             s

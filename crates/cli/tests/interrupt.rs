@@ -31,7 +31,12 @@ fn wait_for(path: &Path, what: impl Fn(&Path) -> bool) {
     }
 }
 
-fn killed_run(signal: i32, name: &str) {
+fn killed_run(signal: i32, name: &str, format: &str) {
+    let trace = if format == "csv" {
+        "trace.csv"
+    } else {
+        "trace.bin"
+    };
     let d = scratch(name);
     let f = d.join("long.toml");
     std::fs::write(&f, LONG).unwrap();
@@ -44,13 +49,15 @@ fn killed_run(signal: i32, name: &str) {
             out.to_str().unwrap(),
             "--no-render",
             "-q",
+            "--trace",
+            format,
         ])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     // Halfway: the trace is being written.
-    wait_for(&out.join("trace.csv.tmp"), |p| {
+    wait_for(&out.join(format!("{trace}.tmp")), |p| {
         std::fs::metadata(p).is_ok_and(|m| m.len() > 100_000)
     });
     // SAFETY: sending a signal to our own child process.
@@ -62,7 +69,7 @@ fn killed_run(signal: i32, name: &str) {
         !out.join("summary.json").exists(),
         "a summary vouches for a run that did not finish"
     );
-    for f in ["trace.csv", "target.csv", "events.csv"] {
+    for f in [trace, "target.csv", "events.csv"] {
         assert!(
             !out.join(f).exists(),
             "{f} looks complete but the run was killed"
@@ -90,12 +97,13 @@ fn killed_run(signal: i32, name: &str) {
 
 #[test]
 fn a_killed_run_leaves_nothing_that_looks_complete() {
-    killed_run(libc::SIGKILL, "kill");
+    killed_run(libc::SIGKILL, "kill", "csv");
+    killed_run(libc::SIGKILL, "kill-bin", "binary");
 }
 
 #[test]
 fn an_interrupted_run_leaves_nothing_that_looks_complete() {
-    killed_run(libc::SIGINT, "int");
+    killed_run(libc::SIGINT, "int", "csv");
 }
 
 fn table(path: &Path) -> Vec<String> {

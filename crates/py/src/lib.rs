@@ -15,7 +15,7 @@ use formica_core::events::Event;
 use formica_core::robot::{Command, RobotId};
 use formica_core::simulation::{Recorder, RobotSample, Role, Simulation};
 use formica_core::target::TargetState;
-use formica_scenario::output::{self, CsvRecorder};
+use formica_scenario::output::{self, RunRecorder};
 use formica_scenario::Scenario;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyOSError, PyValueError};
@@ -334,7 +334,7 @@ impl Recorder for Memory {
 /// Both at once: memory for Python, files for `out`.
 struct Both<'a> {
     memory: &'a mut Memory,
-    files: &'a mut CsvRecorder,
+    files: &'a mut RunRecorder,
 }
 
 impl Recorder for Both<'_> {
@@ -480,9 +480,9 @@ impl Sim {
                 "run(out=...) writes a whole run: call it on a simulation that has not stepped yet",
             ));
         }
-        let files = (|| -> std::io::Result<CsvRecorder> {
+        let files = (|| -> std::io::Result<RunRecorder> {
             output::begin(&dir, &self.sim, &self.scenario)?;
-            CsvRecorder::create(&dir, &self.sim)
+            RunRecorder::create(&dir, &self.sim)
         })()
         .map_err(|e| PyOSError::new_err(e.to_string()))?;
         let mut files = files;

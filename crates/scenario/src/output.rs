@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use formica_core::events::Event;
 use formica_core::metrics::Summary;
-use formica_core::simulation::{Recorder, RobotSample, Simulation};
+use formica_core::simulation::{Recorder, RobotSample, Role, Simulation};
 use formica_core::target::TargetState;
 use formica_core::world::Obstacle;
 use serde_json::{json, Value};
@@ -79,44 +79,216 @@ fn opt(v: Option<f64>) -> String {
     v.map_or(String::new(), |x| x.to_string())
 }
 
-/// Streams a run into the CSV files of the output contract.
-pub struct CsvRecorder {
+/// How the trace is written: every robot or a subset, as CSV or packed
+/// binary.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TraceOptions {
+    /// Only these robot ids (and every squad's leader of the moment);
+    /// `None`: every robot.
+    pub robots: Option<Vec<u32>>,
+    pub format: TraceFormat,
+}
+
+/// The trace file's format.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TraceFormat {
+    /// `trace.csv`: full precision, any tool reads it.
+    #[default]
+    Csv,
+    /// `trace.bin`: packed rows of [`BIN_ROW_BYTES`] bytes (positions and
+    /// the rest as f32, time as f64), about a third of the CSV; the
+    /// viewer, the plots, `check` and `export` read it as they read CSV.
+    Binary,
+}
+
+/// The magic of `trace.bin`, then a little-endian u32 header length, the
+/// header (JSON: version, columns, role and formation names), and rows.
+pub const BIN_MAGIC: &[u8; 8] = b"FMTRACE1";
+/// t f64, squad u32, id u32, role u8, formation u16, then 17 f32 columns.
+pub const BIN_ROW_BYTES: usize = 8 + 4 + 4 + 1 + 2 + 17 * 4;
+/// The f32 columns of a `trace.bin` row, in order; NaN where the CSV is
+/// empty.
+pub const BIN_F32_COLUMNS: [&str; 17] = [
+    "x", "y", "theta", "v", "omega", "scale", "rotation", "slot_x", "slot_y", "goal_x", "goal_y",
+    "xe", "ye", "thetae", "lyapunov", "gap_x", "gap_y",
+];
+/// Role codes of `trace.bin`.
+pub const BIN_ROLES: [&str; 3] = ["leader", "follower", "lost"];
+
+/// Above this many trace rows, `--trace auto` writes binary: the CSV
+/// would pass about 1 GB.
+pub const AUTO_BINARY_ROWS: u64 = 4_000_000;
+
+/// The format `auto` chooses for a run of `robots` recorded `frames` times.
+pub fn auto_format(robots: u64, frames: u64) -> TraceFormat {
+    if robots.saturating_mul(frames) > AUTO_BINARY_ROWS {
+        TraceFormat::Binary
+    } else {
+        TraceFormat::Csv
+    }
+}
+
+/// Streams a run into the files of the output contract.
+pub struct RunRecorder {
     trace: AtomicFile,
+    format: TraceFormat,
+    /// Which robots to record, by id (`None`: all).
+    keep: Option<Vec<bool>>,
     target: AtomicFile,
     events: AtomicFile,
     /// Formation names of each squad, by index.
     names: Vec<Vec<String>>,
+    /// Binary formation code of each squad's formations.
+    codes: Vec<Vec<u16>>,
     error: Option<std::io::Error>,
 }
 
-impl CsvRecorder {
-    pub fn create(dir: &Path, sim: &Simulation) -> Result<CsvRecorder> {
-        let mut trace = AtomicFile::create(&dir.join("trace.csv"))?;
-        writeln!(
-            trace.writer(),
-            "t,squad,id,role,x,y,theta,v,omega,formation,scale,rotation,slot_x,slot_y,goal_x,goal_y,xe,ye,thetae,lyapunov,gap_x,gap_y"
-        )?;
-        let mut target = AtomicFile::create(&dir.join("target.csv"))?;
-        writeln!(target.writer(), "t,squad,x,y,theta,v,omega")?;
-        let mut events = AtomicFile::create(&dir.join("events.csv"))?;
-        writeln!(events.writer(), "t,squad,id,event,detail")?;
-        let names = sim
+impl RunRecorder {
+    /// Every robot, as CSV.
+    pub fn create(dir: &Path, sim: &Simulation) -> Result<RunRecorder> {
+        RunRecorder::with_options(dir, sim, &TraceOptions::default())
+    }
+
+    pub fn with_options(dir: &Path, sim: &Simulation, opts: &TraceOptions) -> Result<RunRecorder> {
+        let names: Vec<Vec<String>> = sim
             .squads()
             .iter()
             .map(|s| s.formations.iter().map(|f| f.name.clone()).collect())
             .collect();
-        Ok(CsvRecorder {
+        let mut table: Vec<String> = Vec::new();
+        let codes = names
+            .iter()
+            .map(|list| {
+                list.iter()
+                    .map(|n| match table.iter().position(|m| m == n) {
+                        Some(k) => k as u16,
+                        None => {
+                            table.push(n.clone());
+                            (table.len() - 1) as u16
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let trace = match opts.format {
+            TraceFormat::Csv => {
+                let mut f = AtomicFile::create(&dir.join("trace.csv"))?;
+                writeln!(
+                    f.writer(),
+                    "t,squad,id,role,x,y,theta,v,omega,formation,scale,rotation,slot_x,slot_y,goal_x,goal_y,xe,ye,thetae,lyapunov,gap_x,gap_y"
+                )?;
+                f
+            }
+            TraceFormat::Binary => {
+                let mut f = AtomicFile::create(&dir.join("trace.bin"))?;
+                let columns: Vec<&str> = ["t", "squad", "id", "role", "formation"]
+                    .into_iter()
+                    .chain(BIN_F32_COLUMNS)
+                    .collect();
+                let header = json!({
+                    "version": 1,
+                    "row_bytes": BIN_ROW_BYTES,
+                    "columns": columns,
+                    "roles": BIN_ROLES,
+                    "formations": table,
+                })
+                .to_string();
+                let w = f.writer();
+                w.write_all(BIN_MAGIC)?;
+                w.write_all(&(header.len() as u32).to_le_bytes())?;
+                w.write_all(header.as_bytes())?;
+                f
+            }
+        };
+        // The other format's file, from an earlier run, must not be read
+        // as this run's.
+        let other = match opts.format {
+            TraceFormat::Csv => "trace.bin",
+            TraceFormat::Binary => "trace.csv",
+        };
+        if dir.join(other).exists() {
+            fs::remove_file(dir.join(other))
+                .map_err(|e| context(e, "cannot remove", &dir.join(other)))?;
+        }
+        let keep = opts.robots.as_ref().map(|ids| {
+            let n = sim.poses().len();
+            let mut keep = vec![false; n];
+            for &id in ids {
+                if let Some(k) = keep.get_mut(id as usize) {
+                    *k = true;
+                }
+            }
+            keep
+        });
+        let mut target = AtomicFile::create(&dir.join("target.csv"))?;
+        writeln!(target.writer(), "t,squad,x,y,theta,v,omega")?;
+        let mut events = AtomicFile::create(&dir.join("events.csv"))?;
+        writeln!(events.writer(), "t,squad,id,event,detail")?;
+        Ok(RunRecorder {
             trace,
+            format: opts.format,
+            keep,
             target,
             events,
             names,
+            codes,
             error: None,
         })
     }
 
+    fn kept(&self, s: &RobotSample) -> bool {
+        self.keep
+            .as_ref()
+            .is_none_or(|k| s.role == Role::Leader || k.get(s.id.index()).copied().unwrap_or(false))
+    }
+
+    fn bin_row(&mut self, s: &RobotSample) -> std::io::Result<()> {
+        let mut row = [0u8; BIN_ROW_BYTES];
+        row[0..8].copy_from_slice(&s.t.to_le_bytes());
+        row[8..12].copy_from_slice(&s.squad.0.to_le_bytes());
+        row[12..16].copy_from_slice(&s.id.0.to_le_bytes());
+        row[16] = match s.role {
+            Role::Leader => 0,
+            Role::Follower => 1,
+            Role::Lost => 2,
+        };
+        row[17..19].copy_from_slice(&self.codes[s.squad.index()][s.formation].to_le_bytes());
+        let nan = f64::NAN;
+        let cols = [
+            s.pose.pos.x,
+            s.pose.pos.y,
+            s.pose.theta,
+            s.cmd.v,
+            s.cmd.omega,
+            s.scale,
+            s.rotation,
+            s.slot.map_or(nan, |p| p.x),
+            s.slot.map_or(nan, |p| p.y),
+            s.goal.map_or(nan, |p| p.x),
+            s.goal.map_or(nan, |p| p.y),
+            s.error.x,
+            s.error.y,
+            s.error.theta,
+            s.lyapunov,
+            s.gap.map_or(nan, |p| p.x),
+            s.gap.map_or(nan, |p| p.y),
+        ];
+        for (k, v) in cols.into_iter().enumerate() {
+            row[19 + 4 * k..23 + 4 * k].copy_from_slice(&(v as f32).to_le_bytes());
+        }
+        self.trace.writer().write_all(&row)
+    }
+
     fn rows(&mut self, robots: &[RobotSample], targets: &[TargetState]) -> std::io::Result<()> {
-        let w = self.trace.writer();
         for s in robots {
+            if !self.kept(s) {
+                continue;
+            }
+            if self.format == TraceFormat::Binary {
+                self.bin_row(s)?;
+                continue;
+            }
+            let w = self.trace.writer();
             writeln!(
                 w,
                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
@@ -178,7 +350,7 @@ fn csv_text(s: &str) -> String {
     }
 }
 
-impl Recorder for CsvRecorder {
+impl Recorder for RunRecorder {
     fn frame(&mut self, robots: &[RobotSample], targets: &[TargetState]) {
         if self.error.is_none() {
             if let Err(e) = self.rows(robots, targets) {
@@ -321,4 +493,23 @@ pub fn begin(dir: &Path, sim: &Simulation, scenario: &Scenario) -> Result<()> {
         fs::remove_file(&summary).map_err(|e| context(e, "cannot remove", &summary))?;
     }
     write_json(&dir.join("world.json"), &world_json(sim, scenario))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_writes_binary_only_when_the_csv_would_be_huge() {
+        assert_eq!(auto_format(6, 1000), TraceFormat::Csv);
+        assert_eq!(auto_format(1000, 4000), TraceFormat::Csv);
+        assert_eq!(auto_format(1000, 4001), TraceFormat::Binary);
+        assert_eq!(auto_format(100_000, 100), TraceFormat::Binary);
+        assert_eq!(auto_format(u64::MAX, u64::MAX), TraceFormat::Binary);
+    }
+
+    #[test]
+    fn a_binary_row_is_the_size_its_header_says() {
+        assert_eq!(BIN_ROW_BYTES, 19 + 4 * BIN_F32_COLUMNS.len());
+    }
 }

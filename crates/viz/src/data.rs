@@ -1,5 +1,6 @@
 //! A finished run read back from its files (the output contract):
-//! `trace.csv`, `target.csv`, `events.csv` and `world.json`.
+//! `trace.csv` (or its packed form `trace.bin`), `target.csv`,
+//! `events.csv` and `world.json`.
 
 use std::collections::BTreeMap;
 use std::fs;
@@ -84,6 +85,10 @@ pub struct RunData {
     pub frames: Vec<Frame>,
     pub targets: Vec<TargetRow>,
     pub events: Vec<EventRow>,
+    /// How far a value read back may be from the one computed, m (or
+    /// m/s): 0 for `trace.csv` (shortest round-trip decimals), a few f32
+    /// ulps of the largest coordinate for `trace.bin`.
+    pub resolution: f64,
 }
 
 fn read(dir: &Path, name: &str) -> Result<String, VizError> {
@@ -189,6 +194,114 @@ fn parse_trace(text: &str) -> Result<Vec<Frame>, VizError> {
     Ok(frames)
 }
 
+/// `trace.bin`: `FMTRACE1`, a u32 header length, the JSON header (its
+/// `columns`, `roles`, `formations`), then rows of t f64, squad u32, id
+/// u32, role u8, formation u16 and one f32 per remaining column, NaN for
+/// an empty value; little-endian.
+fn parse_trace_bin(bytes: &[u8]) -> Result<Vec<Frame>, VizError> {
+    let bad = |m: &str| VizError::Format(format!("trace.bin: {m}"));
+    if bytes.len() < 12 || &bytes[..8] != b"FMTRACE1" {
+        return Err(bad("not a formica binary trace (no FMTRACE1 magic)"));
+    }
+    let hlen = u32::from_le_bytes(bytes[8..12].try_into().unwrap()) as usize;
+    let body_at = 12usize
+        .checked_add(hlen)
+        .filter(|&e| e <= bytes.len())
+        .ok_or_else(|| bad("header runs past the end of the file"))?;
+    let header: Value =
+        serde_json::from_slice(&bytes[12..body_at]).map_err(|e| bad(&format!("header: {e}")))?;
+    if header["version"].as_u64() != Some(1) {
+        return Err(bad(&format!("version {} (expected 1)", header["version"])));
+    }
+    let names = |key: &str| -> Vec<String> {
+        header[key]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .filter_map(|v| v.as_str().map(String::from))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let (columns, roles, formations) = (names("columns"), names("roles"), names("formations"));
+    let fixed = ["t", "squad", "id", "role", "formation"];
+    if columns.len() < fixed.len() || columns[..fixed.len()] != fixed {
+        return Err(bad(
+            "columns do not start with t, squad, id, role, formation",
+        ));
+    }
+    let floats = &columns[fixed.len()..];
+    let row_bytes = 19 + 4 * floats.len();
+    if header["row_bytes"].as_u64() != Some(row_bytes as u64) {
+        return Err(bad("row size does not match its columns"));
+    }
+    let body = &bytes[body_at..];
+    if !body.len().is_multiple_of(row_bytes) {
+        return Err(bad("ends in the middle of a row (an unfinished write?)"));
+    }
+    let col = |name: &str| floats.iter().position(|c| c == name);
+    let at = |name: &str| col(name).map(|k| 19 + 4 * k);
+    let (ix, iy, ith, iv, iw) = (at("x"), at("y"), at("theta"), at("v"), at("omega"));
+    let (Some(ix), Some(iy), Some(ith), Some(iv), Some(iw)) = (ix, iy, ith, iv, iw) else {
+        return Err(bad("no x, y, theta, v or omega column"));
+    };
+    // Byte offsets of the optional columns, looked up once.
+    let opt_names = [
+        "scale", "rotation", "slot_x", "slot_y", "goal_x", "goal_y", "xe", "ye", "thetae",
+        "lyapunov", "gap_x", "gap_y",
+    ];
+    let offsets: Vec<Option<usize>> = opt_names.iter().map(|n| at(n)).collect();
+    let mut frames: Vec<Frame> = Vec::new();
+    for (n, r) in body.chunks_exact(row_bytes).enumerate() {
+        let f32_at = |k: usize| f32::from_le_bytes(r[k..k + 4].try_into().unwrap()) as f64;
+        let get = |name: &str| {
+            let k = opt_names.iter().position(|m| *m == name)?;
+            offsets[k].map(f32_at)
+        };
+        let or = |name: &str, d: f64| get(name).unwrap_or(d);
+        let pair = |a: &str, b: &str| match (get(a), get(b)) {
+            (Some(x), Some(y)) if x.is_finite() && y.is_finite() => Some((x, y)),
+            _ => None,
+        };
+        let role = roles
+            .get(r[16] as usize)
+            .ok_or_else(|| bad(&format!("row {n}: role code {}", r[16])))?;
+        let fcode = u16::from_le_bytes([r[17], r[18]]) as usize;
+        let formation = formations
+            .get(fcode)
+            .ok_or_else(|| bad(&format!("row {n}: formation code {fcode}")))?;
+        let row = Row {
+            t: f64::from_le_bytes(r[0..8].try_into().unwrap()),
+            squad: u32::from_le_bytes(r[8..12].try_into().unwrap()),
+            id: u32::from_le_bytes(r[12..16].try_into().unwrap()),
+            role: role.clone(),
+            x: f32_at(ix),
+            y: f32_at(iy),
+            theta: f32_at(ith),
+            v: f32_at(iv),
+            omega: f32_at(iw),
+            formation: formation.clone(),
+            scale: or("scale", 1.0),
+            rotation: or("rotation", 0.0),
+            slot: pair("slot_x", "slot_y"),
+            goal: pair("goal_x", "goal_y"),
+            xe: or("xe", 0.0),
+            ye: or("ye", 0.0),
+            thetae: or("thetae", 0.0),
+            lyapunov: or("lyapunov", 0.0),
+            gap: pair("gap_x", "gap_y"),
+        };
+        match frames.last_mut() {
+            Some(f) if f.t == row.t => f.robots.push(row),
+            _ => frames.push(Frame {
+                t: row.t,
+                robots: vec![row],
+            }),
+        }
+    }
+    Ok(frames)
+}
+
 fn parse_targets(text: &str) -> Result<Vec<TargetRow>, VizError> {
     let mut lines = text.lines();
     let tb = Table::new("target.csv", lines.next().unwrap_or(""));
@@ -272,16 +385,35 @@ impl RunData {
     pub fn read(dir: &Path) -> Result<RunData, VizError> {
         let world: Value = serde_json::from_str(&read(dir, "world.json")?)
             .map_err(|e| VizError::Format(format!("world.json: {e}")))?;
-        let frames = parse_trace(&read(dir, "trace.csv")?)?;
+        let bin = dir.join("trace.bin");
+        let (frames, name) = if bin.exists() {
+            let bytes = fs::read(&bin)
+                .map_err(|e| VizError::Read(bin.display().to_string(), e.to_string()))?;
+            (parse_trace_bin(&bytes)?, "trace.bin")
+        } else {
+            (parse_trace(&read(dir, "trace.csv")?)?, "trace.csv")
+        };
         if frames.is_empty() {
-            return Err(VizError::Format("trace.csv has no rows".into()));
+            return Err(VizError::Format(format!("{name} has no rows")));
         }
+        let resolution = if name == "trace.bin" {
+            let big = frames
+                .iter()
+                .flat_map(|f| &f.robots)
+                .map(|r| r.x.abs().max(r.y.abs()).max(r.v.abs()))
+                .filter(|m| m.is_finite())
+                .fold(1.0, f64::max);
+            8.0 * f32::EPSILON as f64 * big
+        } else {
+            0.0
+        };
         Ok(RunData {
             obstacles: parse_obstacles(&world),
             world,
             frames,
             targets: parse_targets(&read(dir, "target.csv")?)?,
             events: parse_events(&read(dir, "events.csv")?),
+            resolution,
         })
     }
 
