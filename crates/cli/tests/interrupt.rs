@@ -17,7 +17,23 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-const LONG: &str = "[sim]\nduration = 100000.0\nstop_on_catch = false\n[swarm]\nsquads = 100\nrobots = 10\nfield = [300.0, 300.0]\nobstacles = 200\n";
+/// The long run as a child that is killed, and its folder removed, however
+/// the test ends: a failed assertion must not leave it writing its trace
+/// until the disk is full.
+struct Child {
+    child: std::process::Child,
+    dir: PathBuf,
+}
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+const LONG: &str = "[sim]\nduration = 600.0\nstop_on_catch = false\n[swarm]\nsquads = 100\nrobots = 10\nfield = [300.0, 300.0]\nobstacles = 200\n";
 
 fn wait_for(path: &Path, what: impl Fn(&Path) -> bool) {
     let start = Instant::now();
@@ -41,7 +57,7 @@ fn killed_run(signal: i32, name: &str, format: &str) {
     let f = d.join("long.toml");
     std::fs::write(&f, LONG).unwrap();
     let out = d.join("out");
-    let mut child = bin()
+    let child = bin()
         .args([
             "run",
             f.to_str().unwrap(),
@@ -56,15 +72,19 @@ fn killed_run(signal: i32, name: &str, format: &str) {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
+    let mut child = Child {
+        child,
+        dir: d.clone(),
+    };
     // Halfway: the trace is being written.
     wait_for(&out.join(format!("{trace}.tmp")), |p| {
         std::fs::metadata(p).is_ok_and(|m| m.len() > 100_000)
     });
     // SAFETY: sending a signal to our own child process.
     unsafe {
-        libc::kill(child.id() as i32, signal);
+        libc::kill(child.child.id() as i32, signal);
     }
-    child.wait().unwrap();
+    child.child.wait().unwrap();
     assert!(
         !out.join("summary.json").exists(),
         "a summary vouches for a run that did not finish"
