@@ -1,0 +1,92 @@
+// run.mcap against Foxglove's own message schemas: every message on
+// /scene and /robots/<id>/pose is validated with the JSON Schemas that
+// Foxglove publishes (@foxglove/schemas), including required fields, and
+// no message carries a field those schemas do not define (a misspelt
+// field is silently ignored by Foxglove). The file is read with
+// Foxglove's MCAP reader (@mcap/core).
+//
+// Usage: node --test mcap.test.mjs   (FORMICA_RUN=<run folder written with
+// `formica run --mcap`>, default ../../runs/browser-test)
+
+import { test } from "node:test";
+import assert from "node:assert/strict";
+import { readFileSync } from "node:fs";
+import { resolve } from "node:path";
+import { McapStreamReader } from "@mcap/core";
+import Ajv from "ajv";
+import { createRequire } from "node:module";
+
+// The JSON Schemas are a CommonJS subpath without an ESM export map.
+const foxglove = createRequire(import.meta.url)("@foxglove/schemas/jsonschema");
+
+const run = resolve(process.env.FORMICA_RUN ?? "../../runs/browser-test");
+
+function records() {
+  const reader = new McapStreamReader();
+  reader.append(new Uint8Array(readFileSync(resolve(run, "run.mcap"))));
+  const schemas = new Map();
+  const channels = new Map();
+  const messages = [];
+  for (let r; (r = reader.nextRecord()); ) {
+    if (r.type === "Schema") schemas.set(r.id, r);
+    if (r.type === "Channel") channels.set(r.id, r);
+    if (r.type === "Message") messages.push(r);
+  }
+  assert.ok(reader.done(), "the file ends with its footer and magic");
+  return { schemas, channels, messages };
+}
+
+// Paths in `value` that `schema` does not define.
+function unknownFields(value, schema, path = "") {
+  if (Array.isArray(value)) {
+    return value.flatMap((v, i) => unknownFields(v, schema.items ?? {}, `${path}[${i}]`));
+  }
+  if (value === null || typeof value !== "object" || !schema.properties) return [];
+  return Object.entries(value).flatMap(([k, v]) =>
+    schema.properties[k] === undefined
+      ? [`${path}.${k}`]
+      : unknownFields(v, schema.properties[k], `${path}.${k}`),
+  );
+}
+
+test("scene and poses are valid Foxglove messages", () => {
+  const { schemas, channels, messages } = records();
+  const ajv = new Ajv({ strict: false, allErrors: true });
+  const want = {
+    "foxglove.SceneUpdate": foxglove.SceneUpdate,
+    "foxglove.PoseInFrame": foxglove.PoseInFrame,
+  };
+  const validators = Object.fromEntries(
+    Object.entries(want).map(([name, s]) => [name, ajv.compile(s)]),
+  );
+  const seen = {};
+  const decoder = new TextDecoder();
+  for (const m of messages) {
+    const ch = channels.get(m.channelId);
+    const schema = schemas.get(ch.schemaId);
+    assert.equal(ch.messageEncoding, "json", ch.topic);
+    const validate = validators[schema?.name];
+    if (!validate) continue;
+    const msg = JSON.parse(decoder.decode(m.data));
+    assert.ok(validate(msg), `${ch.topic} at ${m.logTime}: ${ajv.errorsText(validate.errors)}`);
+    assert.deepEqual(unknownFields(msg, want[schema.name]), [], `${ch.topic}: fields Foxglove does not know`);
+    seen[schema.name] = (seen[schema.name] ?? 0) + 1;
+  }
+  assert.ok(seen["foxglove.SceneUpdate"] > 10, `scene messages: ${seen["foxglove.SceneUpdate"]}`);
+  assert.ok(seen["foxglove.PoseInFrame"] > 100, `pose messages: ${seen["foxglove.PoseInFrame"]}`);
+});
+
+test("the scene moves: robots are not where they started", () => {
+  const { schemas, channels, messages } = records();
+  const decoder = new TextDecoder();
+  const scenes = messages
+    .filter((m) => schemas.get(channels.get(m.channelId).schemaId)?.name === "foxglove.SceneUpdate")
+    .map((m) => JSON.parse(decoder.decode(m.data)));
+  const positions = (s) =>
+    s.entities.flatMap((e) => (e.cylinders ?? []).concat(e.spheres ?? []).map((p) => p.pose.position));
+  const first = positions(scenes[0]);
+  const last = positions(scenes[scenes.length - 1]);
+  assert.ok(first.length > 0 && last.length > 0, "robots drawn");
+  const moved = first.some((p, i) => last[i] && Math.hypot(p.x - last[i].x, p.y - last[i].y) > 1);
+  assert.ok(moved, "at least one shape more than 1 m from where it began");
+});
