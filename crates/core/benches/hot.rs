@@ -67,6 +67,22 @@ fn sensing(c: &mut Criterion) {
     c.bench_function("neighbour grid rebuild, 10k robots", |b| {
         b.iter(|| grid.rebuild(black_box(&positions), 1.5))
     });
+    // RVO2's dense disk: a square lattice of spacing 4, the ten nearest
+    // within 15 m, cells of 3.75 m.
+    let lattice: Vec<Vec2> = (0..10_000)
+        .map(|i| Vec2::new(4.0 * (i % 100) as f64, 4.0 * (i / 100) as f64))
+        .collect();
+    let mut dense = RobotGrid::default();
+    dense.rebuild(&lattice, 3.75);
+    let mut best = Vec::with_capacity(11);
+    let mut k = 0;
+    c.bench_function("ten nearest of 10k on a lattice, 15 m", |b| {
+        b.iter(|| {
+            k = (k + 7919) % lattice.len();
+            dense.nearest(lattice[k], 15.0, 10, k, &mut best);
+            black_box(best.len())
+        })
+    });
 }
 
 fn control(c: &mut Criterion) {
