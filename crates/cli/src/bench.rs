@@ -19,6 +19,7 @@ use std::io::Write;
 use std::time::Instant;
 
 use anyhow::Result;
+use formica_core::avoidance::orca;
 use formica_core::avoidance::safety::{self, SafetyParams, Situation};
 use formica_core::drive::{drive, DriveMode, DriveParams, Surroundings};
 use formica_core::formation::gradient;
@@ -34,7 +35,7 @@ use crate::BadInput;
 
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// paper, squads, crowd-ring, crowd-disk, kernel (or all)
+    /// paper, squads, crowd-ring, crowd-disk (each with the drive law and with ORCA), kernel (or all)
     pub workload: String,
     /// Robots [default: 10², 10³, 10⁴, 10⁵ in turn; the paper has six].
     #[arg(long)]
@@ -201,7 +202,18 @@ const DT: f64 = 0.25;
 const NEIGHBOUR_DIST: f64 = 15.0;
 const MAX_NEIGHBOURS: usize = 10;
 
-fn crowd(kind: &str, n: usize, steps: Option<u64>, json: bool) -> Result<()> {
+/// How far ahead of the axle the ORCA point is, m: its disc (radius
+/// grown by this) must fit the lattice of the dense disk.
+const ORCA_AHEAD: f64 = 0.25;
+/// The largest random change of the preferred velocity, m/s.
+const ORCA_JITTER: f64 = 0.2;
+/// ORCA's time horizon for other robots, s (RVO2's example).
+const ORCA_HORIZON: f64 = 10.0;
+
+/// `planner`: "drive" (formica's drive law, then the safety layer) or
+/// "orca" (reciprocal velocity obstacles through a point ahead of the
+/// axle, then the safety layer).
+fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) -> Result<()> {
     let (start, goal): (Vec<Vec2>, Vec<Vec2>) = match kind {
         "ring" => (0..n)
             .map(|i| {
@@ -290,6 +302,46 @@ fn crowd(kind: &str, n: usize, steps: Option<u64>, json: bool) -> Result<()> {
                             vel: Vec2::ZERO,
                         }));
                         let nbs: &[Neighbour] = nbs;
+                        let at = Situation {
+                            pose: p,
+                            radius: RADIUS,
+                            prev: prev[i],
+                            limits: &limits,
+                            dt: DT,
+                            near: &[],
+                            neighbours: nbs,
+                        };
+                        if planner == "orca" {
+                            // RVO2's example: toward the goal at 1 m/s (less
+                            // within 1 m), ten neighbours, horizon 10 s.
+                            let me = orca::front(p, prev[i], ORCA_AHEAD);
+                            let others: Vec<orca::Agent> = best
+                                .iter()
+                                .map(|&(_, k)| {
+                                    orca::front(pose[k as usize], prev[k as usize], ORCA_AHEAD)
+                                })
+                                .collect();
+                            let to = goal[i] - me.pos;
+                            let pref = if to.length() > 1.0 {
+                                to.normalized_or_zero()
+                            } else {
+                                to
+                            };
+                            // A perturbation as RVO2's examples add, so
+                            // that perfect symmetry cannot hold the crowd
+                            // still; seeded per robot and step.
+                            let mut g =
+                                formica_core::rng::Rng::stream(0x0C4A, (i as u64) << 32 | step);
+                            let jitter =
+                                Vec2::from_angle(g.uniform(-3.2, 3.2)) * (ORCA_JITTER * g.unit());
+                            let pref = pref + jitter;
+                            let reach = 2.0 * (RADIUS + ORCA_AHEAD);
+                            let u =
+                                orca::velocity(me, pref, &others, reach, ORCA_HORIZON, DT, SPEED);
+                            let want =
+                                limits.clamp(orca::command_for(p, u, ORCA_AHEAD), prev[i], DT);
+                            return (safety::filter(&params, &at, want).cmd, modes[i]);
+                        }
                         // formica's own drive law toward a still goal (it slides
                         // round neighbours), then the safety layer.
                         let reference = Reference {
@@ -308,15 +360,6 @@ fn crowd(kind: &str, n: usize, steps: Option<u64>, json: bool) -> Result<()> {
                         let mut mode = modes[i];
                         let (want, _) = drive(&mut mode, p, &reference, SPEED, &env, &drive_params);
                         let want = limits.clamp(want, prev[i], DT);
-                        let at = Situation {
-                            pose: p,
-                            radius: RADIUS,
-                            prev: prev[i],
-                            limits: &limits,
-                            dt: DT,
-                            near: &[],
-                            neighbours: nbs,
-                        };
                         (safety::filter(&params, &at, want).cmd, mode)
                     },
                 )
@@ -355,7 +398,7 @@ fn crowd(kind: &str, n: usize, steps: Option<u64>, json: bool) -> Result<()> {
     emit(
         json,
         json!({
-            "workload": format!("crowd-{kind}"), "robots": n, "threads": threads(), "steps": laps.len(),
+            "workload": format!("crowd-{kind}"), "planner": planner, "robots": n, "threads": threads(), "steps": laps.len(),
             "robot_steps_per_s": n as f64 / per, "ns_per_robot_step": per * 1e9 / n as f64,
             "bytes_per_robot": bytes,
             "steps_until_all_arrived": arrived_at, "overlap": min_sep < 2.0 * RADIUS - 1e-9,
@@ -472,7 +515,9 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         for kind in ["ring", "disk"] {
             if all || args.workload == format!("crowd-{kind}") || args.workload == "crowd" {
                 known = true;
-                crowd(kind, n, args.steps, args.json)?;
+                for planner in ["drive", "orca"] {
+                    crowd(kind, planner, n, args.steps, args.json)?;
+                }
             }
         }
         if all || args.workload == "kernel" {

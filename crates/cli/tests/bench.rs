@@ -30,8 +30,21 @@ fn every_workload_reports_its_fields() {
         .collect();
     assert_eq!(
         names,
-        ["squads", "kernel", "crowd-ring", "crowd-disk", "paper"]
+        [
+            "squads",
+            "kernel",
+            "crowd-ring",
+            "crowd-ring",
+            "crowd-disk",
+            "crowd-disk",
+            "paper"
+        ]
     );
+    let planners: Vec<&str> = rows[2..6]
+        .iter()
+        .map(|r| r["planner"].as_str().unwrap())
+        .collect();
+    assert_eq!(planners, ["drive", "orca", "drive", "orca"]);
     for r in &rows {
         for k in [
             "workload",
@@ -48,7 +61,7 @@ fn every_workload_reports_its_fields() {
     }
     assert!(rows[0].get("ns_sense").is_some() && rows[0].get("ns_control").is_some());
     assert!(rows[2].get("overlap").is_some() && rows[2].get("steps_until_all_arrived").is_some());
-    assert!(rows[4]["real_time_factor"].as_f64().unwrap() > 1.0);
+    assert!(rows[6]["real_time_factor"].as_f64().unwrap() > 1.0);
     let o = Command::new(env!("CARGO_BIN_EXE_formica"))
         .args(["bench", "warp"])
         .output()

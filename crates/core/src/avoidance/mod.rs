@@ -1,8 +1,10 @@
 //! Obstacle avoidance: the leader's gap-crossing rule (section 4.2.1,
 //! [`gap`]), the crossing state machine around it that also covers the
 //! cases the paper leaves open ([`crossing`]), and the safety layer every
-//! robot wears ([`safety`]).
+//! robot wears ([`safety`]); [`orca`], reciprocal velocity obstacles for
+//! crowds, through a point ahead of the axle.
 
 pub mod crossing;
 pub mod gap;
+pub mod orca;
 pub mod safety;
