@@ -1239,17 +1239,28 @@ impl Simulation {
     fn measure_contacts(&mut self) {
         let r = self.cfg.robot.radius;
         let reach = (2.0 * r).max(self.cfg.robot.neighbour_range_m);
+        let n = self.robots.len();
+        // Two robots within 2r now were within 2r + 2·v_max·dt when the
+        // step sensed them: if the neighbour range covers that, the sense
+        // phase's lists hold every pair that can touch, and no second grid
+        // pass is needed.
+        let slack = 2.0 * self.cfg.robot.limits.v_max * self.cfg.dt;
+        let lists =
+            self.cfg.robot.neighbour_range_m >= 2.0 * r + slack && self.sense.neighbours.len() == n;
         let SenseBuffers {
             positions,
             grid,
             contacts,
+            neighbours,
             ..
         } = &mut self.sense;
         positions.clear();
         positions.extend(self.robots.iter().map(|r| r.body.pose.pos));
-        grid.rebuild(positions, reach);
+        if !lists {
+            grid.rebuild(positions, reach);
+        }
         let mut per = std::mem::take(contacts);
-        let (positions, grid, world) = (&*positions, &*grid, &self.world);
+        let (positions, grid, neighbours, world) = (&*positions, &*grid, &*neighbours, &self.world);
         (0..positions.len())
             .into_par_iter()
             .with_min_len(64)
@@ -1258,7 +1269,7 @@ impl Simulation {
                 let clearance = world.clearance_within(p, reach) - r;
                 let mut sep = f64::INFINITY;
                 let mut touching = Vec::new();
-                grid.for_each_near(p, reach, |k| {
+                let mut pair = |k: usize| {
                     if k > i {
                         let d = p.distance(positions[k]);
                         sep = sep.min(d);
@@ -1266,7 +1277,15 @@ impl Simulation {
                             touching.push(k);
                         }
                     }
-                });
+                };
+                if lists {
+                    for nb in &neighbours[i] {
+                        pair(nb.id.index());
+                    }
+                    touching.sort_unstable();
+                } else {
+                    grid.for_each_near(p, reach, pair);
+                }
                 (clearance, sep, touching)
             })
             .collect_into_vec(&mut per);

@@ -120,3 +120,59 @@ fn bad_commands_are_refused_with_a_reason() {
         Err(CommandError::Lost(0))
     );
 }
+
+/// Contacts are measured from the sense phase's neighbour lists, not a
+/// second pass over all robots: with the safety layer off and robots
+/// crowding a point, the count of contacts begun and the least
+/// separation must be those of a brute-force pass over every pair.
+#[test]
+fn contacts_from_the_neighbour_lists_are_those_of_every_pair() {
+    let text = r#"
+name = "crowding"
+seed = 3
+[sim]
+dt = 0.05
+duration = 30.0
+stop_on_catch = false
+[safety]
+enabled = false
+[[squads]]
+name = "a"
+robots = 12
+formation = "line"
+spawn = { kind = "random", min = [-3.0, -3.0], max = [3.0, 3.0] }
+target = { path = "fixed", point = [0.0, 0.0] }
+[[squads]]
+name = "b"
+robots = 12
+formation = "line"
+spawn = { kind = "random", min = [-3.0, -3.0], max = [3.0, 3.0] }
+target = { path = "fixed", point = [0.5, 0.0] }
+"#;
+    let sc = formica_scenario::parse(text, "crowding.toml", "crowding").unwrap();
+    let r = sc.config.robot.radius;
+    let mut s = Simulation::new(sc.config);
+    let mut touching = std::collections::BTreeSet::new();
+    let (mut begun, mut least) = (0u64, f64::INFINITY);
+    while !s.done() {
+        s.step();
+        let p = s.poses();
+        for i in 0..p.len() {
+            for k in i + 1..p.len() {
+                let d = p[i].pos.distance(p[k].pos);
+                if d < 1.5 {
+                    least = least.min(d);
+                }
+                if d < 2.0 * r {
+                    begun += u64::from(touching.insert((i, k)));
+                } else {
+                    touching.remove(&(i, k));
+                }
+            }
+        }
+    }
+    let m = s.metrics();
+    assert!(begun > 0, "the test must make contacts to count");
+    assert_eq!(m.collisions, begun);
+    assert_eq!(m.min_separation, least);
+}
