@@ -24,11 +24,11 @@ use formica_core::avoidance::safety::{self, SafetyParams, Situation};
 use formica_core::drive::{drive, DriveMode, DriveParams, Surroundings};
 use formica_core::formation::gradient;
 use formica_core::formation::Slot;
-use formica_core::geometry::Vec2;
-use formica_core::robot::{integrate, Command, Limits, Pose, RobotId};
+use formica_core::geometry::{sin_cos, Vec2};
+use formica_core::robot::{integrate, integrate_in, Command, Limits, Pose, RobotId};
 use formica_core::sensing::{Neighbour, RobotGrid};
 use formica_core::simulation::{Phase, Simulation};
-use formica_core::tracking::{kanayama, posture_error, Gains, Reference};
+use formica_core::tracking::{kanayama, posture_error, posture_error_in, Gains, Reference};
 use serde_json::json;
 
 use crate::BadInput;
@@ -430,6 +430,9 @@ fn kernel(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
         median(laps)
     };
     let formation = time(&mut || {
+        // The leader's heading is the same for the whole squad: its sine
+        // and cosine once a step, not once a robot.
+        let lead = sin_cos(leader.theta);
         for i in 0..n {
             let s = gradient::step(
                 Slot {
@@ -441,21 +444,25 @@ fn kernel(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
             );
             slot_r[i] = s.range;
             slot_b[i] = s.bearing;
-            let d = gradient::desired_point(leader, s);
+            let d = gradient::desired_point_in(leader.pos, lead, s);
             let c = Pose {
                 pos: Vec2::new(x[i], y[i]),
                 theta: th[i],
             };
-            let e = posture_error(
+            // The robot's own heading serves eq 4 and the arc.
+            let own = sin_cos(th[i]);
+            let e = posture_error_in(
                 c,
+                own,
                 Pose {
                     pos: d,
                     theta: leader.theta,
                 },
             );
             let cmd = kanayama(e, 0.5, 0.0, g);
-            let p = integrate(
+            let p = integrate_in(
                 c,
+                own,
                 Command::new(cmd.v.clamp(-1.0, 1.0), cmd.omega.clamp(-2.0, 2.0)),
                 dt,
             );

@@ -64,7 +64,12 @@ impl Vec2 {
 
     /// Rotated counter-clockwise by `theta` (rad).
     pub fn rotated(self, theta: f64) -> Vec2 {
-        let (s, c) = sin_cos(theta);
+        self.rotated_by(sin_cos(theta))
+    }
+
+    /// Rotated by the angle whose `(sin, cos)` is given: for a rotation
+    /// used many times, its sine and cosine computed once.
+    pub fn rotated_by(self, (s, c): (f64, f64)) -> Vec2 {
         Vec2::new(c * self.x - s * self.y, s * self.x + c * self.y)
     }
 
@@ -122,6 +127,30 @@ impl Neg for Vec2 {
     }
 }
 
+/// fdlibm's `__kernel_sin` polynomial: sin r = r + r·z·P(z), z = r², for
+/// |r| ≤ π/4.
+#[inline(always)]
+#[allow(clippy::excessive_precision)]
+fn sin_poly(z: f64) -> f64 {
+    -1.666_666_666_666_663_243_48e-1
+        + z * (8.333_333_333_322_489_461_24e-3
+            + z * (-1.984_126_982_985_794_931_34e-4
+                + z * (2.755_731_370_707_006_767_89e-6
+                    + z * (-2.505_076_025_340_686_341_95e-8
+                        + z * 1.589_690_995_211_550_102_21e-10))))
+}
+
+/// sin(x)/x (1 at 0): for |x| ≤ π/4 the sine's polynomial divided
+/// through, so no division and no loss of digits near 0.
+#[inline]
+pub fn sinc(x: f64) -> f64 {
+    if x.abs() <= std::f64::consts::FRAC_PI_4 {
+        1.0 + x * x * sin_poly(x * x)
+    } else {
+        x.sin() / x
+    }
+}
+
 /// `(sin x, cos x)` together, within 2 ulp of the library's: one
 /// reduction by π/2 (Cody and Waite, three parts) and the minimax
 /// polynomials of fdlibm's `__kernel_sin` and `__kernel_cos`. About three
@@ -143,14 +172,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     let n = (x * std::f64::consts::FRAC_2_PI + MAGIC) - MAGIC;
     let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
     let z = r * r;
-    let sin = r + r
-        * z
-        * (-1.666_666_666_666_663_243_48e-1
-            + z * (8.333_333_333_322_489_461_24e-3
-                + z * (-1.984_126_982_985_794_931_34e-4
-                    + z * (2.755_731_370_707_006_767_89e-6
-                        + z * (-2.505_076_025_340_686_341_95e-8
-                            + z * 1.589_690_995_211_550_102_21e-10)))));
+    let sin = r + r * z * sin_poly(z);
     let cos = 1.0 - 0.5 * z
         + z * z
             * (4.166_666_666_666_660_190_37e-2
@@ -340,6 +362,10 @@ mod tests {
             "the fast path is its own code, not the library's"
         );
         assert_eq!(sin_cos(0.0), (0.0, 1.0));
+        for x in [0.0, 1e-12, 1e-5, -0.3, 0.7, PI / 4.0, 1.0, -2.5, 40.0] {
+            let want = if x == 0.0 { 1.0 } else { x.sin() / x };
+            assert!((sinc(x) - want).abs() <= 2.0 * f64::EPSILON, "sinc {x}");
+        }
         assert!(sin_cos(f64::NAN).0.is_nan() && sin_cos(f64::INFINITY).1.is_nan());
         assert_eq!(sin_cos(1e7), 1e7f64.sin_cos());
     }

@@ -143,34 +143,35 @@ impl Limits {
     }
 }
 
-/// Below this |ω·dt| (rad) the arc is integrated as its Taylor series:
-/// the exact formula divides by ω.
-const SMALL_TURN: f64 = 1e-6;
-
 /// The displacement over one step of `dt` s at constant `cmd`, starting at
 /// heading `theta`: the chord of the exact arc.
 pub fn arc_displacement(theta: f64, cmd: Command, dt: f64) -> Vec2 {
-    let phi = cmd.omega * dt;
-    let chord = cmd.v * dt * sinc_half(phi);
-    Vec2::from_angle(theta + phi / 2.0) * chord
+    arc_displacement_in(crate::geometry::sin_cos(theta), cmd, dt)
 }
 
-/// `sin(φ/2)/(φ/2)`, exact for small φ.
-fn sinc_half(phi: f64) -> f64 {
+/// The chord of the arc from the heading whose `(sin, cos)` is given: its
+/// direction is the heading turned by half the arc's angle φ, its length
+/// v·dt·sin(φ/2)/(φ/2); one `sin_cos`, of φ/2.
+#[inline]
+pub fn arc_displacement_in(heading: (f64, f64), cmd: Command, dt: f64) -> Vec2 {
+    let phi = cmd.omega * dt;
     let h = phi / 2.0;
-    if phi.abs() < SMALL_TURN {
-        1.0 - h * h / 6.0
-    } else {
-        crate::geometry::sin_cos(h).0 / h
-    }
+    let (sh, ch) = crate::geometry::sin_cos(h);
+    let (s, c) = heading;
+    Vec2::new(c, s).rotated_by((sh, ch)) * (cmd.v * dt * crate::geometry::sinc(h))
 }
 
 /// The pose after one step of `dt` s at constant `cmd`: exact unicycle
 /// integration (eqs 1-3) along a circular arc.
 pub fn integrate(pose: Pose, cmd: Command, dt: f64) -> Pose {
-    let d = arc_displacement(pose.theta, cmd, dt);
+    integrate_in(pose, crate::geometry::sin_cos(pose.theta), cmd, dt)
+}
+
+/// [`integrate`] with the heading also given as its `(sin, cos)`.
+#[inline]
+pub fn integrate_in(pose: Pose, heading: (f64, f64), cmd: Command, dt: f64) -> Pose {
     Pose {
-        pos: pose.pos + d,
+        pos: pose.pos + arc_displacement_in(heading, cmd, dt),
         theta: wrap_angle(pose.theta + cmd.omega * dt),
     }
 }

@@ -24,7 +24,13 @@ pub struct PostureError {
 
 /// Eq 4: posture error of a robot at `c` relative to the desired pose `d`.
 pub fn posture_error(c: Pose, d: Pose) -> PostureError {
-    let (s, co) = crate::geometry::sin_cos(c.theta);
+    posture_error_in(c, crate::geometry::sin_cos(c.theta), d)
+}
+
+/// Eq 4 with the robot's heading also given as its `(sin, cos)`, for a
+/// caller that needs them again (the integration that follows).
+#[inline]
+pub fn posture_error_in(c: Pose, (s, co): (f64, f64), d: Pose) -> PostureError {
     let dx = d.pos.x - c.pos.x;
     let dy = d.pos.y - c.pos.y;
     PostureError {
@@ -73,6 +79,7 @@ pub struct Reference {
 }
 
 /// Kanayama's law for the error of eq 4.
+#[inline]
 pub fn kanayama(e: PostureError, v_r: f64, omega_r: f64, g: Gains) -> Command {
     let (sin, cos) = crate::geometry::sin_cos(e.theta);
     Command::new(

@@ -24,6 +24,7 @@ use crate::robot::Pose;
 /// Eqs 12 and 14: one gradient step of `current` toward `goal` at rate
 /// `alpha` (0 < α ≤ 1). The range error and the wrapped bearing error both
 /// shrink by exactly (1 − α).
+#[inline]
 pub fn step(current: Slot, goal: Slot, alpha: f64) -> Slot {
     let range_err = goal.range - current.range;
     let bearing_err = wrap_angle(goal.bearing - current.bearing);
@@ -41,7 +42,14 @@ pub fn commanded(base: Slot, scale: f64, psi: f64) -> Slot {
 
 /// Eq 15: the desired point of a slot for a leader at `leader`.
 pub fn desired_point(leader: Pose, slot: Slot) -> Vec2 {
-    leader.pos + slot.offset().rotated(leader.theta)
+    desired_point_in(leader.pos, crate::geometry::sin_cos(leader.theta), slot)
+}
+
+/// Eq 15 with the leader's heading given as its `(sin, cos)`: the same
+/// for every follower of a squad, computed once.
+#[inline]
+pub fn desired_point_in(leader: Vec2, heading: (f64, f64), slot: Slot) -> Vec2 {
+    leader + slot.offset().rotated_by(heading)
 }
 
 /// The slot a robot at `p` occupies now relative to `leader`: where its
