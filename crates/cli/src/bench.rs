@@ -251,6 +251,7 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
     let params = SafetyParams {
         enabled: true,
         margin_m: 0.05,
+        orca: None,
     };
     let mut pose: Vec<Pose> = start
         .iter()

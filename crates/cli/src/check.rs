@@ -219,7 +219,8 @@ fn leader_of(frame: &[Row]) -> Option<&Row> {
 }
 
 /// Largest distance of a follower from its slot of `formation`, matched
-/// optimally, at scale and rotation (rad) in the leader's frame.
+/// optimally within its squad, at scale and rotation (rad) in its
+/// leader's frame; the worst squad's.
 pub fn shape_error(
     run: &Run,
     frame: &[Row],
@@ -227,41 +228,50 @@ pub fn shape_error(
     scale: f64,
     rotation: f64,
 ) -> Result<f64> {
-    let leader = leader_of(frame).ok_or_else(|| anyhow!("no leader at t = {}", frame[0].t))?;
-    let slots = run.world["squads"][0]["formations"][formation]
-        .as_array()
-        .ok_or_else(|| anyhow!("world.json has no formation {formation:?}"))?;
-    let followers: Vec<&Row> = frame.iter().filter(|r| r.role == "follower").collect();
-    if followers.is_empty() {
-        return Ok(0.0);
+    let mut squads: Vec<u32> = frame.iter().map(|r| r.squad).collect();
+    squads.sort_unstable();
+    squads.dedup();
+    let mut worst = 0.0f64;
+    for sq in squads {
+        let rows: Vec<Row> = frame.iter().filter(|r| r.squad == sq).cloned().collect();
+        let followers: Vec<&Row> = rows.iter().filter(|r| r.role == "follower").collect();
+        if followers.is_empty() {
+            continue;
+        }
+        let leader = leader_of(&rows)
+            .ok_or_else(|| anyhow!("squad {sq}: no leader at t = {}", frame[0].t))?;
+        let slots = run.world["squads"][sq as usize]["formations"][formation]
+            .as_array()
+            .ok_or_else(|| anyhow!("world.json: squad {sq} has no formation {formation:?}"))?;
+        let (s, c) = leader.theta.sin_cos();
+        let cost: Vec<Vec<f64>> = followers
+            .iter()
+            .map(|f| {
+                let (dx, dy) = (f.x - leader.x, f.y - leader.y);
+                let rel = (c * dx + s * dy, -s * dx + c * dy);
+                slots
+                    .iter()
+                    .map(|sl| {
+                        let (range, bearing) = (
+                            sl[0].as_f64().unwrap_or(0.0) * scale,
+                            sl[1].as_f64().unwrap_or(0.0) + rotation,
+                        );
+                        (rel.0 - range * bearing.cos()).hypot(rel.1 - range * bearing.sin())
+                    })
+                    .collect()
+            })
+            .collect();
+        if slots.len() < followers.len() {
+            bail!("squad {sq}: formation {formation:?} has fewer slots than followers");
+        }
+        let pick = optimal(&cost);
+        worst = pick
+            .iter()
+            .enumerate()
+            .map(|(i, &j)| cost[i][j])
+            .fold(worst, f64::max);
     }
-    let (s, c) = leader.theta.sin_cos();
-    let cost: Vec<Vec<f64>> = followers
-        .iter()
-        .map(|f| {
-            let (dx, dy) = (f.x - leader.x, f.y - leader.y);
-            let rel = (c * dx + s * dy, -s * dx + c * dy);
-            slots
-                .iter()
-                .map(|sl| {
-                    let (range, bearing) = (
-                        sl[0].as_f64().unwrap_or(0.0) * scale,
-                        sl[1].as_f64().unwrap_or(0.0) + rotation,
-                    );
-                    (rel.0 - range * bearing.cos()).hypot(rel.1 - range * bearing.sin())
-                })
-                .collect()
-        })
-        .collect();
-    if slots.len() < followers.len() {
-        bail!("formation {formation:?} has fewer slots than followers");
-    }
-    let pick = optimal(&cost);
-    Ok(pick
-        .iter()
-        .enumerate()
-        .map(|(i, &j)| cost[i][j])
-        .fold(0.0, f64::max))
+    Ok(worst)
 }
 
 /// When each squad's leader first came within the catch radius of its

@@ -408,6 +408,10 @@ impl<M> Safe<M> {
             near: r.near,
             neighbours: r.neighbours,
         };
+        let cmd = match &self.params.orca {
+            Some(o) if self.params.enabled => safety::orca_command(&self.params, o, &at, cmd),
+            _ => cmd,
+        };
         safety::filter(&self.params, &at, cmd).cmd
     }
 }

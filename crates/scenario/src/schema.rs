@@ -330,6 +330,11 @@ impl Default for Crossing {
 pub struct Safety {
     pub enabled: bool,
     pub margin: f64,
+    /// "filter" (the default) or "orca".
+    pub robots: String,
+    pub orca_horizon: f64,
+    /// m; default half the robot radius.
+    pub orca_ahead: Option<f64>,
 }
 
 impl Default for Safety {
@@ -337,6 +342,9 @@ impl Default for Safety {
         Safety {
             enabled: true,
             margin: 0.02,
+            robots: "filter".into(),
+            orca_horizon: 3.0,
+            orca_ahead: None,
         }
     }
 }

@@ -68,6 +68,34 @@ pub(crate) fn non_negative(key: &str, v: f64) -> Check<f64> {
     Ok(v)
 }
 
+/// `[safety] robots`: the filter alone, or ORCA in front of it.
+fn orca(
+    s: &crate::schema::Safety,
+    radius: f64,
+) -> Check<Option<formica_core::avoidance::safety::OrcaParams>> {
+    match s.robots.as_str() {
+        "filter" => Ok(None),
+        "orca" => {
+            let ahead = s.orca_ahead.unwrap_or(0.5 * radius);
+            ensure(
+                ahead.is_finite() && ahead > 0.0 && ahead <= radius,
+                "safety.orca_ahead",
+                ahead,
+                &format!("a distance > 0 and at most robot.radius = {radius} m"),
+            )?;
+            Ok(Some(formica_core::avoidance::safety::OrcaParams {
+                horizon_s: positive("safety.orca_horizon", s.orca_horizon)?,
+                ahead_m: ahead,
+            }))
+        }
+        other => invalid(
+            "safety.robots",
+            format!("{other:?}"),
+            "\"filter\" (the safety layer alone) or \"orca\" (reciprocal velocity obstacles, then the layer)",
+        ),
+    }
+}
+
 fn finite(key: &str, v: f64) -> Check<f64> {
     ensure(v.is_finite(), key, v, "a finite number")?;
     Ok(v)
@@ -148,6 +176,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         squads.push(spec);
     }
     let robots_total: usize = squads.iter().map(|s| s.start.len()).sum();
+    let orca_params = orca(&file.safety, robot.radius)?;
     let config = SimConfig {
         dt,
         duration,
@@ -159,6 +188,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         safety: SafetyParams {
             enabled: file.safety.enabled,
             margin_m: non_negative("safety.margin", file.safety.margin)?,
+            orca: orca_params,
         },
         catch_radius: positive("sim.catch_radius", file.sim.catch_radius)?,
         stop_on_catch: file.sim.stop_on_catch,

@@ -56,6 +56,21 @@ fn each_mistake_names_its_key_and_the_problem() {
             &["sim.dt", "-0.1", "> 0"],
         ),
         (
+            "unknown robot avoidance",
+            "[safety]\nrobots = \"rvo\"\n",
+            &["safety.robots", "\"rvo\"", "\"orca\""],
+        ),
+        (
+            "orca point behind the axle",
+            "[safety]\nrobots = \"orca\"\norca_ahead = -0.1\n",
+            &["safety.orca_ahead", "-0.1", "at most robot.radius"],
+        ),
+        (
+            "orca horizon of zero",
+            "[safety]\nrobots = \"orca\"\norca_horizon = 0.0\n",
+            &["safety.orca_horizon", "> 0"],
+        ),
+        (
             "nan speed",
             "[robot]\nmax_speed = nan\n",
             &["robot.max_speed", "NaN", "finite"],

@@ -33,6 +33,18 @@ pub struct SafetyParams {
     pub enabled: bool,
     /// The gap kept to obstacles and, split in two, to other robots, m.
     pub margin_m: f64,
+    /// Reciprocal velocity obstacles among robots before the filter
+    /// (`None`: the filter alone).
+    pub orca: Option<OrcaParams>,
+}
+
+/// How a robot runs ORCA ([`crate::avoidance::orca`]) in front of the filter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrcaParams {
+    /// Time horizon for other robots, s.
+    pub horizon_s: f64,
+    /// How far ahead of the axle the point it steers is, m.
+    pub ahead_m: f64,
 }
 
 impl Default for SafetyParams {
@@ -40,8 +52,48 @@ impl Default for SafetyParams {
         SafetyParams {
             enabled: true,
             margin_m: 0.02,
+            orca: None,
         }
     }
+}
+
+/// The command ORCA gives a robot that wants `want`: the velocity its
+/// point `ahead` in front of the axle would have under `want`, made
+/// reciprocally safe against its neighbours over the horizon, mapped back
+/// to (v, ω) and clamped to the limits. [`filter`] still follows.
+pub fn orca_command(
+    params: &SafetyParams,
+    o: &OrcaParams,
+    at: &Situation,
+    want: Command,
+) -> Command {
+    use crate::avoidance::orca;
+    if at.neighbours.is_empty() {
+        return want;
+    }
+    let me = orca::front(at.pose, at.prev, o.ahead_m);
+    let preferred = orca::front(at.pose, want, o.ahead_m).vel;
+    let others: Vec<orca::Agent> = at
+        .neighbours
+        .iter()
+        .map(|nb| orca::Agent {
+            pos: nb.pos,
+            vel: nb.vel,
+        })
+        .collect();
+    // Its point's disc covers the body; a neighbour is its own body.
+    let reach = (at.radius + o.ahead_m) + at.radius + params.margin_m;
+    let u = orca::velocity(
+        me,
+        preferred,
+        &others,
+        reach,
+        o.horizon_s,
+        at.dt,
+        at.limits.v_max,
+    );
+    at.limits
+        .clamp(orca::command_for(at.pose, u, o.ahead_m), at.prev, at.dt)
 }
 
 /// What the filter did to a command.
