@@ -231,6 +231,9 @@ struct SenseBuffers {
     /// Each robot's velocity (last command along its heading), as its
     /// neighbours sense it.
     velocities: Vec<Vec2>,
+    /// The decide phase's leader memories and decisions, reused.
+    lead_memories: Vec<LeaderMemory>,
+    lead_decisions: Vec<Option<crate::controller::LeaderDecision>>,
     /// The control phase's decisions, reused from step to step.
     decisions: Vec<Option<(FollowerMemory, crate::controller::FollowerDecision)>>,
     /// The integrate phase's (distance, effort) per robot.
@@ -779,14 +782,17 @@ impl Simulation {
     /// Decide: each leader plans (gap rule, formation switch) and chooses
     /// its own command; squads in parallel, their effects applied in order.
     fn decide(&mut self) {
-        let mut memories: Vec<LeaderMemory> = self
-            .squads
-            .iter_mut()
-            .map(|s| std::mem::take(&mut s.memory))
-            .collect();
+        let mut memories = std::mem::take(&mut self.sense.lead_memories);
+        memories.clear();
+        memories.extend(
+            self.squads
+                .iter_mut()
+                .map(|s| std::mem::take(&mut s.memory)),
+        );
+        let mut decisions = std::mem::take(&mut self.sense.lead_decisions);
         let body = self.ctl_body();
         let this = &*self;
-        let decisions: Vec<Option<crate::controller::LeaderDecision>> = memories
+        memories
             .par_iter_mut()
             .enumerate()
             .map(|(s, memory)| {
@@ -808,14 +814,16 @@ impl Simulation {
                 };
                 Some(this.method.lead(memory, &view))
             })
-            .collect();
-        for (s, (memory, d)) in memories.into_iter().zip(decisions).enumerate() {
+            .collect_into_vec(&mut decisions);
+        for (s, (memory, d)) in memories.drain(..).zip(decisions.drain(..)).enumerate() {
             self.squads[s].memory = memory;
             let (Some(d), Some(leader)) = (d, self.squads[s].leader) else {
                 continue;
             };
             self.apply_lead(s, leader, d);
         }
+        self.sense.lead_memories = memories;
+        self.sense.lead_decisions = decisions;
     }
 
     /// A leader's decision takes effect: events, formation, command,
