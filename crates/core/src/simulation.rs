@@ -144,6 +144,22 @@ struct Robot {
     manual: Option<Manual>,
 }
 
+impl Robot {
+    /// Its row at time `t` before anything is decided: pose, role and
+    /// last command.
+    fn bare_sample(&self, t: f64) -> RobotSample {
+        RobotSample {
+            t,
+            id: self.id,
+            squad: self.squad,
+            role: self.role,
+            pose: self.body.pose,
+            cmd: self.body.cmd,
+            ..RobotSample::default()
+        }
+    }
+}
+
 /// A command given from outside the controller, for one step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Manual {
@@ -453,9 +469,6 @@ impl Simulation {
         self.control();
         self.lap(Phase::Control, &mut clock);
         self.integrate();
-        for r in &mut self.robots {
-            r.manual = None;
-        }
         self.advance_targets();
         self.lap(Phase::Integrate, &mut clock);
         self.steps += 1;
@@ -558,6 +571,8 @@ impl Simulation {
         }
         let was = robot.role;
         robot.role = Role::Lost;
+        // A lost robot takes no command, nor the one it was given.
+        robot.manual = None;
         robot.drift = match kind {
             FaultKind::Drift { v, omega } => Some(Command::new(v, omega)),
             _ => None,
@@ -635,15 +650,7 @@ impl Simulation {
         self.samples
             .resize(self.robots.len(), RobotSample::default());
         for (s, r) in self.samples.iter_mut().zip(&self.robots) {
-            *s = RobotSample {
-                t,
-                id: r.id,
-                squad: r.squad,
-                role: r.role,
-                pose: r.body.pose,
-                cmd: r.body.cmd,
-                ..RobotSample::default()
-            };
+            *s = r.bare_sample(t);
         }
     }
 
@@ -1112,9 +1119,32 @@ impl Simulation {
     /// command also goes through the safety layer, as the controller's
     /// would. A robot that is lost by the time the step runs ignores it.
     pub fn command(&mut self, id: RobotId, cmd: Command, safety: bool) -> Result<(), CommandError> {
-        let n = self.robots.len();
-        let Some(r) = self.robots.get_mut(id.index()) else {
-            return Err(CommandError::NoRobot(id.0, n.saturating_sub(1)));
+        self.command_all(&[(id, cmd)], safety).map_err(|(_, e)| e)
+    }
+
+    /// [`Simulation::command`] for several robots at once, all or none:
+    /// every command is checked first, and the first refused (its index
+    /// in `commands`, and why) leaves every robot as it was.
+    pub fn command_all(
+        &mut self,
+        commands: &[(RobotId, Command)],
+        safety: bool,
+    ) -> Result<(), (usize, CommandError)> {
+        for (k, &(id, cmd)) in commands.iter().enumerate() {
+            self.check_command(id, cmd).map_err(|e| (k, e))?;
+        }
+        for &(id, cmd) in commands {
+            self.robots[id.index()].manual = Some(Manual { cmd, safety });
+        }
+        Ok(())
+    }
+
+    fn check_command(&self, id: RobotId, cmd: Command) -> Result<(), CommandError> {
+        let Some(r) = self.robots.get(id.index()) else {
+            return Err(CommandError::NoRobot(
+                id.0,
+                self.robots.len().saturating_sub(1),
+            ));
         };
         for (what, value) in [("v", cmd.v), ("omega", cmd.omega)] {
             if !value.is_finite() {
@@ -1128,8 +1158,12 @@ impl Simulation {
         if r.role == Role::Lost {
             return Err(CommandError::Lost(id.0));
         }
-        r.manual = Some(Manual { cmd, safety });
         Ok(())
+    }
+
+    /// How many robots, all squads together (lost ones included).
+    pub fn robot_count(&self) -> usize {
+        self.robots.len()
     }
 
     fn advance_targets(&mut self) {
@@ -1365,19 +1399,7 @@ impl Simulation {
     pub fn final_samples(&self) -> Vec<RobotSample> {
         if self.samples.len() != self.robots.len() {
             // Before the first step: the starting poses, nothing decided.
-            return self
-                .robots
-                .iter()
-                .map(|r| RobotSample {
-                    t: self.t,
-                    id: r.id,
-                    squad: r.squad,
-                    role: r.role,
-                    pose: r.body.pose,
-                    cmd: r.body.cmd,
-                    ..RobotSample::default()
-                })
-                .collect();
+            return self.robots.iter().map(|r| r.bare_sample(self.t)).collect();
         }
         let mut out: Vec<RobotSample> = self.samples.clone();
         for s in &mut out {

@@ -13,7 +13,9 @@ use std::time::Instant;
 
 use formica_core::events::Event;
 use formica_core::robot::{Command, RobotId};
-use formica_core::simulation::{Recorder, RobotSample, Role, Simulation};
+use formica_core::simulation::{
+    CommandError as CoreCommandError, Recorder, RobotSample, Simulation,
+};
 use formica_core::target::TargetState;
 use formica_scenario::output::{self, RunRecorder};
 use formica_scenario::Scenario;
@@ -76,14 +78,6 @@ fn column<'py, T: Column>(py: Python<'py>, values: &[T]) -> PyResult<Bound<'py, 
         Ok(())
     })?;
     PyTuple::new(py, [T::DTYPE.into_pyobject(py)?.into_any(), buf.into_any()])
-}
-
-fn role_code(r: Role) -> u8 {
-    match r {
-        Role::Leader => 0,
-        Role::Follower => 1,
-        Role::Lost => 2,
-    }
 }
 
 fn or_nan(v: Option<f64>) -> f64 {
@@ -161,7 +155,7 @@ impl Trace {
         self.t.push(s.t);
         self.squad.push(s.squad.0);
         self.id.push(s.id.0);
-        self.role.push(role_code(s.role));
+        self.role.push(output::role_code(s.role));
         self.x.push(s.pose.pos.x);
         self.y.push(s.pose.pos.y);
         self.theta.push(s.pose.theta);
@@ -286,30 +280,19 @@ struct Memory {
 }
 
 impl Memory {
-    fn new(sim: &Simulation, names: &mut Vec<String>, every: u64) -> Memory {
-        let codes = sim
-            .squads()
-            .iter()
-            .map(|sq| {
-                sq.formations
-                    .iter()
-                    .map(|f| match names.iter().position(|n| *n == f.name) {
-                        Some(k) => k as u32,
-                        None => {
-                            names.push(f.name.clone());
-                            (names.len() - 1) as u32
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-        Memory {
+    fn new(sim: &Simulation, every: u64) -> (Memory, Vec<String>) {
+        let (names, codes) = output::formation_codes(sim);
+        let memory = Memory {
             every,
-            codes,
+            codes: codes
+                .into_iter()
+                .map(|c| c.into_iter().map(u32::from).collect())
+                .collect(),
             trace: Trace::default(),
             targets: Targets::default(),
             events: Vec::new(),
-        }
+        };
+        (memory, names)
     }
 }
 
@@ -362,10 +345,8 @@ struct Sim {
 
 impl Sim {
     fn new(scenario: Scenario, hash: String, record_every: u64) -> Sim {
-        let sim = Simulation::new(scenario.config.clone());
-        let mut formation_names = Vec::new();
-        let mut sim = sim;
-        let mut memory = Memory::new(&sim, &mut formation_names, record_every);
+        let mut sim = Simulation::new(scenario.config.clone());
+        let (mut memory, formation_names) = Memory::new(&sim, record_every);
         // The set-up's events (election, assignment) belong to the run.
         for e in sim.drain_events() {
             memory.event(&e);
@@ -528,34 +509,32 @@ impl Sim {
                 omega.len()
             )));
         }
-        let n = self.sim.poses().len();
-        // Check all before setting any, so a bad entry changes nothing.
+        let n = self.sim.robot_count();
+        let last = n.saturating_sub(1);
+        let mut commands = Vec::with_capacity(ids.len());
         for (k, &id) in ids.iter().enumerate() {
             if id < 0 || id as usize >= n {
                 return Err(CommandError::new_err(format!(
-                    "ids[{k}] = {id}: no such robot (ids run from 0 to {})",
-                    n.saturating_sub(1)
+                    "ids[{k}] = {id}: no such robot (ids run from 0 to {last})"
                 )));
             }
-            let roles = self.sim.roles();
-            if roles[id as usize] == Role::Lost {
-                return Err(CommandError::new_err(format!(
-                    "ids[{k}] = {id}: robot {id} is lost and takes no commands"
-                )));
-            }
-            for (what, x) in [("v", v[k]), ("omega", omega[k])] {
-                if !x.is_finite() {
-                    return Err(CommandError::new_err(format!(
-                        "{what}[{k}] = {x}: expected a finite number"
-                    )));
+            commands.push((RobotId(id as u32), Command::new(v[k], omega[k])));
+        }
+        // All or none: a bad entry changes nothing.
+        self.sim.command_all(&commands, safety).map_err(|(k, e)| {
+            let id = ids[k];
+            CommandError::new_err(match e {
+                CoreCommandError::NotFinite { what, value, .. } => {
+                    format!("{what}[{k}] = {value}: expected a finite number")
                 }
-            }
-        }
-        for k in 0..ids.len() {
-            self.sim
-                .command(RobotId(ids[k] as u32), Command::new(v[k], omega[k]), safety)
-                .map_err(|e| CommandError::new_err(e.to_string()))?;
-        }
+                CoreCommandError::Lost(_) => {
+                    format!("ids[{k}] = {id}: robot {id} is lost and takes no commands")
+                }
+                CoreCommandError::NoRobot(..) => {
+                    format!("ids[{k}] = {id}: no such robot (ids run from 0 to {last})")
+                }
+            })
+        })?;
         Ok(())
     }
 
@@ -659,7 +638,7 @@ impl Sim {
 
     #[getter]
     fn robots(&self) -> usize {
-        self.sim.poses().len()
+        self.sim.robot_count()
     }
 
     #[getter]

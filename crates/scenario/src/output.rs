@@ -128,6 +128,40 @@ pub fn auto_format(robots: u64, frames: u64) -> TraceFormat {
     }
 }
 
+/// Every formation name of the run once, and for each squad the index in
+/// that table of each of its formations: how `trace.bin` and the Python
+/// package code the `formation` column.
+pub fn formation_codes(sim: &Simulation) -> (Vec<String>, Vec<Vec<u16>>) {
+    let mut table: Vec<String> = Vec::new();
+    let codes = sim
+        .squads()
+        .iter()
+        .map(|sq| {
+            sq.formations
+                .iter()
+                .map(|f| match table.iter().position(|m| *m == f.name) {
+                    Some(k) => k as u16,
+                    None => {
+                        table.push(f.name.clone());
+                        (table.len() - 1) as u16
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    (table, codes)
+}
+
+/// The code of a role in `trace.bin` and the Python package: its index
+/// in [`BIN_ROLES`].
+pub fn role_code(role: Role) -> u8 {
+    match role {
+        Role::Leader => 0,
+        Role::Follower => 1,
+        Role::Lost => 2,
+    }
+}
+
 /// Streams a run into the files of the output contract.
 pub struct RunRecorder {
     trace: AtomicFile,
@@ -155,21 +189,7 @@ impl RunRecorder {
             .iter()
             .map(|s| s.formations.iter().map(|f| f.name.clone()).collect())
             .collect();
-        let mut table: Vec<String> = Vec::new();
-        let codes = names
-            .iter()
-            .map(|list| {
-                list.iter()
-                    .map(|n| match table.iter().position(|m| m == n) {
-                        Some(k) => k as u16,
-                        None => {
-                            table.push(n.clone());
-                            (table.len() - 1) as u16
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
+        let (table, codes) = formation_codes(sim);
         let trace = match opts.format {
             TraceFormat::Csv => {
                 let mut f = AtomicFile::create(&dir.join("trace.csv"))?;
@@ -247,11 +267,7 @@ impl RunRecorder {
         row[0..8].copy_from_slice(&s.t.to_le_bytes());
         row[8..12].copy_from_slice(&s.squad.0.to_le_bytes());
         row[12..16].copy_from_slice(&s.id.0.to_le_bytes());
-        row[16] = match s.role {
-            Role::Leader => 0,
-            Role::Follower => 1,
-            Role::Lost => 2,
-        };
+        row[16] = role_code(s.role);
         row[17..19].copy_from_slice(&self.codes[s.squad.index()][s.formation].to_le_bytes());
         let nan = f64::NAN;
         let cols = [

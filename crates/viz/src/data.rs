@@ -152,6 +152,17 @@ impl<'a> Table<'a> {
     }
 }
 
+/// Adds `row` to the last frame if it shares its time, else to a new one.
+fn push_row(frames: &mut Vec<Frame>, row: Row) {
+    match frames.last_mut() {
+        Some(f) if f.t == row.t => f.robots.push(row),
+        _ => frames.push(Frame {
+            t: row.t,
+            robots: vec![row],
+        }),
+    }
+}
+
 fn parse_trace(text: &str) -> Result<Vec<Frame>, VizError> {
     let mut lines = text.lines();
     let head = lines
@@ -183,13 +194,7 @@ fn parse_trace(text: &str) -> Result<Vec<Frame>, VizError> {
             lyapunov: tb.opt(&p, "lyapunov", n)?.unwrap_or(0.0),
             gap: tb.pair(&p, "gap_x", "gap_y", n)?,
         };
-        match frames.last_mut() {
-            Some(f) if f.t == row.t => f.robots.push(row),
-            _ => frames.push(Frame {
-                t: row.t,
-                robots: vec![row],
-            }),
-        }
+        push_row(&mut frames, row);
     }
     Ok(frames)
 }
@@ -291,13 +296,7 @@ fn parse_trace_bin(bytes: &[u8]) -> Result<Vec<Frame>, VizError> {
             lyapunov: or("lyapunov", 0.0),
             gap: pair("gap_x", "gap_y"),
         };
-        match frames.last_mut() {
-            Some(f) if f.t == row.t => f.robots.push(row),
-            _ => frames.push(Frame {
-                t: row.t,
-                robots: vec![row],
-            }),
-        }
+        push_row(&mut frames, row);
     }
     Ok(frames)
 }
