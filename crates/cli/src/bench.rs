@@ -22,13 +22,13 @@ use anyhow::Result;
 use formica_core::avoidance::orca;
 use formica_core::avoidance::safety::{self, SafetyParams, Situation};
 use formica_core::drive::{drive, DriveMode, DriveParams, Surroundings};
-use formica_core::formation::gradient;
 use formica_core::formation::Slot;
-use formica_core::geometry::{sin_cos, Vec2};
-use formica_core::robot::{integrate, integrate_in, Command, Limits, Pose, RobotId};
+use formica_core::geometry::Vec2;
+use formica_core::kernel::{FollowerColumns, KernelParams};
+use formica_core::robot::{integrate, Command, Limits, Pose, RobotId};
 use formica_core::sensing::{Neighbour, RobotGrid};
 use formica_core::simulation::{Phase, Simulation};
-use formica_core::tracking::{kanayama, posture_error, posture_error_in, Gains, Reference};
+use formica_core::tracking::{kanayama, posture_error, Gains, Reference};
 use serde_json::json;
 
 use crate::BadInput;
@@ -413,14 +413,25 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
 fn kernel(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
     let steps = steps.unwrap_or(((5e7 / n as f64) as u64).clamp(3, 2000));
     let g = Gains::default();
-    let goal = Slot::new(2.0, 2.6);
-    let mut slot_r = vec![1.0; n];
-    let mut slot_b = vec![0.5; n];
-    let mut x: Vec<f64> = (0..n).map(|i| (i % 100) as f64).collect();
-    let mut y: Vec<f64> = (0..n).map(|i| (i / 100) as f64).collect();
-    let mut th = vec![0.0; n];
+    let params = KernelParams {
+        alpha: 0.05,
+        v_r: 0.5,
+        omega_r: 0.0,
+        gains: g,
+        v_max: 1.0,
+        omega_max: 2.0,
+        dt: 0.05,
+    };
+    let mut cols = FollowerColumns::default();
+    for i in 0..n {
+        cols.push(
+            Pose::new((i % 100) as f64, (i / 100) as f64, 0.0),
+            Slot::new(1.0, 0.5),
+            Slot::new(2.0 + (i % 7) as f64 * 0.3, 2.6 - (i % 11) as f64 * 0.5),
+        );
+    }
     let leader = Pose::new(0.0, 0.0, 0.3);
-    let dt = 0.05;
+    let dt = params.dt;
     let time = |f: &mut dyn FnMut()| {
         let mut laps = Vec::new();
         for _ in 0..steps {
@@ -430,48 +441,12 @@ fn kernel(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
         }
         median(laps)
     };
-    let formation = time(&mut || {
-        // The leader's heading is the same for the whole squad: its sine
-        // and cosine once a step, not once a robot.
-        let lead = sin_cos(leader.theta);
-        for i in 0..n {
-            let s = gradient::step(
-                Slot {
-                    range: slot_r[i],
-                    bearing: slot_b[i],
-                },
-                goal,
-                0.05,
-            );
-            slot_r[i] = s.range;
-            slot_b[i] = s.bearing;
-            let d = gradient::desired_point_in(leader.pos, lead, s);
-            let c = Pose {
-                pos: Vec2::new(x[i], y[i]),
-                theta: th[i],
-            };
-            // The robot's own heading serves eq 4 and the arc.
-            let own = sin_cos(th[i]);
-            let e = posture_error_in(
-                c,
-                own,
-                Pose {
-                    pos: d,
-                    theta: leader.theta,
-                },
-            );
-            let cmd = kanayama(e, 0.5, 0.0, g);
-            let p = integrate_in(
-                c,
-                own,
-                Command::new(cmd.v.clamp(-1.0, 1.0), cmd.omega.clamp(-2.0, 2.0)),
-                dt,
-            );
-            x[i] = p.pos.x;
-            y[i] = p.pos.y;
-            th[i] = p.theta;
-        }
-    });
+    let mut in_lanes = 0;
+    let formation =
+        time(&mut || in_lanes += formica_core::kernel::step(&mut cols, leader, &params));
+    let mut scalar_cols = cols.clone();
+    let scalar = time(&mut || formica_core::kernel::step_scalar(&mut scalar_cols, leader, &params));
+    let (mut x, mut y, mut th) = (cols.x.clone(), cols.y.clone(), cols.theta.clone());
     let bare = time(&mut || {
         for i in 0..n {
             let c = Pose {
@@ -490,13 +465,17 @@ fn kernel(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
             th[i] = p.theta;
         }
     });
-    std::hint::black_box((&x, &y, &th, &slot_r, &slot_b));
+    std::hint::black_box((&x, &y, &th, &cols, &scalar_cols));
     emit(
         json,
         json!({
             "workload": "kernel", "robots": n, "threads": 1, "steps": steps,
             "robot_steps_per_s": n as f64 / formation, "ns_per_robot_step": formation * 1e9 / n as f64,
-            "bare_loop_robot_steps_per_s": n as f64 / bare, "bytes_per_robot": 5 * 8,
+            "one_robot_at_a_time_robot_steps_per_s": n as f64 / scalar,
+            "bare_loop_robot_steps_per_s": n as f64 / bare,
+            "bytes_per_robot": FollowerColumns::BYTES_PER_ROBOT,
+            "instructions": formica_core::kernel::instructions(),
+            "share_in_lanes": in_lanes as f64 / (n as f64 * steps as f64),
         }),
     );
     Ok(())

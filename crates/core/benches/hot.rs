@@ -1,6 +1,6 @@
 //! Criterion benches for the hot functions: a ray cast among 2,000
 //! obstacles, a range scan, the safety filter, the gradient step with
-//! tracking, the neighbour grid, and one step of a 1,000-robot swarm.
+//! tracking, the neighbour grid, the column kernel, and one step of a 1,000-robot swarm.
 //! Run with `cargo bench -p formica-core`; recorded figures are in
 //! docs/performance.md.
 
@@ -10,6 +10,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use formica_core::avoidance::safety::{filter, SafetyParams, Situation};
 use formica_core::formation::{gradient, Slot};
 use formica_core::geometry::{Ray, Vec2};
+use formica_core::kernel::{self, FollowerColumns, KernelParams};
 use formica_core::rng::Rng;
 use formica_core::robot::{Command, Limits, Pose, RobotId};
 use formica_core::sensing::{Neighbour, RangeSensor, RobotGrid};
@@ -127,5 +128,38 @@ fn control(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, sensing, control);
+/// The column kernel on 1,000 followers: the lanes this processor runs,
+/// the 4-lane baseline (SSE2) and one robot at a time.
+fn columns(c: &mut Criterion) {
+    let mut cols = FollowerColumns::default();
+    for i in 0..1000 {
+        cols.push(
+            Pose::new((i % 40) as f64, (i / 40) as f64, 0.1),
+            Slot::new(1.0, 0.5),
+            Slot::new(2.0 + (i % 7) as f64 * 0.3, 2.6 - (i % 11) as f64 * 0.5),
+        );
+    }
+    let p = KernelParams {
+        alpha: 0.05,
+        v_r: 0.5,
+        omega_r: 0.0,
+        gains: Gains::default(),
+        v_max: 1.0,
+        omega_max: 2.0,
+        dt: 0.05,
+    };
+    let leader = Pose::new(0.0, 0.0, 0.3);
+    let name = format!("column kernel, 1000 followers ({})", kernel::instructions());
+    c.bench_function(&name, |b| {
+        b.iter(|| black_box(kernel::step(&mut cols, leader, &p)))
+    });
+    c.bench_function("column kernel, 1000 followers (baseline, 4 lanes)", |b| {
+        b.iter(|| black_box(kernel::step_lanes::<4>(&mut cols, leader, &p)))
+    });
+    c.bench_function("column kernel, 1000 followers (one at a time)", |b| {
+        b.iter(|| kernel::step_scalar(&mut cols, leader, &p))
+    });
+}
+
+criterion_group!(benches, sensing, control, columns);
 criterion_main!(benches);

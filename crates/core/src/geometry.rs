@@ -145,10 +145,16 @@ fn sin_poly(z: f64) -> f64 {
 #[inline]
 pub fn sinc(x: f64) -> f64 {
     if x.abs() <= std::f64::consts::FRAC_PI_4 {
-        1.0 + x * x * sin_poly(x * x)
+        sinc_small(x)
     } else {
         x.sin() / x
     }
+}
+
+/// [`sinc`] for |x| ≤ π/4, with no branch (the column kernel's lanes).
+#[inline(always)]
+pub(crate) fn sinc_small(x: f64) -> f64 {
+    1.0 + x * x * sin_poly(x * x)
 }
 
 /// `(sin x, cos x)` together, within 2 ulp of the library's: one
@@ -158,18 +164,25 @@ pub fn sinc(x: f64) -> f64 {
 /// target; every heading, ray and arc goes through it. Beyond |x| = 10⁵
 /// (never a heading) it defers to the library.
 #[inline]
-// The constants as fdlibm prints them, digits beyond f64's included.
-#[allow(clippy::excessive_precision)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() > 1e5 {
         return x.sin_cos();
     }
+    sin_cos_reduced(x)
+}
+
+/// [`sin_cos`] for |x| ≤ 10⁵, with no branch (the column kernel's lanes).
+#[inline(always)]
+// The constants as fdlibm prints them, digits beyond f64's included.
+#[allow(clippy::excessive_precision)]
+pub(crate) fn sin_cos_reduced(x: f64) -> (f64, f64) {
     const PIO2_1: f64 = 1.570_796_326_734_125_614_17e0;
     const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
     const PIO2_3: f64 = 2.022_266_248_711_166_455_8e-21;
     // Round to the nearest integer without a library call: 1.5·2⁵².
     const MAGIC: f64 = 6_755_399_441_055_744.0;
-    let n = (x * std::f64::consts::FRAC_2_PI + MAGIC) - MAGIC;
+    let t = x * std::f64::consts::FRAC_2_PI + MAGIC;
+    let n = t - MAGIC;
     let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3;
     let z = r * r;
     let sin = r + r * z * sin_poly(z);
@@ -183,14 +196,14 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
                                 + z * -1.135_964_755_778_819_482_65e-11)))));
     // By quadrant q: (sin, cos), (cos, −sin), (−sin, −cos), (−cos, sin);
     // without branches, which a random quadrant would mispredict.
-    let q = n as i64;
-    let (a, b) = if q & 1 == 0 { (sin, cos) } else { (cos, sin) };
-    let sign_a = ((q & 2) as u64) << 62;
-    let sign_b = (((q + 1) & 2) as u64) << 62;
-    (
-        f64::from_bits(a.to_bits() ^ sign_a),
-        f64::from_bits(b.to_bits() ^ sign_b),
-    )
+    // The quadrant q is n's low bits, which are t's: its mantissa holds
+    // n + 2⁵¹ with one unit in the last place.
+    let q = t.to_bits();
+    let swap = (sin.to_bits() ^ cos.to_bits()) & 0u64.wrapping_sub(q & 1);
+    let (a, b) = (sin.to_bits() ^ swap, cos.to_bits() ^ swap);
+    let sign_a = (q & 2) << 62;
+    let sign_b = (q.wrapping_add(1) & 2) << 62;
+    (f64::from_bits(a ^ sign_a), f64::from_bits(b ^ sign_b))
 }
 
 /// Wraps an angle to (−π, π], so that differences take the short way round.

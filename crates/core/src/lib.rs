@@ -22,6 +22,7 @@ pub mod drive;
 pub mod events;
 pub mod formation;
 pub mod geometry;
+pub mod kernel;
 pub mod metrics;
 pub mod rng;
 pub mod robot;
