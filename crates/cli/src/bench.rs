@@ -46,6 +46,9 @@ pub struct BenchArgs {
     /// Steps to time [default: chosen per size].
     #[arg(long)]
     pub steps: Option<u64>,
+    /// The crowd's planner: drive (formica's drive law), orca, or both.
+    #[arg(long, default_value = "both")]
+    pub planner: String,
     /// One JSON object per line instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -260,6 +263,9 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
         .collect();
     let mut prev = vec![Command::STOP; n];
     let mut modes = vec![DriveMode::default(); n];
+    // Each robot's ten nearest of the last step.
+    type Near = ([u32; MAX_NEIGHBOURS], u8);
+    let mut near: Vec<Near> = vec![([0; MAX_NEIGHBOURS], 0); n];
     // Contact gap above the safety margin plus the arc's bulge at this step.
     let drive_params = DriveParams {
         slide_range_m: 2.0,
@@ -279,7 +285,7 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
         positions.extend(pose.iter().map(|p| p.pos));
         // Cells of a quarter of the range: the ten nearest lie within a few.
         grid.rebuild(&positions, NEIGHBOUR_DIST / 4.0);
-        let cmds: Vec<(Command, DriveMode)> = {
+        let cmds: Vec<(Command, DriveMode, Near)> = {
             use rayon::prelude::*;
             (0..n)
                 .into_par_iter()
@@ -293,8 +299,25 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                     },
                     |(best, nbs), i| {
                         let p = pose[i];
-                        // The ten nearest within range, as RVO2 keeps them.
-                        grid.nearest(p.pos, NEIGHBOUR_DIST, MAX_NEIGHBOURS, i, best);
+                        // The ten nearest within range, as RVO2 keeps them:
+                        // last step's ten are still ten robots, so the ten
+                        // nearest lie no farther than the farthest of them
+                        // is now, and the search need not look beyond.
+                        let (ids, len) = near[i];
+                        let reach = if len as usize == MAX_NEIGHBOURS {
+                            let far = ids
+                                .iter()
+                                .map(|&k| (positions[k as usize] - p.pos).length_squared())
+                                .fold(0.0, f64::max);
+                            (far.sqrt() * (1.0 + 1e-12)).min(NEIGHBOUR_DIST)
+                        } else {
+                            NEIGHBOUR_DIST
+                        };
+                        grid.nearest(p.pos, reach, MAX_NEIGHBOURS, i, best);
+                        let mut found = ([0u32; MAX_NEIGHBOURS], best.len() as u8);
+                        for (slot, &(_, k)) in found.0.iter_mut().zip(best.iter()) {
+                            *slot = k;
+                        }
                         nbs.clear();
                         nbs.extend(best.iter().map(|&(_, k)| Neighbour {
                             id: RobotId(k),
@@ -341,7 +364,7 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                                 orca::velocity(me, pref, &others, reach, ORCA_HORIZON, DT, SPEED);
                             let want =
                                 limits.clamp(orca::command_for(p, u, ORCA_AHEAD), prev[i], DT);
-                            return (safety::filter(&params, &at, want).cmd, modes[i]);
+                            return (safety::filter(&params, &at, want).cmd, modes[i], found);
                         }
                         // formica's own drive law toward a still goal (it slides
                         // round neighbours), then the safety layer.
@@ -361,7 +384,7 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                         let mut mode = modes[i];
                         let (want, _) = drive(&mut mode, p, &reference, SPEED, &env, &drive_params);
                         let want = limits.clamp(want, prev[i], DT);
-                        (safety::filter(&params, &at, want).cmd, mode)
+                        (safety::filter(&params, &at, want).cmd, mode, found)
                     },
                 )
                 .collect()
@@ -370,6 +393,7 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
             pose[i] = integrate(pose[i], cmds[i].0, DT);
             prev[i] = cmds[i].0;
             modes[i] = cmds[i].1;
+            near[i] = cmds[i].2;
         }
         laps.push(t.elapsed().as_secs_f64());
         if n <= 20_000 {
@@ -488,6 +512,17 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         Some(n) => vec![n],
         None => vec![100, 1_000, 10_000, 100_000],
     };
+    let planners: &[&str] = match args.planner.as_str() {
+        "both" => &["drive", "orca"],
+        "drive" => &["drive"],
+        "orca" => &["orca"],
+        other => {
+            return Err(BadInput(format!(
+                "bench --planner {other:?}: expected drive, orca or both"
+            ))
+            .into())
+        }
+    };
     let all = args.workload == "all";
     let mut known = false;
     if all || args.workload == "paper" {
@@ -502,7 +537,7 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         for kind in ["ring", "disk"] {
             if all || args.workload == format!("crowd-{kind}") || args.workload == "crowd" {
                 known = true;
-                for planner in ["drive", "orca"] {
+                for &planner in planners {
                     crowd(kind, planner, n, args.steps, args.json)?;
                 }
             }

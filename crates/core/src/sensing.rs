@@ -150,6 +150,101 @@ fn offer(best: &mut Vec<(f64, u32)>, k: usize, e: (f64, u32)) {
     best[at] = e;
 }
 
+/// The k nearest so far, as the ring search keeps them.
+trait Keep {
+    fn full(&self) -> bool;
+    /// The squared distance beyond which no robot can enter now.
+    fn limit(&self, r2: f64) -> f64;
+    fn offer(&mut self, d2: f64, j: u32);
+}
+
+/// Any k: a sorted vector, insertion by shifting.
+struct Listed<'a> {
+    best: &'a mut Vec<(f64, u32)>,
+    k: usize,
+}
+
+impl Keep for Listed<'_> {
+    #[inline(always)]
+    fn full(&self) -> bool {
+        self.best.len() == self.k
+    }
+    #[inline(always)]
+    fn limit(&self, r2: f64) -> f64 {
+        if self.full() {
+            self.best[self.k - 1].0
+        } else {
+            r2
+        }
+    }
+    #[inline(always)]
+    fn offer(&mut self, d2: f64, j: u32) {
+        offer(self.best, self.k, (d2, j));
+    }
+}
+
+/// k ≤ 16 on the stack: the same insertion with no vector to reload.
+struct Small {
+    d2: [f64; 16],
+    id: [u32; 16],
+    len: usize,
+    k: usize,
+}
+
+impl Small {
+    fn new(k: usize) -> Small {
+        debug_assert!((1..=16).contains(&k));
+        Small {
+            d2: [0.0; 16],
+            id: [0; 16],
+            len: 0,
+            k,
+        }
+    }
+
+    fn write(&self, best: &mut Vec<(f64, u32)>) {
+        best.clear();
+        best.extend(
+            self.d2[..self.len]
+                .iter()
+                .copied()
+                .zip(self.id[..self.len].iter().copied()),
+        );
+    }
+}
+
+impl Keep for Small {
+    #[inline(always)]
+    fn full(&self) -> bool {
+        self.len == self.k
+    }
+    #[inline(always)]
+    fn limit(&self, r2: f64) -> f64 {
+        if self.full() {
+            self.d2[self.k - 1]
+        } else {
+            r2
+        }
+    }
+    #[inline(always)]
+    fn offer(&mut self, d2: f64, j: u32) {
+        let last = self.len.min(self.k - 1);
+        if self.len == self.k && !(d2 < self.d2[last] || (d2 == self.d2[last] && j < self.id[last]))
+        {
+            return;
+        }
+        self.len = (self.len + 1).min(self.k);
+        let mut at = last;
+        while at > 0 && (d2 < self.d2[at - 1] || (d2 == self.d2[at - 1] && j < self.id[at - 1])) {
+            self.d2[at] = self.d2[at - 1];
+            self.id[at] = self.id[at - 1];
+            at -= 1;
+        }
+        self.d2[at] = d2;
+        self.id[at] = j;
+    }
+}
+
 impl RobotGrid {
     /// Indexes `positions` in cells of `cell` m (about the query radius).
     pub fn rebuild(&mut self, positions: &[Vec2], cell: f64) {
@@ -239,58 +334,140 @@ impl RobotGrid {
 
     /// The `k` robots nearest `p` within `radius` m, other than `skip`,
     /// into `best` as (squared distance, index), nearest first; ties go to
-    /// the lower index. Cells are searched in rings outward from `p`'s,
-    /// and the search stops once the ring searched covers the k-th
-    /// nearest: in a dense crowd a few cells, whatever `radius` is. No
-    /// square root, no sort, no allocation beyond `best`'s capacity.
+    /// the lower index. First the 3 × 3 block of cells round `p`'s; if the
+    /// k-th nearest found lies farther than the block's nearest unseen
+    /// edge, then every other cell the disk of that distance touches, row
+    /// by row (a row of cells is one run of memory). In a dense crowd a
+    /// few dozen candidates, whatever `radius` is. No square root per
+    /// candidate, no sort, no allocation beyond `best`'s capacity.
     pub fn nearest(&self, p: Vec2, radius: f64, k: usize, skip: usize, best: &mut Vec<(f64, u32)>) {
         best.clear();
         if k == 0 || self.nx == 0 || !p.is_finite() {
             return;
         }
+        if k <= 16 {
+            let mut top = Small::new(k);
+            self.search(p, radius, skip, &mut top);
+            top.write(best);
+        } else {
+            self.search(p, radius, skip, &mut Listed { best, k });
+        }
+    }
+
+    #[inline(always)]
+    fn search(&self, p: Vec2, radius: f64, skip: usize, best: &mut impl Keep) {
         let r2 = radius * radius;
+        let limit = |best: &_| Keep::limit(best, r2);
         let (cx, cy) = self.coords(p);
-        let (cx, cy) = (cx as i64, cy as i64);
-        let (nx, ny) = (self.nx as i64, self.ny as i64);
-        let mut ring: i64 = 0;
-        loop {
-            let (y0, y1) = ((cy - ring).max(0), (cy + ring).min(ny - 1));
-            let mut visit = |x: i64, y: i64| {
-                let c = (y * nx + x) as usize;
-                let cell = self.starts[c] as usize..self.starts[c + 1] as usize;
-                for (&j, &q) in self.order[cell.clone()].iter().zip(&self.sorted[cell]) {
-                    let d2 = (q - p).length_squared();
-                    if d2 <= r2 && j as usize != skip {
-                        offer(best, k, (d2, j));
-                    }
-                }
-            };
-            for y in y0..=y1 {
-                if y == cy - ring || y == cy + ring {
-                    for x in (cx - ring).max(0)..=(cx + ring).min(nx - 1) {
-                        visit(x, y);
-                    }
-                } else {
-                    // Inside rows: only the ring's two side cells.
-                    if cx - ring >= 0 {
-                        visit(cx - ring, y);
-                    }
-                    if cx + ring < nx {
-                        visit(cx + ring, y);
-                    }
-                }
-            }
-            // Everything within `cover` of p has been seen.
-            let lo = self.origin + Vec2::new((cx - ring) as f64, (cy - ring) as f64) * self.cell;
-            let hi = lo + Vec2::new((2 * ring + 1) as f64, (2 * ring + 1) as f64) * self.cell;
-            let cover = (p.x - lo.x).min(hi.x - p.x).min(p.y - lo.y).min(hi.y - p.y);
-            let whole =
-                cx - ring <= 0 && cy - ring <= 0 && cx + ring >= nx - 1 && cy + ring >= ny - 1;
-            let settled = best.len() == k && best[k - 1].0 <= cover * cover;
-            if whole || settled || cover >= radius {
+        let (nx, ny) = (self.nx, self.ny);
+        let c = self.cell;
+        // The block of cells x0..=x1, y0..=y1 round p's, grown ring by ring
+        // until it holds k robots (a row of the block is one run).
+        let mut w = 1;
+        let (mut x0, mut x1) = (cx.saturating_sub(1), (cx + 1).min(nx - 1));
+        let (mut y0, mut y1) = (cy.saturating_sub(1), (cy + 1).min(ny - 1));
+        for y in y0..=y1 {
+            self.offer_run(y, x0, x1, p, r2, skip, best);
+        }
+        let cover = |x0: usize, x1: usize, y0: usize, y1: usize| {
+            // How far from p the unseen cells begin (none beyond the
+            // grid's edge: every robot lies inside it).
+            let lo = self.origin + Vec2::new(x0 as f64, y0 as f64) * c;
+            let hi = self.origin + Vec2::new((x1 + 1) as f64, (y1 + 1) as f64) * c;
+            let side = |edge: bool, d: f64| if edge { f64::INFINITY } else { d };
+            side(x0 == 0, p.x - lo.x)
+                .min(side(x1 == nx - 1, hi.x - p.x))
+                .min(side(y0 == 0, p.y - lo.y))
+                .min(side(y1 == ny - 1, hi.y - p.y))
+        };
+        while !best.full() {
+            // (Strict: a robot exactly on the edge may still tie.)
+            let seen = cover(x0, x1, y0, y1);
+            if seen > radius {
                 return;
             }
-            ring += 1;
+            w += 1;
+            let (a0, a1) = (cx.saturating_sub(w), (cx + w).min(nx - 1));
+            let (b0, b1) = (cy.saturating_sub(w), (cy + w).min(ny - 1));
+            for y in b0..=b1 {
+                if y < y0 || y > y1 {
+                    self.offer_run(y, a0, a1, p, r2, skip, best);
+                } else {
+                    if a0 < x0 {
+                        self.offer_run(y, a0, x0 - 1, p, r2, skip, best);
+                    }
+                    if a1 > x1 {
+                        self.offer_run(y, x1 + 1, a1, p, r2, skip, best);
+                    }
+                }
+            }
+            (x0, x1, y0, y1) = (a0, a1, b0, b1);
+        }
+        let seen = cover(x0, x1, y0, y1);
+        if limit(best) < seen * seen {
+            return;
+        }
+        // Then the cells outside the block that the disk of the k-th
+        // distance so far touches, rows outward from p's so that the disk
+        // shrinks as nearer robots turn up; padded against rounding in the
+        // cell arithmetic.
+        let reach = |t: f64| t.sqrt() * (1.0 + 1e-9) + 1e-9 * c;
+        let row = |y: usize, best: &mut _| -> bool {
+            let r = reach(limit(best));
+            let band = self.origin.y + y as f64 * c;
+            let dy = (band - p.y).max(p.y - (band + c)).max(0.0);
+            if dy > r {
+                return false;
+            }
+            let half = (r * r - dy * dy).max(0.0).sqrt() + 1e-9 * c;
+            let (xa, _) = self.coords(p - Vec2::new(half, 0.0));
+            let (xb, _) = self.coords(p + Vec2::new(half, 0.0));
+            if (y0..=y1).contains(&y) {
+                if xa < x0 {
+                    self.offer_run(y, xa, (x0 - 1).min(xb), p, r2, skip, best);
+                }
+                if xb > x1 {
+                    self.offer_run(y, (x1 + 1).max(xa), xb, p, r2, skip, best);
+                }
+            } else {
+                self.offer_run(y, xa, xb, p, r2, skip, best);
+            }
+            true
+        };
+        for y in cy..ny {
+            if !row(y, best) {
+                break;
+            }
+        }
+        for y in (0..cy).rev() {
+            if !row(y, best) {
+                break;
+            }
+        }
+    }
+
+    /// Offers every robot of cells `xa..=xb` in row `y` to `best`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn offer_run(
+        &self,
+        y: usize,
+        xa: usize,
+        xb: usize,
+        p: Vec2,
+        r2: f64,
+        skip: usize,
+        best: &mut impl Keep,
+    ) {
+        let run =
+            self.starts[y * self.nx + xa] as usize..self.starts[y * self.nx + xb + 1] as usize;
+        let mut t = best.limit(r2);
+        for (&j, &q) in self.order[run.clone()].iter().zip(&self.sorted[run]) {
+            let d2 = (q - p).length_squared();
+            if d2 <= t && j as usize != skip {
+                best.offer(d2, j);
+                t = best.limit(r2);
+            }
         }
     }
 }
@@ -327,6 +504,38 @@ mod tests {
             }
         }
     }
+    #[test]
+    fn nearest_k_on_a_lattice_breaks_ties_by_index_and_sees_from_outside() {
+        // A square lattice (many equal distances) and query points off the
+        // lattice, inside and outside the grid, skipping nobody.
+        let pts: Vec<Vec2> = (0..900)
+            .map(|i| Vec2::new(4.0 * (i % 30) as f64, 3.0 * (i / 30) as f64))
+            .collect();
+        let mut grid = RobotGrid::default();
+        let mut best = Vec::new();
+        let mut g = Rng::new(4);
+        for cell in [1.0, 3.75, 15.0] {
+            grid.rebuild(&pts, cell);
+            for q in 0..300 {
+                let p = if q % 3 == 0 {
+                    pts[q]
+                } else {
+                    Vec2::new(g.uniform(-30.0, 150.0), g.uniform(-30.0, 120.0))
+                };
+                for (k, radius) in [(10, 15.0), (1, 40.0), (25, 9.0)] {
+                    grid.nearest(p, radius, k, usize::MAX, &mut best);
+                    let mut all: Vec<(f64, u32)> = (0..pts.len())
+                        .map(|j| ((pts[j] - p).length_squared(), j as u32))
+                        .filter(|&(d2, _)| d2 <= radius * radius)
+                        .collect();
+                    all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    all.truncate(k);
+                    assert_eq!(best, all, "cell {cell}, query {p:?}, k {k}");
+                }
+            }
+        }
+    }
+
     use crate::world::Obstacle;
 
     #[test]
