@@ -266,6 +266,7 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
     // Each robot's ten nearest of the last step.
     type Near = ([u32; MAX_NEIGHBOURS], u8);
     let mut near: Vec<Near> = vec![([0; MAX_NEIGHBOURS], 0); n];
+    let mut cmds: Vec<(Command, DriveMode, Near)> = Vec::with_capacity(n);
     // Contact gap above the safety margin plus the arc's bulge at this step.
     let drive_params = DriveParams {
         slide_range_m: 2.0,
@@ -285,7 +286,7 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
         positions.extend(pose.iter().map(|p| p.pos));
         // Cells of a quarter of the range: the ten nearest lie within a few.
         grid.rebuild(&positions, NEIGHBOUR_DIST / 4.0);
-        let cmds: Vec<(Command, DriveMode, Near)> = {
+        {
             use rayon::prelude::*;
             (0..n)
                 .into_par_iter()
@@ -387,13 +388,20 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                         (safety::filter(&params, &at, want).cmd, mode, found)
                     },
                 )
-                .collect()
-        };
-        for i in 0..n {
-            pose[i] = integrate(pose[i], cmds[i].0, DT);
-            prev[i] = cmds[i].0;
-            modes[i] = cmds[i].1;
-            near[i] = cmds[i].2;
+                .collect_into_vec(&mut cmds);
+            // Then every robot moves, in parallel too.
+            pose.par_iter_mut()
+                .zip(&mut prev)
+                .zip(&mut modes)
+                .zip(&mut near)
+                .zip(&cmds)
+                .with_min_len(256)
+                .for_each(|((((pose, prev), mode), near), &(cmd, m, found))| {
+                    *pose = integrate(*pose, cmd, DT);
+                    *prev = cmd;
+                    *mode = m;
+                    *near = found;
+                });
         }
         laps.push(t.elapsed().as_secs_f64());
         if n <= 20_000 {

@@ -113,15 +113,24 @@ fn slide(dir: Vec2, pos: Vec2, env: &Surroundings, range: f64, contact: f64) -> 
         let n = (pos - s.point).normalized_or_zero();
         d = deflect(d, n, pos.distance(s.point) - env.radius, range, contact);
     }
+    // A neighbour at a gap of range/2 or more deflects nothing: those are
+    // passed over on the squared distance (with room for rounding), and
+    // the rest take one square root for both the normal and the gap.
+    let reach = 2.0 * env.radius + range / 2.0;
+    let far2 = reach * reach * (1.0 + 1e-9);
     for nb in env.neighbours {
-        let n = (pos - nb.pos).normalized_or_zero();
-        d = deflect(
-            d,
-            n,
-            pos.distance(nb.pos) - 2.0 * env.radius,
-            range / 2.0,
-            contact,
-        );
+        let o = pos - nb.pos;
+        let d2 = o.length_squared();
+        if d2 > far2 {
+            continue;
+        }
+        let dist = d2.sqrt();
+        let n = if dist > 0.0 {
+            o * (1.0 / dist)
+        } else {
+            Vec2::ZERO
+        };
+        d = deflect(d, n, dist - 2.0 * env.radius, range / 2.0, contact);
     }
     if d.length() < 1e-9 {
         Vec2::new(-dir.y, dir.x)

@@ -157,8 +157,15 @@ pub fn speed_interval(
         }
     }
     for nb in neighbours {
-        let n = away(nb.pos, pose);
-        let gap = pose.pos.distance(nb.pos) - 2.0 * radius - g_min;
+        // `away` and the distance with one square root.
+        let d = pose.pos - nb.pos;
+        let dist = d.length();
+        let n = if dist > 0.0 {
+            d * (1.0 / dist)
+        } else {
+            -pose.heading()
+        };
+        let gap = dist - 2.0 * radius - g_min;
         // A robot that keeps clear takes half the gap; one that does not
         // (a lost robot, perhaps drifting) leaves all of it, less what its
         // own motion closes, to this one.
