@@ -13,6 +13,9 @@ pub struct Metrics {
     /// Contacts begun (robot-robot and robot-obstacle).
     pub collisions: u64,
     pub(crate) touching: HashSet<(u32, u32)>,
+    /// Which robots touch an obstacle now: a flag a robot, so that the
+    /// step asks no hash set about the robots that touch nothing.
+    pub(crate) on_obstacle: Vec<bool>,
     pub(crate) formation_sq: f64,
     pub(crate) formation_n: u64,
     pub(crate) settled_sq: f64,
@@ -32,6 +35,7 @@ impl Metrics {
             min_separation: f64::INFINITY,
             collisions: 0,
             touching: HashSet::new(),
+            on_obstacle: vec![false; robots],
             formation_sq: 0.0,
             formation_n: 0,
             settled_sq: 0.0,
@@ -56,12 +60,25 @@ impl Metrics {
     /// Forgets robot-robot contacts that have ended (pairs not seen
     /// touching this step are checked against `positions`).
     pub(crate) fn release_contacts(&mut self, positions: &[crate::geometry::Vec2], radius: f64) {
-        self.touching.retain(|&(i, k)| {
-            k == u32::MAX || positions[i as usize].distance(positions[k as usize]) < 2.0 * radius
-        });
+        self.touching
+            .retain(|&(i, k)| positions[i as usize].distance(positions[k as usize]) < 2.0 * radius);
     }
 
     /// Records whether pair `key` touches now; true when a contact begins.
+    /// Whether robot `i` touching an obstacle now (or not) is a new
+    /// collision, counted.
+    pub(crate) fn obstacle_contact(&mut self, i: usize, touching: bool) -> bool {
+        if i >= self.on_obstacle.len() {
+            self.on_obstacle.resize(i + 1, false);
+        }
+        let was = std::mem::replace(&mut self.on_obstacle[i], touching);
+        let new = touching && !was;
+        if new {
+            self.collisions += 1;
+        }
+        new
+    }
+
     pub(crate) fn contact(&mut self, key: (u32, u32), touching: bool) -> bool {
         if touching {
             let new = self.touching.insert(key);

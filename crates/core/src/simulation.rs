@@ -1337,7 +1337,7 @@ impl Simulation {
             let m = &mut self.metrics;
             m.min_obstacle_clearance = m.min_obstacle_clearance.min(clearance);
             m.min_separation = m.min_separation.min(sep);
-            if m.contact((i as u32, u32::MAX), clearance < 0.0) {
+            if m.obstacle_contact(i, clearance < 0.0) {
                 new_contacts.push((i, None));
             }
             for &k in touching {

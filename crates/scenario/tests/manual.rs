@@ -176,3 +176,23 @@ target = { path = "fixed", point = [0.5, 0.0] }
     assert_eq!(m.collisions, begun);
     assert_eq!(m.min_separation, least);
 }
+
+#[test]
+fn each_new_touch_of_an_obstacle_counts_once() {
+    // Robot 1 driven (safety off) through the circle ahead and back, twice:
+    // a collision each time it enters, whatever the steps spent inside.
+    let mut s = sim();
+    let r = s.config().robot.radius;
+    let (center, radius) = (Vec2::new(1.5, -3.0), 0.5);
+    let (mut touching, mut begun) = (false, 0u64);
+    for step in 0..400 {
+        let v = if (step / 100) % 2 == 0 { 0.5 } else { -0.5 };
+        s.command(RobotId(1), Command::new(v, 0.0), false).unwrap();
+        s.step();
+        let now = s.poses()[1].pos.distance(center) - radius - r < 0.0;
+        begun += u64::from(now && !touching);
+        touching = now;
+    }
+    assert!(begun >= 2, "the drive must touch more than once: {begun}");
+    assert_eq!(s.metrics().collisions, begun);
+}
