@@ -24,6 +24,7 @@ impl Vec2 {
     }
 
     /// Unit vector at angle `theta` (rad) from the x axis.
+    #[inline]
     pub fn from_angle(theta: f64) -> Self {
         let (s, c) = sin_cos(theta);
         Vec2::new(c, s)

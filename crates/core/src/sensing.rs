@@ -319,14 +319,13 @@ impl RobotGrid {
         let r2 = radius * radius;
         let (x0, y0) = self.coords(p - Vec2::new(radius, radius));
         let (x1, y1) = self.coords(p + Vec2::new(radius, radius));
+        // A row's cells lie side by side in memory: one run a row, in the
+        // order cell by cell would give.
         for cy in y0..=y1 {
-            for cx in x0..=x1 {
-                let c = cy * self.nx + cx;
-                let cell = self.starts[c] as usize..self.starts[c + 1] as usize;
-                for (&k, &q) in self.order[cell.clone()].iter().zip(&self.sorted[cell]) {
-                    if (q - p).length_squared() <= r2 {
-                        f(k as usize);
-                    }
+            let run = self.starts[cy * self.nx + x0] as usize..self.starts[cy * self.nx + x1 + 1] as usize;
+            for (&k, &q) in self.order[run.clone()].iter().zip(&self.sorted[run]) {
+                if (q - p).length_squared() <= r2 {
+                    f(k as usize);
                 }
             }
         }
