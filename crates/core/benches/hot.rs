@@ -86,6 +86,44 @@ fn sensing(c: &mut Criterion) {
     });
 }
 
+/// The packed crowd: a lattice of spacing 3.2 shaken by up to 0.1 m, the
+/// ten nearest within 15 m, and within the distance last step's ten give.
+fn crowd_neighbours(c: &mut Criterion) {
+    let mut rng = Rng::new(9);
+    let pts: Vec<Vec2> = (0..10_000)
+        .map(|i| {
+            Vec2::new(
+                3.2 * (i % 100) as f64 + rng.uniform(-0.1, 0.1),
+                3.2 * (i / 100) as f64 + rng.uniform(-0.1, 0.1),
+            )
+        })
+        .collect();
+    let mut grid = RobotGrid::default();
+    grid.rebuild(&pts, 3.75);
+    let mut best = Vec::with_capacity(11);
+    let bound: Vec<f64> = (0..pts.len())
+        .map(|i| {
+            grid.nearest(pts[i], 15.0, 10, i, &mut best);
+            best.last().map_or(15.0, |b| b.0.sqrt() * (1.0 + 1e-12))
+        })
+        .collect();
+    let mut k = 0;
+    c.bench_function("ten nearest of 10k, shaken lattice, 15 m", |b| {
+        b.iter(|| {
+            k = (k + 7919) % pts.len();
+            grid.nearest(pts[k], 15.0, 10, k, &mut best);
+            black_box(best.len())
+        })
+    });
+    c.bench_function("ten nearest of 10k, shaken lattice, bounded", |b| {
+        b.iter(|| {
+            k = (k + 7919) % pts.len();
+            grid.nearest(pts[k], bound[k], 10, k, &mut best);
+            black_box(best.len())
+        })
+    });
+}
+
 fn control(c: &mut Criterion) {
     let limits = Limits::default();
     let params = SafetyParams::default();
@@ -161,5 +199,5 @@ fn columns(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, sensing, control, columns);
+criterion_group!(benches, sensing, crowd_neighbours, control, columns);
 criterion_main!(benches);

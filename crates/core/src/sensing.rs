@@ -120,6 +120,8 @@ pub struct Neighbour {
 pub struct RobotGrid {
     origin: Vec2,
     cell: f64,
+    /// 1 / cell, for the queries' cell arithmetic (see [`RobotGrid::col`]).
+    inv: f64,
     nx: usize,
     ny: usize,
     starts: Vec<u32>,
@@ -149,6 +151,9 @@ fn offer(best: &mut Vec<(f64, u32)>, k: usize, e: (f64, u32)) {
     }
     best[at] = e;
 }
+
+/// The most candidates [`RobotGrid::nearest`] gathers before it ranks.
+const GATHER: usize = 32;
 
 /// The k nearest so far, as the ring search keeps them.
 trait Keep {
@@ -267,6 +272,7 @@ impl RobotGrid {
             .sqrt()
             .max(1.0);
         self.cell = cell * scale;
+        self.inv = 1.0 / self.cell;
         self.nx = ((hi.x - lo.x) / self.cell) as usize + 1;
         self.ny = ((hi.y - lo.y) / self.cell) as usize + 1;
         self.starts.clear();
@@ -305,6 +311,22 @@ impl RobotGrid {
         (cx.min(self.nx - 1), cy.min(self.ny - 1))
     }
 
+    /// The column and row of `x` and `y` by multiplication, which may
+    /// differ by one from [`RobotGrid::coords`]' (which placed the robots)
+    /// right at a cell's edge: a query pads its extents by
+    /// [`RobotGrid::PAD`] cells so that it never misses a robot.
+    #[inline(always)]
+    fn col(&self, x: f64) -> usize {
+        (((x - self.origin.x) * self.inv).max(0.0) as usize).min(self.nx - 1)
+    }
+
+    #[inline(always)]
+    fn row_of(&self, y: f64) -> usize {
+        (((y - self.origin.y) * self.inv).max(0.0) as usize).min(self.ny - 1)
+    }
+
+    const PAD: f64 = 1e-9;
+
     fn cell_index(&self, p: Vec2) -> usize {
         let (x, y) = self.coords(p);
         y * self.nx + x
@@ -317,12 +339,17 @@ impl RobotGrid {
             return;
         }
         let r2 = radius * radius;
-        let (x0, y0) = self.coords(p - Vec2::new(radius, radius));
-        let (x1, y1) = self.coords(p + Vec2::new(radius, radius));
+        if !p.is_finite() {
+            return;
+        }
+        let r = radius + Self::PAD * self.cell;
+        let (x0, y0) = (self.col(p.x - r), self.row_of(p.y - r));
+        let (x1, y1) = (self.col(p.x + r), self.row_of(p.y + r));
         // A row's cells lie side by side in memory: one run a row, in the
         // order cell by cell would give.
         for cy in y0..=y1 {
-            let run = self.starts[cy * self.nx + x0] as usize..self.starts[cy * self.nx + x1 + 1] as usize;
+            let run = self.starts[cy * self.nx + x0] as usize
+                ..self.starts[cy * self.nx + x1 + 1] as usize;
             for (&k, &q) in self.order[run.clone()].iter().zip(&self.sorted[run]) {
                 if (q - p).length_squared() <= r2 {
                     f(k as usize);
@@ -344,6 +371,9 @@ impl RobotGrid {
         if k == 0 || self.nx == 0 || !p.is_finite() {
             return;
         }
+        if k <= 16 && radius <= 2.0 * self.cell && self.gather_and_rank(p, radius, k, skip, best) {
+            return;
+        }
         if k <= 16 {
             let mut top = Small::new(k);
             self.search(p, radius, skip, &mut top);
@@ -353,13 +383,77 @@ impl RobotGrid {
         }
     }
 
+    /// A small disk (a caller that bounds the search by what it knew last
+    /// step, so that few robots lie inside) without a branch a candidate:
+    /// every robot within `radius` is gathered into a buffer, then each
+    /// takes the place its rank gives it. False, with nothing written, if
+    /// more than [`GATHER`] lie in the cells the disk touches.
+    fn gather_and_rank(
+        &self,
+        p: Vec2,
+        radius: f64,
+        k: usize,
+        skip: usize,
+        best: &mut Vec<(f64, u32)>,
+    ) -> bool {
+        let (mut d2s, mut ids) = ([0.0f64; GATHER], [0u32; GATHER]);
+        let mut m = 0;
+        let r2 = radius * radius;
+        let c = self.cell;
+        // Padded against rounding in the cell arithmetic.
+        let reach = radius * (1.0 + 1e-9) + 1e-9 * c;
+        let (ya, yb) = (self.row_of(p.y - reach), self.row_of(p.y + reach));
+        for y in ya..=yb {
+            let band = self.origin.y + y as f64 * c;
+            let dy = (band - p.y).max(p.y - (band + c)).max(0.0);
+            if dy > reach {
+                continue;
+            }
+            let half = (reach * reach - dy * dy).max(0.0).sqrt() + 1e-9 * c;
+            let (xa, xb) = (self.col(p.x - half), self.col(p.x + half));
+            let run =
+                self.starts[y * self.nx + xa] as usize..self.starts[y * self.nx + xb + 1] as usize;
+            if m + run.len() > GATHER {
+                return false;
+            }
+            for (&j, &q) in self.order[run.clone()].iter().zip(&self.sorted[run]) {
+                let d2 = (q - p).length_squared();
+                d2s[m] = d2;
+                ids[m] = j;
+                m += usize::from((d2 <= r2) & (j as usize != skip));
+            }
+        }
+        // A candidate's place is the number before it (distance, then
+        // index: a total order, so the places are distinct).
+        let (d2s, ids) = (&d2s[..m], &ids[..m]);
+        best.clear();
+        best.resize(m.min(k), (0.0, 0));
+        for a in 0..m {
+            let (da, ja) = (d2s[a], ids[a]);
+            let mut rank = 0;
+            for b in 0..m {
+                rank += usize::from((d2s[b] < da) | ((d2s[b] == da) & (ids[b] < ja)));
+            }
+            if rank < k {
+                best[rank] = (da, ja);
+            }
+        }
+        true
+    }
+
     #[inline(always)]
     fn search(&self, p: Vec2, radius: f64, skip: usize, best: &mut impl Keep) {
         let r2 = radius * radius;
         let limit = |best: &_| Keep::limit(best, r2);
-        let (cx, cy) = self.coords(p);
+        let (cx, cy) = (self.col(p.x), self.row_of(p.y));
         let (nx, ny) = (self.nx, self.ny);
         let c = self.cell;
+        if radius <= 2.0 * c {
+            // A disk of five rows of cells at most (a caller that bounds the
+            // search by what it knew last step): walk it row by row.
+            self.rows_outward(p, r2, skip, best, None);
+            return;
+        }
         // The block of cells x0..=x1, y0..=y1 round p's, grown ring by ring
         // until it holds k robots (a row of the block is one run).
         let mut w = 1;
@@ -373,7 +467,14 @@ impl RobotGrid {
             // grid's edge: every robot lies inside it).
             let lo = self.origin + Vec2::new(x0 as f64, y0 as f64) * c;
             let hi = self.origin + Vec2::new((x1 + 1) as f64, (y1 + 1) as f64) * c;
-            let side = |edge: bool, d: f64| if edge { f64::INFINITY } else { d };
+            // (Less a pad: the robots were placed by division.)
+            let side = |edge: bool, d: f64| {
+                if edge {
+                    f64::INFINITY
+                } else {
+                    d - Self::PAD * c
+                }
+            };
             side(x0 == 0, p.x - lo.x)
                 .min(side(x1 == nx - 1, hi.x - p.x))
                 .min(side(y0 == 0, p.y - lo.y))
@@ -406,34 +507,48 @@ impl RobotGrid {
         if limit(best) < seen * seen {
             return;
         }
-        // Then the cells outside the block that the disk of the k-th
-        // distance so far touches, rows outward from p's so that the disk
-        // shrinks as nearer robots turn up; padded against rounding in the
-        // cell arithmetic.
+        self.rows_outward(p, r2, skip, best, Some((x0, x1, y0, y1)));
+    }
+
+    /// The cells (outside `block`, if any) that the disk of the k-th
+    /// distance so far touches, rows outward from p's so that the disk
+    /// shrinks as nearer robots turn up; padded against rounding in the
+    /// cell arithmetic.
+    #[inline(always)]
+    fn rows_outward(
+        &self,
+        p: Vec2,
+        r2: f64,
+        skip: usize,
+        best: &mut impl Keep,
+        block: Option<(usize, usize, usize, usize)>,
+    ) {
+        let c = self.cell;
+        let cy = self.row_of(p.y);
         let reach = |t: f64| t.sqrt() * (1.0 + 1e-9) + 1e-9 * c;
         let row = |y: usize, best: &mut _| -> bool {
-            let r = reach(limit(best));
+            let r = reach(Keep::limit(best, r2));
             let band = self.origin.y + y as f64 * c;
             let dy = (band - p.y).max(p.y - (band + c)).max(0.0);
             if dy > r {
                 return false;
             }
             let half = (r * r - dy * dy).max(0.0).sqrt() + 1e-9 * c;
-            let (xa, _) = self.coords(p - Vec2::new(half, 0.0));
-            let (xb, _) = self.coords(p + Vec2::new(half, 0.0));
-            if (y0..=y1).contains(&y) {
-                if xa < x0 {
-                    self.offer_run(y, xa, (x0 - 1).min(xb), p, r2, skip, best);
+            let (xa, xb) = (self.col(p.x - half), self.col(p.x + half));
+            match block {
+                Some((x0, x1, y0, y1)) if (y0..=y1).contains(&y) => {
+                    if xa < x0 {
+                        self.offer_run(y, xa, (x0 - 1).min(xb), p, r2, skip, best);
+                    }
+                    if xb > x1 {
+                        self.offer_run(y, (x1 + 1).max(xa), xb, p, r2, skip, best);
+                    }
                 }
-                if xb > x1 {
-                    self.offer_run(y, (x1 + 1).max(xa), xb, p, r2, skip, best);
-                }
-            } else {
-                self.offer_run(y, xa, xb, p, r2, skip, best);
+                _ => self.offer_run(y, xa, xb, p, r2, skip, best),
             }
             true
         };
-        for y in cy..ny {
+        for y in cy..self.ny {
             if !row(y, best) {
                 break;
             }
