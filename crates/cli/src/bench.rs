@@ -428,13 +428,19 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
     }
     let bytes = rss().saturating_sub(before) as f64 / n as f64;
     let per = median(laps.clone());
+    let arrived = pose
+        .iter()
+        .zip(&goal)
+        .filter(|(p, g)| p.pos.distance(**g) < RADIUS)
+        .count();
     emit(
         json,
         json!({
             "workload": format!("crowd-{kind}"), "planner": planner, "robots": n, "threads": threads(), "steps": laps.len(),
             "robot_steps_per_s": n as f64 / per, "ns_per_robot_step": per * 1e9 / n as f64,
             "bytes_per_robot": bytes,
-            "steps_until_all_arrived": arrived_at, "overlap": min_sep < 2.0 * RADIUS - 1e-9,
+            "steps_until_all_arrived": arrived_at, "arrived_at_end": arrived,
+            "overlap": min_sep < 2.0 * RADIUS - 1e-9,
             "min_separation": if min_sep.is_finite() { json!(min_sep) } else { json!(null) },
         }),
     );

@@ -61,10 +61,33 @@ fn every_workload_reports_its_fields() {
     }
     assert!(rows[0].get("ns_sense").is_some() && rows[0].get("ns_control").is_some());
     assert!(rows[2].get("overlap").is_some() && rows[2].get("steps_until_all_arrived").is_some());
+    let arrived = rows[2]["arrived_at_end"].as_u64().unwrap();
+    assert!(arrived <= rows[2]["robots"].as_u64().unwrap());
+    let share = rows[1]["share_in_lanes"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&share), "{share}");
+    assert!(rows[1]["instructions"].as_str().unwrap().contains("lanes"));
     assert!(rows[6]["real_time_factor"].as_f64().unwrap() > 1.0);
-    let o = Command::new(env!("CARGO_BIN_EXE_formica"))
-        .args(["bench", "warp"])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
+    for bad in [&["warp"][..], &["crowd", "--planner", "rvo"]] {
+        let o = Command::new(env!("CARGO_BIN_EXE_formica"))
+            .arg("bench")
+            .args(bad)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{bad:?}");
+    }
+}
+
+#[test]
+fn one_planner_of_the_crowd() {
+    let rows = bench(&[
+        "crowd-ring",
+        "--robots",
+        "20",
+        "--steps",
+        "3",
+        "--planner",
+        "orca",
+    ]);
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0]["planner"], "orca");
 }
