@@ -296,9 +296,10 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                         (
                             Vec::with_capacity(MAX_NEIGHBOURS + 1),
                             Vec::with_capacity(MAX_NEIGHBOURS),
+                            Vec::with_capacity(MAX_NEIGHBOURS),
                         )
                     },
-                    |(best, nbs), i| {
+                    |(best, nbs, others), i| {
                         let p = pose[i];
                         // The ten nearest within range, as RVO2 keeps them:
                         // last step's ten are still ten robots, so the ten
@@ -340,12 +341,10 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                             // RVO2's example: toward the goal at 1 m/s (less
                             // within 1 m), ten neighbours, horizon 10 s.
                             let me = orca::front(p, prev[i], ORCA_AHEAD);
-                            let others: Vec<orca::Agent> = best
-                                .iter()
-                                .map(|&(_, k)| {
-                                    orca::front(pose[k as usize], prev[k as usize], ORCA_AHEAD)
-                                })
-                                .collect();
+                            others.clear();
+                            others.extend(best.iter().map(|&(_, k)| {
+                                orca::front(pose[k as usize], prev[k as usize], ORCA_AHEAD)
+                            }));
                             let to = goal[i] - me.pos;
                             let pref = if to.length() > 1.0 {
                                 to.normalized_or_zero()
@@ -362,7 +361,7 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                             let pref = pref + jitter;
                             let reach = 2.0 * (RADIUS + ORCA_AHEAD);
                             let u =
-                                orca::velocity(me, pref, &others, reach, ORCA_HORIZON, DT, SPEED);
+                                orca::velocity(me, pref, others, reach, ORCA_HORIZON, DT, SPEED);
                             let want =
                                 limits.clamp(orca::command_for(p, u, ORCA_AHEAD), prev[i], DT);
                             return (safety::filter(&params, &at, want).cmd, modes[i], found);
@@ -521,6 +520,10 @@ fn kernel(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
 
 pub fn bench(args: &BenchArgs) -> Result<()> {
     crate::set_threads(args.threads)?;
+    formica_core::on_pool(|| bench_in_pool(args))
+}
+
+fn bench_in_pool(args: &BenchArgs) -> Result<()> {
     let sizes: Vec<usize> = match args.robots {
         Some(0) => return Err(BadInput("--robots 0: expected at least 1".into()).into()),
         Some(n) => vec![n],

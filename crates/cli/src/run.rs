@@ -81,6 +81,10 @@ fn load(args: &RunArgs) -> Result<(Scenario, String)> {
 
 pub fn run(args: &RunArgs) -> Result<()> {
     crate::set_threads(args.threads)?;
+    formica_core::on_pool(|| run_in_pool(args))
+}
+
+fn run_in_pool(args: &RunArgs) -> Result<()> {
     let (scenario, hash) = load(args)?;
     for w in &scenario.warnings {
         eprintln!("warning: {w}");

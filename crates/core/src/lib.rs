@@ -32,3 +32,13 @@ pub mod spawn;
 pub mod target;
 pub mod tracking;
 pub mod world;
+
+/// Runs `f` on a thread of rayon's global pool (build that first, to
+/// choose its size), so that a simulation stepped inside starts its
+/// parallel phases from within the pool: with few robots a phase is then a
+/// call, not a hand-off to a sleeping worker and back (two context
+/// switches a phase, which cost more than the phase). Results do not
+/// depend on it.
+pub fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::scope(|_| f())
+}

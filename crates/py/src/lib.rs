@@ -437,12 +437,14 @@ impl Sim {
         let Sim { sim, memory, .. } = self;
         let every = memory.every;
         py.detach(|| {
-            let mut k = 0;
-            while k < n && !sim.done() {
-                Sim::step_into(sim, every, memory);
-                k += 1;
-            }
-            k
+            formica_core::on_pool(|| {
+                let mut k = 0;
+                while k < n && !sim.done() {
+                    Sim::step_into(sim, every, memory);
+                    k += 1;
+                }
+                k
+            })
         })
     }
 
@@ -473,14 +475,16 @@ impl Sim {
         }
         let every = memory.every.max(1);
         py.detach(|| {
-            let mut both = Both {
-                memory,
-                files: &mut files,
-            };
-            while !sim.done() {
-                Sim::step_into(sim, every, &mut both);
-            }
-            both.files.frame(&sim.final_samples(), &sim.target_states());
+            formica_core::on_pool(|| {
+                let mut both = Both {
+                    memory,
+                    files: &mut files,
+                };
+                while !sim.done() {
+                    Sim::step_into(sim, every, &mut both);
+                }
+                both.files.frame(&sim.final_samples(), &sim.target_states());
+            })
         });
         files
             .finish()

@@ -232,6 +232,13 @@ fn the_trace_does_not_depend_on_the_thread_count() {
     assert!(one.len() > 100_000);
     assert!(one == run_on(2), "1 and 2 threads differ");
     assert!(one == run_on(3), "1 and 3 threads differ");
+    // Stepped from inside the global pool (as the CLI and Python do) or
+    // from outside it: the same.
+    assert!(
+        one == formica_core::on_pool(|| bits_of_run(SWARM)),
+        "inside the pool differs"
+    );
+    assert!(one == bits_of_run(SWARM), "outside the pool differs");
 }
 
 #[test]

@@ -204,14 +204,24 @@ pub fn velocity(
     dt: f64,
     max_speed: f64,
 ) -> Vec2 {
-    let lines: Vec<Line> = neighbours
-        .iter()
-        .map(|&o| half_plane(me, o, reach, horizon, dt))
-        .collect();
-    match solve(&lines, max_speed, preferred, false) {
-        Ok(v) => v,
-        Err((k, v)) => least_bad(&lines, k, max_speed, v),
+    // The half-planes in a buffer of this thread's, kept between calls:
+    // no allocation a robot a step.
+    thread_local! {
+        static LINES: std::cell::RefCell<Vec<Line>> = const { std::cell::RefCell::new(Vec::new()) };
     }
+    LINES.with(|cell| {
+        let mut lines = cell.borrow_mut();
+        lines.clear();
+        lines.extend(
+            neighbours
+                .iter()
+                .map(|&o| half_plane(me, o, reach, horizon, dt)),
+        );
+        match solve(&lines, max_speed, preferred, false) {
+            Ok(v) => v,
+            Err((k, v)) => least_bad(&lines, k, max_speed, v),
+        }
+    })
 }
 
 /// The point `ahead` m in front of the axle, and its velocity under `cmd`.
