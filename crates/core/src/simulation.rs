@@ -649,9 +649,11 @@ impl Simulation {
         let t = self.t;
         self.samples
             .resize(self.robots.len(), RobotSample::default());
-        for (s, r) in self.samples.iter_mut().zip(&self.robots) {
-            *s = r.bare_sample(t);
-        }
+        self.samples
+            .par_iter_mut()
+            .zip(&self.robots)
+            .with_min_len(1024)
+            .for_each(|(s, r)| *s = r.bare_sample(t));
     }
 
     fn apply_schedule(&mut self) {
@@ -930,31 +932,39 @@ impl Simulation {
             }
         }
         let (seed, step) = (self.cfg.seed, self.steps);
-        for (i, r) in self.robots.iter_mut().enumerate() {
-            if r.role != Role::Follower {
-                continue;
-            }
-            let sq = &self.squads[r.squad.index()];
-            let Some(Some(m)) = (if sq.outbox.len() > noise.comm_delay_steps as usize {
-                sq.outbox.front().copied()
-            } else {
-                None
-            }) else {
-                continue;
-            };
-            if noise
-                .comm_range_m
-                .is_some_and(|range| r.body.pose.pos.distance(m.leader.pos) > range)
-            {
-                continue;
-            }
-            if noise.packet_loss > 0.0
-                && Rng::stream(seed ^ 0xC0AA, (i as u64) << 32 | step).unit() < noise.packet_loss
-            {
-                continue;
-            }
-            r.inbox = Some(m);
-        }
+        // Each robot's inbox from its squad's outbox and its own random
+        // stream: in parallel, the same whatever the thread count.
+        let squads = &self.squads;
+        self.robots
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(i, r)| {
+                if r.role != Role::Follower {
+                    return;
+                }
+                let sq = &squads[r.squad.index()];
+                let Some(Some(m)) = (if sq.outbox.len() > noise.comm_delay_steps as usize {
+                    sq.outbox.front().copied()
+                } else {
+                    None
+                }) else {
+                    return;
+                };
+                if noise
+                    .comm_range_m
+                    .is_some_and(|range| r.body.pose.pos.distance(m.leader.pos) > range)
+                {
+                    return;
+                }
+                if noise.packet_loss > 0.0
+                    && Rng::stream(seed ^ 0xC0AA, (i as u64) << 32 | step).unit()
+                        < noise.packet_loss
+                {
+                    return;
+                }
+                r.inbox = Some(m);
+            });
     }
 
     /// Control: every follower runs its method on its readings and inbox,
