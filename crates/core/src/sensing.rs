@@ -327,6 +327,21 @@ impl RobotGrid {
 
     const PAD: f64 = 1e-9;
 
+    /// The columns `xa..=xb` of row `y` that the disk of `reach` m round
+    /// `p` touches (padded against rounding), or `None` if it misses the
+    /// row.
+    #[inline(always)]
+    fn row_span(&self, p: Vec2, y: usize, reach: f64) -> Option<(usize, usize)> {
+        let c = self.cell;
+        let band = self.origin.y + y as f64 * c;
+        let dy = (band - p.y).max(p.y - (band + c)).max(0.0);
+        if dy > reach {
+            return None;
+        }
+        let half = (reach * reach - dy * dy).max(0.0).sqrt() + Self::PAD * c;
+        Some((self.col(p.x - half), self.col(p.x + half)))
+    }
+
     fn cell_index(&self, p: Vec2) -> usize {
         let (x, y) = self.coords(p);
         y * self.nx + x
@@ -364,8 +379,11 @@ impl RobotGrid {
     /// k-th nearest found lies farther than the block's nearest unseen
     /// edge, then every other cell the disk of that distance touches, row
     /// by row (a row of cells is one run of memory). In a dense crowd a
-    /// few dozen candidates, whatever `radius` is. No square root per
-    /// candidate, no sort, no allocation beyond `best`'s capacity.
+    /// few dozen candidates, whatever `radius` is. A radius of two cells
+    /// or less (a caller that bounds the search by what it knew, as the
+    /// crowd does by last step's ten) is walked row by row at once, its
+    /// robots gathered and ranked without a branch a candidate. No square
+    /// root per candidate, no sort, no allocation beyond `best`'s capacity.
     pub fn nearest(&self, p: Vec2, radius: f64, k: usize, skip: usize, best: &mut Vec<(f64, u32)>) {
         best.clear();
         if k == 0 || self.nx == 0 || !p.is_finite() {
@@ -401,16 +419,12 @@ impl RobotGrid {
         let r2 = radius * radius;
         let c = self.cell;
         // Padded against rounding in the cell arithmetic.
-        let reach = radius * (1.0 + 1e-9) + 1e-9 * c;
+        let reach = radius * (1.0 + Self::PAD) + Self::PAD * c;
         let (ya, yb) = (self.row_of(p.y - reach), self.row_of(p.y + reach));
         for y in ya..=yb {
-            let band = self.origin.y + y as f64 * c;
-            let dy = (band - p.y).max(p.y - (band + c)).max(0.0);
-            if dy > reach {
+            let Some((xa, xb)) = self.row_span(p, y, reach) else {
                 continue;
-            }
-            let half = (reach * reach - dy * dy).max(0.0).sqrt() + 1e-9 * c;
-            let (xa, xb) = (self.col(p.x - half), self.col(p.x + half));
+            };
             let run =
                 self.starts[y * self.nx + xa] as usize..self.starts[y * self.nx + xb + 1] as usize;
             if m + run.len() > GATHER {
@@ -525,16 +539,11 @@ impl RobotGrid {
     ) {
         let c = self.cell;
         let cy = self.row_of(p.y);
-        let reach = |t: f64| t.sqrt() * (1.0 + 1e-9) + 1e-9 * c;
+        let reach = |t: f64| t.sqrt() * (1.0 + Self::PAD) + Self::PAD * c;
         let row = |y: usize, best: &mut _| -> bool {
-            let r = reach(Keep::limit(best, r2));
-            let band = self.origin.y + y as f64 * c;
-            let dy = (band - p.y).max(p.y - (band + c)).max(0.0);
-            if dy > r {
+            let Some((xa, xb)) = self.row_span(p, y, reach(Keep::limit(best, r2))) else {
                 return false;
-            }
-            let half = (r * r - dy * dy).max(0.0).sqrt() + 1e-9 * c;
-            let (xa, xb) = (self.col(p.x - half), self.col(p.x + half));
+            };
             match block {
                 Some((x0, x1, y0, y1)) if (y0..=y1).contains(&y) => {
                     if xa < x0 {
