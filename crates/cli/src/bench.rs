@@ -301,21 +301,19 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                     },
                     |(best, nbs, others), i| {
                         let p = pose[i];
-                        // The ten nearest within range, as RVO2 keeps them:
-                        // last step's ten are still ten robots, so the ten
-                        // nearest lie no farther than the farthest of them
-                        // is now, and the search need not look beyond.
+                        // The ten nearest within range, as RVO2 keeps them,
+                        // the search bounded by last step's ten.
                         let (ids, len) = near[i];
-                        let reach = if len as usize == MAX_NEIGHBOURS {
-                            let far = ids
-                                .iter()
-                                .map(|&k| (positions[k as usize] - p.pos).length_squared())
-                                .fold(0.0, f64::max);
-                            (far.sqrt() * (1.0 + 1e-12)).min(NEIGHBOUR_DIST)
-                        } else {
-                            NEIGHBOUR_DIST
-                        };
-                        grid.nearest(p.pos, reach, MAX_NEIGHBOURS, i, best);
+                        let known = &ids[..len as usize];
+                        grid.nearest_knowing(
+                            p.pos,
+                            NEIGHBOUR_DIST,
+                            MAX_NEIGHBOURS,
+                            i,
+                            known,
+                            &positions,
+                            best,
+                        );
                         let mut found = ([0u32; MAX_NEIGHBOURS], best.len() as u8);
                         for (slot, &(_, k)) in found.0.iter_mut().zip(best.iter()) {
                             *slot = k;

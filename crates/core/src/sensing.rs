@@ -401,6 +401,36 @@ impl RobotGrid {
         }
     }
 
+    /// [`RobotGrid::nearest`] for a robot that knows `known`: any `k`
+    /// distinct robots other than `skip` (last step's k nearest, say),
+    /// at `positions`, the positions the grid was built from. They are k
+    /// robots, so the k nearest lie no farther than the farthest of them
+    /// is now, and the search looks no farther: the same answer, from a
+    /// small disk. With fewer than `k` known, a plain search.
+    #[allow(clippy::too_many_arguments)]
+    pub fn nearest_knowing(
+        &self,
+        p: Vec2,
+        radius: f64,
+        k: usize,
+        skip: usize,
+        known: &[u32],
+        positions: &[Vec2],
+        best: &mut Vec<(f64, u32)>,
+    ) {
+        let bound = if known.len() >= k && k > 0 {
+            let far = known
+                .iter()
+                .map(|&j| (positions[j as usize] - p).length_squared())
+                .fold(0.0, f64::max);
+            // Padded: the square root rounds.
+            (far.sqrt() * (1.0 + 1e-12)).min(radius)
+        } else {
+            radius
+        };
+        self.nearest(p, bound, k, skip, best);
+    }
+
     /// A small disk (a caller that bounds the search by what it knew last
     /// step, so that few robots lie inside) without a branch a candidate:
     /// every robot within `radius` is gathered into a buffer, then each
@@ -655,6 +685,31 @@ mod tests {
                     all.truncate(k);
                     assert_eq!(best, all, "cell {cell}, query {p:?}, k {k}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn knowing_last_steps_nearest_gives_the_same_answer() {
+        // A crowd that moves a little each step: the search bounded by
+        // last step's ten finds what the unbounded one finds.
+        let mut g = Rng::new(21);
+        let mut pts: Vec<Vec2> = (0..1500)
+            .map(|i| Vec2::new(3.2 * (i % 50) as f64, 3.2 * (i / 50) as f64))
+            .collect();
+        let mut known: Vec<Vec<u32>> = vec![Vec::new(); pts.len()];
+        let mut grid = RobotGrid::default();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for _ in 0..20 {
+            for p in pts.iter_mut() {
+                *p = *p + Vec2::new(g.uniform(-0.5, 0.5), g.uniform(-0.5, 0.5));
+            }
+            grid.rebuild(&pts, 3.75);
+            for i in 0..pts.len() {
+                grid.nearest(pts[i], 15.0, 10, i, &mut a);
+                grid.nearest_knowing(pts[i], 15.0, 10, i, &known[i], &pts, &mut b);
+                assert_eq!(a, b, "robot {i}");
+                known[i] = b.iter().map(|&(_, j)| j).collect();
             }
         }
     }
