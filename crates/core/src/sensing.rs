@@ -702,7 +702,7 @@ mod tests {
         let (mut a, mut b) = (Vec::new(), Vec::new());
         for _ in 0..20 {
             for p in pts.iter_mut() {
-                *p = *p + Vec2::new(g.uniform(-0.5, 0.5), g.uniform(-0.5, 0.5));
+                *p += Vec2::new(g.uniform(-0.5, 0.5), g.uniform(-0.5, 0.5));
             }
             grid.rebuild(&pts, 3.75);
             for i in 0..pts.len() {
