@@ -114,11 +114,12 @@ impl Speeds {
     /// Adds the half-plane `n·(v·u) ≥ −slack` (slack ≥ 0).
     fn half_plane(&mut self, n: Vec2, u: Vec2, slack: f64) {
         let a = n.dot(u);
-        if a < 0.0 {
-            self.hi = self.hi.min(slack / -a);
-        } else if a > 0.0 {
-            self.lo = self.lo.max(-slack / a);
-        }
+        // One division and selects, not a branch on the sign of `a` that
+        // a crowd mispredicts half the time: `slack / -a` for a < 0 and
+        // `-slack / a` for a > 0 are ±(slack / |a|) to the bit.
+        let q = slack / a.abs();
+        self.hi = if a < 0.0 { self.hi.min(q) } else { self.hi };
+        self.lo = if a > 0.0 { self.lo.max(-q) } else { self.lo };
     }
 }
 
