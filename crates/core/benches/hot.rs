@@ -8,13 +8,14 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use formica_core::avoidance::safety::{filter, SafetyParams, Situation};
+use formica_core::drive::{drive, DriveMode, DriveParams, Surroundings};
 use formica_core::formation::{gradient, Slot};
 use formica_core::geometry::{Ray, Vec2};
 use formica_core::kernel::{self, FollowerColumns, KernelParams};
 use formica_core::rng::Rng;
 use formica_core::robot::{Command, Limits, Pose, RobotId};
 use formica_core::sensing::{Neighbour, RangeSensor, RobotGrid};
-use formica_core::tracking::{kanayama, posture_error, Gains};
+use formica_core::tracking::{kanayama, posture_error, Gains, Reference};
 use formica_core::world::{Obstacle, World};
 
 fn field(n: usize, side: f64) -> World {
@@ -124,6 +125,88 @@ fn crowd_neighbours(c: &mut Criterion) {
     });
 }
 
+/// The crowd's per-robot work after the neighbour search: the drive law
+/// (sliding round ten neighbours) and the safety filter, robot after
+/// robot of a shaken packed lattice, so that the branches meet varied
+/// data as they do in a crowd.
+fn crowd_control(c: &mut Criterion) {
+    let mut rng = Rng::new(17);
+    let n = 2000;
+    let pts: Vec<Vec2> = (0..n)
+        .map(|i| {
+            Vec2::new(
+                3.2 * (i % 50) as f64 + rng.uniform(-0.1, 0.1),
+                3.2 * (i / 50) as f64 + rng.uniform(-0.1, 0.1),
+            )
+        })
+        .collect();
+    let heading: Vec<f64> = (0..n).map(|_| rng.uniform(-3.1, 3.1)).collect();
+    let mut grid = RobotGrid::default();
+    grid.rebuild(&pts, 3.75);
+    let mut best = Vec::new();
+    let lists: Vec<Vec<Neighbour>> = (0..n)
+        .map(|i| {
+            grid.nearest(pts[i], 15.0, 10, i, &mut best);
+            best.iter()
+                .map(|&(_, k)| Neighbour {
+                    id: RobotId(k),
+                    pos: pts[k as usize],
+                    active: true,
+                    vel: Vec2::ZERO,
+                })
+                .collect()
+        })
+        .collect();
+    let limits = Limits {
+        v_max: 2.0,
+        omega_max: 4.0,
+        accel_max: None,
+        alpha_max: None,
+    };
+    let params = SafetyParams::default();
+    let drive_params = DriveParams {
+        slide_range_m: 2.0,
+        contact_gap_m: 0.25,
+        ..DriveParams::default()
+    };
+    let mut k = 0;
+    let mut modes = vec![DriveMode::default(); n];
+    c.bench_function(
+        "drive law + safety filter, shaken crowd, 10 neighbours",
+        |b| {
+            b.iter(|| {
+                k = (k + 7919) % n;
+                let pose = Pose::new(pts[k].x, pts[k].y, heading[k]);
+                let goal = Reference {
+                    pose: Pose::new(-pts[k].x, -pts[k].y, heading[k]),
+                    v: 0.0,
+                    omega: 0.0,
+                };
+                let env = Surroundings {
+                    radius: 1.5,
+                    near: &[],
+                    neighbours: &lists[k],
+                };
+                let (want, _) = drive(&mut modes[k], pose, &goal, 2.0, &env, &drive_params);
+                let at = Situation {
+                    pose,
+                    radius: 1.5,
+                    prev: Command::STOP,
+                    limits: &limits,
+                    dt: 0.25,
+                    near: &[],
+                    neighbours: &lists[k],
+                };
+                black_box(filter(
+                    &params,
+                    &at,
+                    limits.clamp(want, Command::STOP, 0.25),
+                ))
+            })
+        },
+    );
+}
+
 fn control(c: &mut Criterion) {
     let limits = Limits::default();
     let params = SafetyParams::default();
@@ -199,5 +282,12 @@ fn columns(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, sensing, crowd_neighbours, control, columns);
+criterion_group!(
+    benches,
+    sensing,
+    crowd_neighbours,
+    crowd_control,
+    control,
+    columns
+);
 criterion_main!(benches);

@@ -134,17 +134,28 @@ fn away(from: Vec2, pose: Pose) -> Vec2 {
 }
 
 /// The speed interval [lo, hi] (containing 0) that keeps every constraint
-/// for turn rate `omega`.
+/// for turn rate `omega`, exact within [−`need`, `need`]: a neighbour far
+/// enough to allow every speed up to `need` is passed over (before its
+/// square root and divisions), so beyond `need` the interval may be wider
+/// than the constraints. The filter asks for |v| of the command it
+/// clamps, which the skipped constraints could not have cut.
+#[allow(clippy::too_many_arguments)]
 pub fn speed_interval(
     pose: Pose,
     radius: f64,
     omega: f64,
     dt: f64,
     g_min: f64,
+    need: f64,
     near: &[SurfacePoint],
     neighbours: &[Neighbour],
 ) -> (f64, f64) {
     let u = arc_displacement(pose.theta, Command::new(1.0, omega), dt);
+    // An active neighbour's slack is half its gap, and |n·u| ≤ |u|: one
+    // whose gap exceeds 2·need·|u| (padded against rounding) leaves
+    // slack / |n·u| above `need`.
+    let far = (2.0 * radius + g_min + 2.0 * need * u.length()) * (1.0 + 1e-9) + 1e-9;
+    let far2 = far * far;
     let mut sp = Speeds {
         lo: f64::NEG_INFINITY,
         hi: f64::INFINITY,
@@ -160,6 +171,9 @@ pub fn speed_interval(
     for nb in neighbours {
         // `away` and the distance with one square root.
         let d = pose.pos - nb.pos;
+        if nb.active && d.length_squared() > far2 {
+            continue;
+        }
         let dist = d.length();
         let n = if dist > 0.0 {
             d * (1.0 / dist)
@@ -218,7 +232,16 @@ pub fn filter(params: &SafetyParams, at: &Situation, cmd: Command) -> Filtered {
     // Allow for the arc bulging off its chord between samples.
     let sagitta = limits.v_max * dt * limits.omega_max * dt / 8.0;
     let g_min = params.margin_m + sagitta;
-    let (lo, hi) = speed_interval(pose, radius, cmd.omega, dt, g_min, near, neighbours);
+    let (lo, hi) = speed_interval(
+        pose,
+        radius,
+        cmd.omega,
+        dt,
+        g_min,
+        cmd.v.abs(),
+        near,
+        neighbours,
+    );
     let (alo, ahi) = limits.v_interval(prev.v, dt);
     let v = cmd.v.clamp(lo, hi).clamp(alo, ahi);
     Filtered {
@@ -234,6 +257,51 @@ mod tests {
     use crate::rng::Rng;
     use crate::robot::integrate;
     use crate::world::ObstacleId;
+
+    #[test]
+    fn passing_over_far_neighbours_never_changes_the_command() {
+        // The filter skips neighbours that cannot cut |v|; against the
+        // interval of every neighbour (need = ∞), the same speed, bit for
+        // bit, in random crowds, and some neighbours are skipped.
+        let params = SafetyParams::default();
+        let limits = Limits::default();
+        let mut g = Rng::new(12);
+        let (mut skipped, mut cut) = (0, 0);
+        for _ in 0..20_000 {
+            let pose = Pose::new(0.0, 0.0, g.uniform(-3.2, 3.2));
+            let r = 0.15;
+            let neighbours: Vec<Neighbour> = (0..8)
+                .map(|i| Neighbour {
+                    id: crate::robot::RobotId(i),
+                    pos: Vec2::from_polar(g.uniform(-3.2, 3.2), g.uniform(0.3, 1.2)),
+                    active: g.unit() < 0.9,
+                    vel: Vec2::new(g.uniform(-0.5, 0.5), g.uniform(-0.5, 0.5)),
+                })
+                .collect();
+            let cmd = Command::new(g.uniform(-1.0, 1.0), g.uniform(-2.0, 2.0));
+            let at = Situation {
+                pose,
+                radius: r,
+                prev: cmd,
+                limits: &limits,
+                dt: 0.05,
+                near: &[],
+                neighbours: &neighbours,
+            };
+            let got = filter(&params, &at, cmd).cmd;
+            let sagitta = limits.v_max * 0.05 * limits.omega_max * 0.05 / 8.0;
+            let g_min = params.margin_m + sagitta;
+            let all =
+                |need: f64| speed_interval(pose, r, cmd.omega, 0.05, g_min, need, &[], &neighbours);
+            let (lo, hi) = all(f64::INFINITY);
+            let (alo, ahi) = limits.v_interval(cmd.v, 0.05);
+            let want = cmd.v.clamp(lo, hi).clamp(alo, ahi);
+            assert_eq!(got.v.to_bits(), want.to_bits(), "{cmd:?} {neighbours:?}");
+            skipped += usize::from(all(cmd.v.abs()) != (lo, hi));
+            cut += usize::from(want != cmd.v);
+        }
+        assert!(skipped > 1000 && cut > 1000, "skipped {skipped}, cut {cut}");
+    }
 
     #[test]
     fn robot_driving_at_a_wall_stops_at_the_margin() {
