@@ -155,25 +155,20 @@ fn offer(best: &mut Vec<(f64, u32)>, k: usize, e: (f64, u32)) {
 /// The most candidates [`RobotGrid::nearest`] gathers before it ranks.
 const GATHER: usize = 32;
 
-/// The k nearest so far, as the ring search keeps them.
-trait Keep {
-    fn full(&self) -> bool;
-    /// The squared distance beyond which no robot can enter now.
-    fn limit(&self, r2: f64) -> f64;
-    fn offer(&mut self, d2: f64, j: u32);
-}
-
-/// Any k: a sorted vector, insertion by shifting.
-struct Listed<'a> {
+/// The k nearest so far, as the ring search keeps them: `best`, sorted,
+/// at most `k` long.
+struct Top<'a> {
     best: &'a mut Vec<(f64, u32)>,
     k: usize,
 }
 
-impl Keep for Listed<'_> {
+impl Top<'_> {
     #[inline(always)]
     fn full(&self) -> bool {
         self.best.len() == self.k
     }
+
+    /// The squared distance beyond which no robot can enter now.
     #[inline(always)]
     fn limit(&self, r2: f64) -> f64 {
         if self.full() {
@@ -182,71 +177,10 @@ impl Keep for Listed<'_> {
             r2
         }
     }
+
     #[inline(always)]
     fn offer(&mut self, d2: f64, j: u32) {
         offer(self.best, self.k, (d2, j));
-    }
-}
-
-/// k ≤ 16 on the stack: the same insertion with no vector to reload.
-struct Small {
-    d2: [f64; 16],
-    id: [u32; 16],
-    len: usize,
-    k: usize,
-}
-
-impl Small {
-    fn new(k: usize) -> Small {
-        debug_assert!((1..=16).contains(&k));
-        Small {
-            d2: [0.0; 16],
-            id: [0; 16],
-            len: 0,
-            k,
-        }
-    }
-
-    fn write(&self, best: &mut Vec<(f64, u32)>) {
-        best.clear();
-        best.extend(
-            self.d2[..self.len]
-                .iter()
-                .copied()
-                .zip(self.id[..self.len].iter().copied()),
-        );
-    }
-}
-
-impl Keep for Small {
-    #[inline(always)]
-    fn full(&self) -> bool {
-        self.len == self.k
-    }
-    #[inline(always)]
-    fn limit(&self, r2: f64) -> f64 {
-        if self.full() {
-            self.d2[self.k - 1]
-        } else {
-            r2
-        }
-    }
-    #[inline(always)]
-    fn offer(&mut self, d2: f64, j: u32) {
-        let last = self.len.min(self.k - 1);
-        if self.len == self.k && !(d2 < self.d2[last] || (d2 == self.d2[last] && j < self.id[last]))
-        {
-            return;
-        }
-        self.len = (self.len + 1).min(self.k);
-        let mut at = last;
-        while at > 0 && (d2 < self.d2[at - 1] || (d2 == self.d2[at - 1] && j < self.id[at - 1])) {
-            self.d2[at] = self.d2[at - 1];
-            self.id[at] = self.id[at - 1];
-            at -= 1;
-        }
-        self.d2[at] = d2;
-        self.id[at] = j;
     }
 }
 
@@ -342,6 +276,13 @@ impl RobotGrid {
         Some((self.col(p.x - half), self.col(p.x + half)))
     }
 
+    /// Where the robots of cells `xa..=xb` of row `y` lie in `order` and
+    /// `sorted`: one run, as a row's cells are side by side.
+    #[inline(always)]
+    fn run(&self, y: usize, xa: usize, xb: usize) -> std::ops::Range<usize> {
+        self.starts[y * self.nx + xa] as usize..self.starts[y * self.nx + xb + 1] as usize
+    }
+
     fn cell_index(&self, p: Vec2) -> usize {
         let (x, y) = self.coords(p);
         y * self.nx + x
@@ -360,11 +301,9 @@ impl RobotGrid {
         let r = radius + Self::PAD * self.cell;
         let (x0, y0) = (self.col(p.x - r), self.row_of(p.y - r));
         let (x1, y1) = (self.col(p.x + r), self.row_of(p.y + r));
-        // A row's cells lie side by side in memory: one run a row, in the
-        // order cell by cell would give.
+        // One run a row, in the order cell by cell would give.
         for cy in y0..=y1 {
-            let run = self.starts[cy * self.nx + x0] as usize
-                ..self.starts[cy * self.nx + x1 + 1] as usize;
+            let run = self.run(cy, x0, x1);
             for (&k, &q) in self.order[run.clone()].iter().zip(&self.sorted[run]) {
                 if (q - p).length_squared() <= r2 {
                     f(k as usize);
@@ -392,13 +331,7 @@ impl RobotGrid {
         if k <= 16 && radius <= 2.0 * self.cell && self.gather_and_rank(p, radius, k, skip, best) {
             return;
         }
-        if k <= 16 {
-            let mut top = Small::new(k);
-            self.search(p, radius, skip, &mut top);
-            top.write(best);
-        } else {
-            self.search(p, radius, skip, &mut Listed { best, k });
-        }
+        self.search(p, radius, skip, &mut Top { best, k });
     }
 
     /// [`RobotGrid::nearest`] for a robot that knows `known`: any `k`
@@ -455,8 +388,7 @@ impl RobotGrid {
             let Some((xa, xb)) = self.row_span(p, y, reach) else {
                 continue;
             };
-            let run =
-                self.starts[y * self.nx + xa] as usize..self.starts[y * self.nx + xb + 1] as usize;
+            let run = self.run(y, xa, xb);
             if m + run.len() > GATHER {
                 return false;
             }
@@ -486,9 +418,9 @@ impl RobotGrid {
     }
 
     #[inline(always)]
-    fn search(&self, p: Vec2, radius: f64, skip: usize, best: &mut impl Keep) {
+    fn search(&self, p: Vec2, radius: f64, skip: usize, best: &mut Top) {
         let r2 = radius * radius;
-        let limit = |best: &_| Keep::limit(best, r2);
+        let limit = |best: &Top| best.limit(r2);
         let (cx, cy) = (self.col(p.x), self.row_of(p.y));
         let (nx, ny) = (self.nx, self.ny);
         let c = self.cell;
@@ -564,14 +496,14 @@ impl RobotGrid {
         p: Vec2,
         r2: f64,
         skip: usize,
-        best: &mut impl Keep,
+        best: &mut Top,
         block: Option<(usize, usize, usize, usize)>,
     ) {
         let c = self.cell;
         let cy = self.row_of(p.y);
         let reach = |t: f64| t.sqrt() * (1.0 + Self::PAD) + Self::PAD * c;
-        let row = |y: usize, best: &mut _| -> bool {
-            let Some((xa, xb)) = self.row_span(p, y, reach(Keep::limit(best, r2))) else {
+        let row = |y: usize, best: &mut Top| -> bool {
+            let Some((xa, xb)) = self.row_span(p, y, reach(best.limit(r2))) else {
                 return false;
             };
             match block {
@@ -610,10 +542,9 @@ impl RobotGrid {
         p: Vec2,
         r2: f64,
         skip: usize,
-        best: &mut impl Keep,
+        best: &mut Top,
     ) {
-        let run =
-            self.starts[y * self.nx + xa] as usize..self.starts[y * self.nx + xb + 1] as usize;
+        let run = self.run(y, xa, xb);
         let mut t = best.limit(r2);
         for (&j, &q) in self.order[run.clone()].iter().zip(&self.sorted[run]) {
             let d2 = (q - p).length_squared();
@@ -629,6 +560,18 @@ impl RobotGrid {
 mod tests {
     use super::*;
     use crate::rng::Rng;
+
+    /// The k nearest by looking at every robot and sorting.
+    fn brute_nearest(pts: &[Vec2], p: Vec2, radius: f64, k: usize, skip: usize) -> Vec<(f64, u32)> {
+        let mut all: Vec<(f64, u32)> = (0..pts.len())
+            .filter(|&j| j != skip)
+            .map(|j| ((pts[j] - p).length_squared(), j as u32))
+            .filter(|&(d2, _)| d2 <= radius * radius)
+            .collect();
+        all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        all.truncate(k);
+        all
+    }
 
     #[test]
     fn nearest_k_is_the_sorted_prefix_of_all_within_range() {
@@ -647,13 +590,11 @@ mod tests {
             grid.rebuild(&pts, cell);
             for k in [0, 1, 3, 10, 500] {
                 grid.nearest(pts[i], 6.0, k, i, &mut best);
-                let mut all: Vec<(f64, u32)> = (0..pts.len())
-                    .filter(|&j| j != i && pts[j].distance(pts[i]) <= 6.0)
-                    .map(|j| ((pts[j] - pts[i]).length_squared(), j as u32))
-                    .collect();
-                all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                all.truncate(k);
-                assert_eq!(best, all, "robot {i}, k {k}");
+                assert_eq!(
+                    best,
+                    brute_nearest(&pts, pts[i], 6.0, k, i),
+                    "robot {i}, k {k}"
+                );
             }
         }
     }
@@ -677,13 +618,8 @@ mod tests {
                 };
                 for (k, radius) in [(10, 15.0), (1, 40.0), (25, 9.0)] {
                     grid.nearest(p, radius, k, usize::MAX, &mut best);
-                    let mut all: Vec<(f64, u32)> = (0..pts.len())
-                        .map(|j| ((pts[j] - p).length_squared(), j as u32))
-                        .filter(|&(d2, _)| d2 <= radius * radius)
-                        .collect();
-                    all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                    all.truncate(k);
-                    assert_eq!(best, all, "cell {cell}, query {p:?}, k {k}");
+                    let want = brute_nearest(&pts, p, radius, k, usize::MAX);
+                    assert_eq!(best, want, "cell {cell}, query {p:?}, k {k}");
                 }
             }
         }
