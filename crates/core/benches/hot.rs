@@ -87,18 +87,23 @@ fn sensing(c: &mut Criterion) {
     });
 }
 
+/// `n` robots on a square lattice of spacing 3.2 m, `per_row` a row, each
+/// shaken by up to 0.1 m: a crowd packed as RVO2's disk packs.
+fn shaken_lattice(rng: &mut Rng, n: usize, per_row: usize) -> Vec<Vec2> {
+    (0..n)
+        .map(|i| {
+            Vec2::new(
+                3.2 * (i % per_row) as f64 + rng.uniform(-0.1, 0.1),
+                3.2 * (i / per_row) as f64 + rng.uniform(-0.1, 0.1),
+            )
+        })
+        .collect()
+}
+
 /// The packed crowd: a lattice of spacing 3.2 shaken by up to 0.1 m, the
 /// ten nearest within 15 m, and within the distance last step's ten give.
 fn crowd_neighbours(c: &mut Criterion) {
-    let mut rng = Rng::new(9);
-    let pts: Vec<Vec2> = (0..10_000)
-        .map(|i| {
-            Vec2::new(
-                3.2 * (i % 100) as f64 + rng.uniform(-0.1, 0.1),
-                3.2 * (i / 100) as f64 + rng.uniform(-0.1, 0.1),
-            )
-        })
-        .collect();
+    let pts = shaken_lattice(&mut Rng::new(9), 10_000, 100);
     let mut grid = RobotGrid::default();
     grid.rebuild(&pts, 3.75);
     let mut best = Vec::with_capacity(11);
@@ -132,14 +137,7 @@ fn crowd_neighbours(c: &mut Criterion) {
 fn crowd_control(c: &mut Criterion) {
     let mut rng = Rng::new(17);
     let n = 2000;
-    let pts: Vec<Vec2> = (0..n)
-        .map(|i| {
-            Vec2::new(
-                3.2 * (i % 50) as f64 + rng.uniform(-0.1, 0.1),
-                3.2 * (i / 50) as f64 + rng.uniform(-0.1, 0.1),
-            )
-        })
-        .collect();
+    let pts = shaken_lattice(&mut rng, n, 50);
     let heading: Vec<f64> = (0..n).map(|_| rng.uniform(-3.1, 3.1)).collect();
     let mut grid = RobotGrid::default();
     grid.rebuild(&pts, 3.75);
