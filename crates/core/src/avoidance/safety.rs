@@ -125,7 +125,12 @@ impl Speeds {
 
 fn away(from: Vec2, pose: Pose) -> Vec2 {
     let d = pose.pos - from;
-    let dist = d.length();
+    away_along(d, d.length(), pose)
+}
+
+/// [`away`] from the offset `d` = pose − from and its length `dist`,
+/// already known.
+fn away_along(d: Vec2, dist: f64, pose: Pose) -> Vec2 {
     if dist > 0.0 {
         d * (1.0 / dist)
     } else {
@@ -169,17 +174,13 @@ pub fn speed_interval(
         }
     }
     for nb in neighbours {
-        // `away` and the distance with one square root.
+        // The normal and the distance with one square root.
         let d = pose.pos - nb.pos;
         if nb.active && d.length_squared() > far2 {
             continue;
         }
         let dist = d.length();
-        let n = if dist > 0.0 {
-            d * (1.0 / dist)
-        } else {
-            -pose.heading()
-        };
+        let n = away_along(d, dist, pose);
         let gap = dist - 2.0 * radius - g_min;
         // A robot that keeps clear takes half the gap; one that does not
         // (a lost robot, perhaps drifting) leaves all of it, less what its
