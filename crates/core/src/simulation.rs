@@ -160,6 +160,36 @@ impl Robot {
     }
 }
 
+/// The command a robot carries out: its controller's `cmd`, unless one
+/// was set from outside (`manual`), which then goes through the robot's
+/// limits and (unless turned off) the safety layer.
+fn manual_command(
+    manual: Option<Manual>,
+    cmd: Command,
+    r: &Readings,
+    cfg: &SimConfig,
+    safety: &crate::avoidance::safety::SafetyParams,
+) -> Command {
+    let Some(m) = manual else {
+        return cmd;
+    };
+    let limits = cfg.robot.limits;
+    let asked = limits.clamp(m.cmd, r.prev_cmd, cfg.dt);
+    if !m.safety {
+        return asked;
+    }
+    let at = crate::avoidance::safety::Situation {
+        pose: r.pose,
+        radius: cfg.robot.radius,
+        prev: r.prev_cmd,
+        limits: &limits,
+        dt: cfg.dt,
+        near: r.near,
+        neighbours: r.neighbours,
+    };
+    crate::avoidance::safety::filter(safety, &at, asked).cmd
+}
+
 /// A command given from outside the controller, for one step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Manual {
@@ -250,13 +280,26 @@ struct SenseBuffers {
     /// The decide phase's leader memories and decisions, reused.
     lead_memories: Vec<LeaderMemory>,
     lead_decisions: Vec<Option<crate::controller::LeaderDecision>>,
-    /// The control phase's decisions, reused from step to step.
-    decisions: Vec<Option<(FollowerMemory, crate::controller::FollowerDecision)>>,
+    /// The control phase's reports (squad, report), reused from step to step.
+    decisions: Vec<Option<(SquadId, Report)>>,
     /// The integrate phase's (distance, effort) per robot.
     moved: Vec<(f64, f64)>,
     /// The measure phase's (clearance, separation) per robot, and the
     /// robots each touches.
     contacts: Vec<(f64, f64, Vec<usize>)>,
+}
+
+impl SenseBuffers {
+    /// What robot `i`, whose body is `body`, read this step.
+    fn readings(&self, i: usize, body: &Body) -> Readings<'_> {
+        Readings {
+            pose: self.estimates.get(i).copied().unwrap_or(body.pose),
+            prev_cmd: body.cmd,
+            scan: &self.scans[i],
+            near: &self.near[i],
+            neighbours: &self.neighbours[i],
+        }
+    }
 }
 
 /// A running simulation.
@@ -770,14 +813,7 @@ impl Simulation {
     }
 
     fn readings(&self, i: usize) -> Readings<'_> {
-        let r = &self.robots[i];
-        Readings {
-            pose: self.sense.estimates.get(i).copied().unwrap_or(r.body.pose),
-            prev_cmd: r.body.cmd,
-            scan: &self.sense.scans[i],
-            near: &self.sense.near[i],
-            neighbours: &self.sense.neighbours[i],
-        }
+        self.sense.readings(i, &self.robots[i].body)
     }
 
     fn ctl_body(&self) -> CtlBody {
@@ -967,33 +1003,61 @@ impl Simulation {
             });
     }
 
-    /// Control: every follower runs its method on its readings and inbox,
-    /// in parallel; then, in order, it reports its position and slot error
-    /// to its leader.
+    /// Control: every follower runs its method on its readings and inbox
+    /// and takes the command (with its trace row), in parallel; then, in
+    /// order, it reports its position and slot error to its leader.
     fn control(&mut self) {
         let body = self.ctl_body();
         let mut outs = std::mem::take(&mut self.sense.decisions);
-        let this = &*self;
-        (0..this.robots.len())
-            .into_par_iter()
+        let (t, cfg, safety) = (self.t, &self.cfg, &self.safety);
+        let (method, squads, sense) = (&*self.method, &self.squads, &self.sense);
+        self.robots
+            .par_iter_mut()
+            .zip(self.samples.par_iter_mut())
+            .enumerate()
             .with_min_len(64)
-            .map(|i| {
-                let r = &this.robots[i];
+            .map(|(i, (r, sample))| {
                 if r.role != Role::Follower {
                     return None;
                 }
-                let sq = &this.squads[r.squad.index()];
+                let sq = &squads[r.squad.index()];
+                let readings = sense.readings(i, &r.body);
                 let view = FollowerView {
-                    t: this.t,
+                    t,
                     body,
-                    readings: this.readings(i),
+                    readings,
                     msg: r.inbox.as_ref(),
                     formations: &sq.formations,
                     slot_index: r.slot_index,
                 };
-                let mut memory = r.memory;
-                let d = this.method.follow(&mut memory, &view);
-                Some((memory, d))
+                let d = method.follow(&mut r.memory, &view);
+                let pos = r.body.pose.pos;
+                // A follower that has never heard its leader is nowhere
+                // near its slot as far as the leader is concerned.
+                let slot_error = d.goal.map_or(f64::INFINITY, |g| g.distance(pos));
+                let (formation, scale, rotation) =
+                    r.inbox.map_or((sq.active, sq.scale, sq.rotation), |m| {
+                        (m.formation, m.scale, m.rotation)
+                    });
+                let cmd = manual_command(r.manual.take(), d.cmd, &readings, cfg, safety);
+                r.body.cmd = cmd;
+                *sample = RobotSample {
+                    t,
+                    id: r.id,
+                    squad: r.squad,
+                    role: Role::Follower,
+                    pose: r.body.pose,
+                    cmd,
+                    formation,
+                    scale,
+                    rotation,
+                    slot: d.desired.map(|p| p.pos),
+                    goal: d.goal,
+                    error: d.error,
+                    lyapunov: d.lyapunov,
+                    gap: None,
+                };
+                Some((r.squad, Report { pos, slot_error }))
             })
             .collect_into_vec(&mut outs);
         for sq in &mut self.squads {
@@ -1001,9 +1065,16 @@ impl Simulation {
             sq.max_slot_error = 0.0;
         }
         let mut sq_err: Vec<(f64, u32)> = vec![(0.0, 0); self.squads.len()];
-        for (i, out) in outs.iter().enumerate() {
-            let Some((memory, d)) = *out else { continue };
-            self.apply_follow(i, memory, d, &mut sq_err);
+        for &(s, report) in outs.iter().flatten() {
+            let s = s.index();
+            let e = report.slot_error;
+            if e.is_finite() {
+                sq_err[s].0 += e * e;
+                sq_err[s].1 += 1;
+            }
+            let sq = &mut self.squads[s];
+            sq.reports.push(report);
+            sq.max_slot_error = sq.max_slot_error.max(e);
         }
         self.sense.decisions = outs;
         for (s, (sum, n)) in sq_err.into_iter().enumerate() {
@@ -1013,53 +1084,6 @@ impl Simulation {
                     .formation_sample((sum / n as f64).sqrt(), settled);
             }
         }
-    }
-
-    fn apply_follow(
-        &mut self,
-        i: usize,
-        memory: FollowerMemory,
-        d: crate::controller::FollowerDecision,
-        sq_err: &mut [(f64, u32)],
-    ) {
-        let r = &self.robots[i];
-        let s = r.squad.index();
-        let sq = &self.squads[s];
-        let pos = r.body.pose.pos;
-        // A follower that has never heard its leader is nowhere near its
-        // slot as far as the leader is concerned.
-        let slot_error = d.goal.map_or(f64::INFINITY, |g| g.distance(pos));
-        if slot_error.is_finite() {
-            sq_err[s].0 += slot_error * slot_error;
-            sq_err[s].1 += 1;
-        }
-        let (formation, scale, rotation) =
-            r.inbox.map_or((sq.active, sq.scale, sq.rotation), |m| {
-                (m.formation, m.scale, m.rotation)
-            });
-        self.squads[s].reports.push(Report { pos, slot_error });
-        let m = &mut self.squads[s].max_slot_error;
-        *m = m.max(slot_error);
-        let cmd = self.take_manual(i, d.cmd);
-        let r = &mut self.robots[i];
-        r.memory = memory;
-        r.body.cmd = cmd;
-        self.samples[i] = RobotSample {
-            t: self.t,
-            id: r.id,
-            squad: r.squad,
-            role: Role::Follower,
-            pose: r.body.pose,
-            cmd,
-            formation,
-            scale,
-            rotation,
-            slot: d.desired.map(|p| p.pos),
-            goal: d.goal,
-            error: d.error,
-            lyapunov: d.lyapunov,
-            gap: None,
-        };
     }
 
     /// Integrate: exact arcs, within the physical limits whatever was asked;
@@ -1102,25 +1126,9 @@ impl Simulation {
     /// `cmd`, unless one was set from outside, which then goes through
     /// the robot's limits and (unless turned off) the safety layer.
     fn take_manual(&mut self, i: usize, cmd: Command) -> Command {
-        let Some(m) = self.robots[i].manual.take() else {
-            return cmd;
-        };
+        let manual = self.robots[i].manual.take();
         let r = self.readings(i);
-        let limits = self.cfg.robot.limits;
-        let asked = limits.clamp(m.cmd, r.prev_cmd, self.cfg.dt);
-        if !m.safety {
-            return asked;
-        }
-        let at = crate::avoidance::safety::Situation {
-            pose: r.pose,
-            radius: self.cfg.robot.radius,
-            prev: r.prev_cmd,
-            limits: &limits,
-            dt: self.cfg.dt,
-            near: r.near,
-            neighbours: r.neighbours,
-        };
-        crate::avoidance::safety::filter(&self.safety, &at, asked).cmd
+        manual_command(manual, cmd, &r, &self.cfg, &self.safety)
     }
 
     /// Drives robot `id` with `cmd` for the next step instead of its
