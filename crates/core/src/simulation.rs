@@ -321,6 +321,8 @@ pub struct Simulation {
     crossings: u64,
     switches: u64,
     phase_ns: [u64; 6],
+    /// Whether [`Simulation::bare_rows`] ran this step.
+    bare_rows_written: bool,
 }
 
 fn make_method(
@@ -368,6 +370,7 @@ impl Simulation {
             crossings: 0,
             switches: 0,
             phase_ns: [0; 6],
+            bare_rows_written: false,
             cfg,
         };
         let specs = sim.cfg.squads.clone();
@@ -539,15 +542,15 @@ impl Simulation {
     /// heard nothing for `leader_timeout_s`.
     fn apply_faults(&mut self) {
         let dt = self.cfg.dt;
-        let faults = self.cfg.faults.clone();
-        for f in faults {
-            match f {
+        for k in 0..self.cfg.faults.len() {
+            match self.cfg.faults[k] {
                 Fault::At { t, who, kind } if t <= self.t + 1e-9 && t > self.t - dt + 1e-9 => {
                     let victim = match who {
                         FaultWho::Robot(r) => Some(r),
                         FaultWho::Leader(s) => self.squads.get(s.index()).and_then(|q| q.leader),
                     };
                     if let Some(r) = victim {
+                        self.bare_rows();
                         self.lose(r, kind);
                     }
                 }
@@ -559,6 +562,7 @@ impl Simulation {
                         let mut rng =
                             Rng::stream(self.cfg.seed ^ 0xFA17, (i as u64) << 32 | self.steps);
                         if rng.unit() < per_s * dt {
+                            self.bare_rows();
                             self.lose(RobotId(i as u32), kind);
                         }
                     }
@@ -570,6 +574,7 @@ impl Simulation {
             if let Some(at) = self.squads[s].leader_lost_at {
                 if self.t - at >= self.cfg.leader_timeout_s - 1e-9 {
                     self.squads[s].leader_lost_at = None;
+                    self.bare_rows();
                     self.elect_and_assign(s);
                 }
             }
@@ -687,11 +692,35 @@ impl Simulation {
         );
     }
 
-    /// One row per robot, by id; lost robots keep theirs as they are.
+    /// One row per robot, by id, before anything is decided: written here
+    /// for the lost only, since the decide and control phases write every
+    /// leader's and follower's; [`Simulation::bare_rows`] writes all of
+    /// them when a fault is about to change who is what.
     fn reset_samples(&mut self) {
         let t = self.t;
+        self.bare_rows_written = false;
         self.samples
             .resize(self.robots.len(), RobotSample::default());
+        self.samples
+            .par_iter_mut()
+            .zip(&self.robots)
+            .with_min_len(1024)
+            .for_each(|(s, r)| {
+                if r.role == Role::Lost {
+                    *s = r.bare_sample(t);
+                }
+            });
+    }
+
+    /// Every robot's row as the step found it (pose, role, last command),
+    /// once a step, before the first fault changes a role: a robot lost
+    /// now keeps the row of what it was when the step began.
+    fn bare_rows(&mut self) {
+        if self.bare_rows_written {
+            return;
+        }
+        self.bare_rows_written = true;
+        let t = self.t;
         self.samples
             .par_iter_mut()
             .zip(&self.robots)

@@ -107,6 +107,42 @@ fn random_failures_are_seeded_and_thread_independent() {
     assert_eq!(a, run(2));
 }
 
+/// The trace has a row for every robot at every step, written that step;
+/// a robot lost during a step keeps the row of what it was when the step
+/// began (its role then, its pose and command), and the lost after it
+/// their bare rows.
+#[test]
+fn every_row_is_of_its_step_and_a_robot_lost_keeps_what_it_was() {
+    let text = "seed = 9\n[sim]\nduration = 12.0\nstop_on_catch = false\n[[faults]]\nrate = 0.03\nkind = \"drift\"\n[[faults]]\nrobot = \"leader\"\nsquad = 2\nt = 3.0\nkind = \"stop\"\n[swarm]\nsquads = 6\nrobots = 8\nfield = [80.0, 80.0]\n";
+    let sc = formica_scenario::parse(text, "f", "f").unwrap();
+    let mut sim = Simulation::new(sc.config);
+    let (mut lost_in_step, mut promoted) = (0, 0);
+    while !sim.done() {
+        let t = sim.time();
+        let (roles, poses) = (sim.roles(), sim.poses());
+        sim.step();
+        let now = sim.roles();
+        for (i, row) in sim.samples().iter().enumerate() {
+            assert_eq!(row.t.to_bits(), t.to_bits(), "robot {i}: a stale row");
+            assert_eq!(row.id.index(), i);
+            let lost_now = now[i] == Role::Lost && roles[i] != Role::Lost;
+            if now[i] == Role::Lost {
+                // Lost this step or before: the row is the state the step
+                // found, with the role it had then.
+                assert_eq!(row.role, roles[i], "robot {i}");
+                assert_eq!(row.pose, poses[i], "robot {i}");
+                assert!(row.slot.is_none() && row.goal.is_none());
+                lost_in_step += usize::from(lost_now);
+            } else {
+                assert_eq!(row.role, now[i], "robot {i}");
+                promoted += usize::from(now[i] == Role::Leader && roles[i] != Role::Leader);
+            }
+        }
+    }
+    assert!(lost_in_step >= 5, "{lost_in_step} robots lost");
+    assert!(promoted >= 1, "no leader elected after a loss");
+}
+
 #[test]
 fn a_robot_gone_non_finite_is_quarantined_and_poisons_no_one() {
     let sc = scenario("form-up.toml");
