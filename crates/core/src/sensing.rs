@@ -288,9 +288,9 @@ impl RobotGrid {
         y * self.nx + x
     }
 
-    /// Calls `f` with the index of every robot within `radius` m of `p`
-    /// (the caller filters out itself), in a fixed order.
-    pub fn for_each_near(&self, p: Vec2, radius: f64, mut f: impl FnMut(usize)) {
+    /// Calls `f` with the index and position of every robot within
+    /// `radius` m of `p` (the caller filters out itself), in a fixed order.
+    pub fn for_each_near(&self, p: Vec2, radius: f64, mut f: impl FnMut(usize, Vec2)) {
         if self.nx == 0 {
             return;
         }
@@ -306,7 +306,7 @@ impl RobotGrid {
             let run = self.run(cy, x0, x1);
             for (&k, &q) in self.order[run.clone()].iter().zip(&self.sorted[run]) {
                 if (q - p).length_squared() <= r2 {
-                    f(k as usize);
+                    f(k as usize, q);
                 }
             }
         }
@@ -686,7 +686,10 @@ mod tests {
         g.rebuild(&pos, 3.0);
         for q in pos.iter().take(50) {
             let mut got = Vec::new();
-            g.for_each_near(*q, 4.0, |k| got.push(k));
+            g.for_each_near(*q, 4.0, |k, at| {
+                assert_eq!(at, pos[k]);
+                got.push(k)
+            });
             got.sort();
             let want: Vec<usize> = (0..pos.len())
                 .filter(|&k| pos[k].distance(*q) <= 4.0)

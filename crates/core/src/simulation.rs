@@ -235,6 +235,8 @@ pub struct Squad {
     pub members: Vec<RobotId>,
     pub leader: Option<RobotId>,
     pub target: Target,
+    /// `target.state()` now, computed once a step.
+    target_now: TargetState,
     pub formations: Vec<Formation>,
     pub cruise: usize,
     pub crossing: usize,
@@ -277,6 +279,8 @@ struct SenseBuffers {
     /// Each robot's velocity (last command along its heading), as its
     /// neighbours sense it.
     velocities: Vec<Vec2>,
+    /// Whether each robot keeps clear on its own (is not lost).
+    active: Vec<bool>,
     /// The decide phase's leader memories and decisions, reused.
     lead_memories: Vec<LeaderMemory>,
     lead_decisions: Vec<Option<crate::controller::LeaderDecision>>,
@@ -413,6 +417,7 @@ impl Simulation {
             members,
             leader: None,
             target: spec.target.clone(),
+            target_now: spec.target.state(),
             formations: spec.formations.clone(),
             cruise: spec.cruise,
             crossing: spec.crossing,
@@ -768,38 +773,50 @@ impl Simulation {
             neighbours,
             estimates,
             velocities,
+            active,
             ..
         } = &mut self.sense;
         let noise = self.cfg.noise;
         let (seed, step) = (self.cfg.seed, self.steps);
-        estimates.clear();
-        estimates.extend(self.robots.iter().enumerate().map(|(i, r)| {
-            if noise.pose_sigma_m == 0.0 && noise.heading_sigma_rad == 0.0 {
-                return r.body.pose;
-            }
-            let mut g = Rng::stream(seed ^ 0x9051, (i as u64) << 32 | step);
-            let p = r.body.pose;
-            Pose::new(
-                p.pos.x + noise.pose_sigma_m * g.normal(),
-                p.pos.y + noise.pose_sigma_m * g.normal(),
-                p.theta + noise.heading_sigma_rad * g.normal(),
-            )
-        }));
-        positions.clear();
-        positions.extend(self.robots.iter().map(|r| r.body.pose.pos));
-        velocities.clear();
-        velocities.extend(
-            self.robots
-                .iter()
-                .map(|r| r.body.pose.heading() * r.body.cmd.v),
-        );
+        // What each robot knows of itself and shows the others, robots in
+        // parallel: its pose estimate, position, velocity, and whether it
+        // keeps clear on its own.
+        let exact = noise.pose_sigma_m == 0.0 && noise.heading_sigma_rad == 0.0;
+        estimates.resize(n, Pose::default());
+        positions.resize(n, Vec2::ZERO);
+        velocities.resize(n, Vec2::ZERO);
+        active.resize(n, false);
+        estimates
+            .par_iter_mut()
+            .zip(positions.par_iter_mut())
+            .zip(velocities.par_iter_mut())
+            .zip(active.par_iter_mut())
+            .zip(self.robots.par_iter())
+            .enumerate()
+            .with_min_len(512)
+            .for_each(|(i, ((((est, pos), vel), act), r))| {
+                let p = r.body.pose;
+                *est = if exact {
+                    p
+                } else {
+                    let mut g = Rng::stream(seed ^ 0x9051, (i as u64) << 32 | step);
+                    Pose::new(
+                        p.pos.x + noise.pose_sigma_m * g.normal(),
+                        p.pos.y + noise.pose_sigma_m * g.normal(),
+                        p.theta + noise.heading_sigma_rad * g.normal(),
+                    )
+                };
+                *pos = p.pos;
+                *vel = p.heading() * r.body.cmd.v;
+                *act = r.role != Role::Lost;
+            });
         scans.resize_with(n, Vec::new);
         near.resize_with(n, Vec::new);
         neighbours.resize_with(n, Vec::new);
         let spec = &self.cfg.robot;
         grid.rebuild(positions, spec.neighbour_range_m);
-        let (positions, velocities, grid, world, robots) =
-            (&*positions, &*velocities, &*grid, &self.world, &self.robots);
+        let (velocities, active, grid, world, robots) =
+            (&*velocities, &*active, &*grid, &self.world, &self.robots);
         scans
             .par_iter_mut()
             .zip(near.par_iter_mut())
@@ -828,12 +845,12 @@ impl Simulation {
                 }
                 world.surface_near(pose.pos, spec.proximity_range_m, near);
                 out.clear();
-                grid.for_each_near(pose.pos, spec.neighbour_range_m, |k| {
+                grid.for_each_near(pose.pos, spec.neighbour_range_m, |k, pos| {
                     if k != i {
                         out.push(Neighbour {
                             id: RobotId(k as u32),
-                            pos: positions[k],
-                            active: robots[k].role != Role::Lost,
+                            pos,
+                            active: active[k],
                             vel: velocities[k],
                         });
                     }
@@ -876,7 +893,7 @@ impl Simulation {
                     t: this.t,
                     body,
                     readings: this.readings(leader.index()),
-                    target: sq.target.state(),
+                    target: sq.target_now,
                     reports: &sq.reports,
                     plan: FormationPlan {
                         table: &sq.formations,
@@ -1216,8 +1233,9 @@ impl Simulation {
     fn advance_targets(&mut self) {
         self.targets.clear();
         for sq in &mut self.squads {
-            self.targets.push(sq.target.state());
+            self.targets.push(sq.target_now);
             sq.target.advance(self.cfg.dt);
+            sq.target_now = sq.target.state();
         }
     }
 
@@ -1233,12 +1251,14 @@ impl Simulation {
     /// sane and taken out of action (`lost`), and the trace says so: it
     /// must not poison its neighbours' readings.
     fn quarantine(&mut self) {
+        let sane =
+            |r: &Robot| r.body.pose.is_finite() && r.body.cmd.v.is_finite() && r.body.cmd.omega.is_finite();
+        if self.robots.par_iter().with_min_len(1024).all(sane) {
+            return;
+        }
         let mut bad = Vec::new();
         for (i, r) in self.robots.iter_mut().enumerate() {
-            if !r.body.pose.is_finite()
-                || !r.body.cmd.v.is_finite()
-                || !r.body.cmd.omega.is_finite()
-            {
+            if !sane(r) {
                 let last = self
                     .samples
                     .get(i)
@@ -1280,7 +1300,7 @@ impl Simulation {
                 continue;
             };
             let p = self.robots[l.index()].body.pose.pos;
-            let d = p.distance(sq.target.state().pose.pos);
+            let d = p.distance(sq.target_now.pose.pos);
             let t = self.t;
             let sq = &mut self.squads[s];
             if sq.history.back().is_some_and(|h| t - h.0 < SAMPLE_S - 1e-9) {
@@ -1314,7 +1334,7 @@ impl Simulation {
                 .body
                 .pose
                 .pos
-                .distance(sq.target.state().pose.pos);
+                .distance(sq.target_now.pose.pos);
             if d <= self.cfg.catch_radius {
                 self.squads[s].caught_at = Some(self.t);
                 let id = self.squads[s].id;
@@ -1358,7 +1378,7 @@ impl Simulation {
                 let clearance = world.clearance_within(p, reach) - r;
                 let mut sep = f64::INFINITY;
                 let mut touching = Vec::new();
-                let mut pair = |k: usize| {
+                let mut pair = |k: usize, _: Vec2| {
                     if k > i {
                         let d = p.distance(positions[k]);
                         sep = sep.min(d);
@@ -1369,7 +1389,7 @@ impl Simulation {
                 };
                 if lists {
                     for nb in &neighbours[i] {
-                        pair(nb.id.index());
+                        pair(nb.id.index(), nb.pos);
                     }
                     touching.sort_unstable();
                 } else {
@@ -1465,7 +1485,7 @@ impl Simulation {
 
     /// The targets' states now.
     pub fn target_states(&self) -> Vec<TargetState> {
-        self.squads.iter().map(|s| s.target.state()).collect()
+        self.squads.iter().map(|s| s.target_now).collect()
     }
 
     /// Takes the events logged since the last call.
