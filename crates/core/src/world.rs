@@ -202,6 +202,9 @@ pub struct SurfacePoint {
 struct Grid {
     origin: Vec2,
     cell: f64,
+    /// 1 / cell: pieces are filed, and boxes looked up, by
+    /// [`Grid::cell_at`], one multiplication an axis.
+    inv: f64,
     nx: usize,
     ny: usize,
     /// Start of each cell's run in `items` (`nx·ny + 1` entries).
@@ -235,6 +238,7 @@ impl Grid {
         let mut g = Grid {
             origin: bb.min,
             cell,
+            inv: 1.0 / cell,
             nx,
             ny,
             starts: vec![0; nx * ny + 1],
@@ -243,8 +247,8 @@ impl Grid {
         let mut cells: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
         for (k, (p, _)) in prims.iter().enumerate() {
             let b = p.aabb();
-            let (x0, y0) = g.cell_of(b.min);
-            let (x1, y1) = g.cell_of(b.max);
+            let (x0, y0) = g.cell_at(b.min);
+            let (x1, y1) = g.cell_at(b.max);
             for cy in y0..=y1 {
                 for cx in x0..=x1 {
                     cells[cy * nx + cx].push(k as u32);
@@ -257,6 +261,20 @@ impl Grid {
         }
         g.starts[nx * ny] = g.items.len() as u32;
         g
+    }
+
+    /// The cell a piece's box corner or a query box's corner falls in,
+    /// by multiplication: it may differ from [`Grid::cell_of`] right at a
+    /// cell's edge, but filing and looking up use it alike, and it grows
+    /// with `p`, so a box that meets a piece's box shares a cell with it.
+    #[inline(always)]
+    fn cell_at(&self, p: Vec2) -> (usize, usize) {
+        let cx = ((p.x - self.origin.x) * self.inv).max(0.0);
+        let cy = ((p.y - self.origin.y) * self.inv).max(0.0);
+        (
+            (cx as usize).min(self.nx - 1),
+            (cy as usize).min(self.ny - 1),
+        )
     }
 
     fn cell_of(&self, p: Vec2) -> (usize, usize) {
@@ -358,8 +376,8 @@ impl Grid {
         {
             return;
         }
-        let (x0, y0) = self.cell_of(bb.min);
-        let (x1, y1) = self.cell_of(bb.max);
+        let (x0, y0) = self.cell_at(bb.min);
+        let (x1, y1) = self.cell_at(bb.max);
         for cy in y0..=y1 {
             for cx in x0..=x1 {
                 let c = cy * self.nx + cx;
