@@ -140,6 +140,8 @@ pub struct FollowerDecision {
 pub struct LeaderMemory {
     pub crossing: Crossing,
     pub drive: DriveMode,
+    /// The followers' reported positions, a buffer kept from step to step.
+    followers: Vec<Vec2>,
 }
 
 /// A follower's memory between steps.
@@ -218,7 +220,9 @@ impl Method for Paper {
 
     fn lead(&self, mem: &mut LeaderMemory, view: &LeaderView) -> LeaderDecision {
         let pose = view.readings.pose;
-        let followers: Vec<Vec2> = view.reports.iter().map(|r| r.pos).collect();
+        let mut followers = std::mem::take(&mut mem.followers);
+        followers.clear();
+        followers.extend(view.reports.iter().map(|r| r.pos));
         let input = PilotInput {
             t: view.t,
             pose,
@@ -229,6 +233,7 @@ impl Method for Paper {
             followers: &followers,
         };
         let plan = mem.crossing.plan(&input, &self.params.crossing);
+        mem.followers = followers;
         let slow = self.governor(view.reports);
         let speed = self.params.cruise_speed * slow;
         let reference = match plan.goal {

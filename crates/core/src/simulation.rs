@@ -286,6 +286,8 @@ struct SenseBuffers {
     lead_decisions: Vec<Option<crate::controller::LeaderDecision>>,
     /// The control phase's reports (squad, report), reused from step to step.
     decisions: Vec<Option<(SquadId, Report)>>,
+    /// Each squad's sum of squared slot errors and count, this step.
+    slot_errors: Vec<(f64, u32)>,
     /// The integrate phase's (distance, effort) per robot.
     moved: Vec<(f64, f64)>,
     /// The measure phase's (clearance, separation) per robot, and the
@@ -1110,7 +1112,9 @@ impl Simulation {
             sq.reports.clear();
             sq.max_slot_error = 0.0;
         }
-        let mut sq_err: Vec<(f64, u32)> = vec![(0.0, 0); self.squads.len()];
+        let mut sq_err = std::mem::take(&mut self.sense.slot_errors);
+        sq_err.clear();
+        sq_err.resize(self.squads.len(), (0.0, 0));
         for &(s, report) in outs.iter().flatten() {
             let s = s.index();
             let e = report.slot_error;
@@ -1123,13 +1127,14 @@ impl Simulation {
             sq.max_slot_error = sq.max_slot_error.max(e);
         }
         self.sense.decisions = outs;
-        for (s, (sum, n)) in sq_err.into_iter().enumerate() {
+        for (s, &(sum, n)) in sq_err.iter().enumerate() {
             if n > 0 {
                 let settled = self.t - self.squads[s].last_change_t >= self.cfg.settle_s;
                 self.metrics
                     .formation_sample((sum / n as f64).sqrt(), settled);
             }
         }
+        self.sense.slot_errors = sq_err;
     }
 
     /// Integrate: exact arcs, within the physical limits whatever was asked;

@@ -142,6 +142,10 @@ pub struct Crossing {
     detouring: bool,
     /// How far past the bottleneck the pair's surfaces reach, m.
     depth: f64,
+    /// This scan's gaps and what was concluded of them: buffers, kept
+    /// from step to step so that planning allocates nothing once warm.
+    gaps: Vec<Gap>,
+    seen: Vec<Seen>,
 }
 
 impl Default for Crossing {
@@ -157,6 +161,8 @@ impl Default for Crossing {
             last_switch_t: f64::NEG_INFINITY,
             detouring: false,
             depth: 0.0,
+            gaps: Vec::new(),
+            seen: Vec::new(),
         }
     }
 }
@@ -170,27 +176,61 @@ struct Seen {
 
 /// Every gap between two obstacles in the scan, with eqs 16-21.
 pub fn gaps_in_scan(pose: Pose, scan: &[Beam]) -> Vec<Gap> {
-    let mut ids: Vec<ObstacleId> = scan.iter().filter_map(|b| b.obstacle).collect();
-    ids.sort();
-    ids.dedup();
-    let hits_of = |id: ObstacleId| -> Vec<PolarHit> {
-        scan.iter()
-            .filter(|b| b.obstacle == Some(id))
-            .map(|b| PolarHit {
-                distance: b.distance,
-                bearing: b.bearing,
-            })
-            .collect()
-    };
     let mut out = Vec::new();
-    for (k, &a) in ids.iter().enumerate() {
-        for &b in &ids[k + 1..] {
-            if let Some(g) = gap_between(pose, &hits_of(a), &hits_of(b), (a, b)) {
-                out.push(g);
+    gaps_into(pose, scan, &mut out);
+    out
+}
+
+/// Buffers the gap finder and the detour search reuse from scan to scan
+/// (one set a thread): a plan allocates nothing once warm.
+struct Scratch {
+    ids: Vec<ObstacleId>,
+    a: Vec<PolarHit>,
+    b: Vec<PolarHit>,
+    hits: Vec<Vec2>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = const {
+        std::cell::RefCell::new(Scratch {
+            ids: Vec::new(),
+            a: Vec::new(),
+            b: Vec::new(),
+            hits: Vec::new(),
+        })
+    };
+}
+
+/// [`gaps_in_scan`] into `out`: obstacles by id, each pair once.
+fn gaps_into(pose: Pose, scan: &[Beam], out: &mut Vec<Gap>) {
+    out.clear();
+    let hits_of = |id: ObstacleId, into: &mut Vec<PolarHit>| {
+        into.clear();
+        into.extend(
+            scan.iter()
+                .filter(|b| b.obstacle == Some(id))
+                .map(|b| PolarHit {
+                    distance: b.distance,
+                    bearing: b.bearing,
+                }),
+        );
+    };
+    SCRATCH.with_borrow_mut(|s| {
+        let Scratch { ids, a, b, .. } = s;
+        ids.clear();
+        ids.extend(scan.iter().filter_map(|b| b.obstacle));
+        ids.sort();
+        ids.dedup();
+        for (k, &ia) in ids.iter().enumerate() {
+            hits_of(ia, a);
+            for &ib in &ids[k + 1..] {
+                hits_of(ib, b);
+                if let Some(g) = gap_between(pose, a, b, (ia, ib)) {
+                    out.push(g);
+                }
             }
         }
-    }
-    out
+    });
 }
 
 fn gap_between(
@@ -256,25 +296,46 @@ pub fn detour_bearing(
     reach: f64,
 ) -> Option<f64> {
     let want = wrap_angle((target - pose.pos).angle() - pose.theta);
-    let hits: Vec<Vec2> = scan
-        .iter()
-        .filter(|b| b.obstacle.is_some())
-        .map(|b| Vec2::from_polar(b.bearing, b.distance))
-        .collect();
-    let free = |beta: f64| {
-        let d = Vec2::from_angle(beta);
-        hits.iter().all(|h| {
-            let along = h.dot(d);
-            along <= 0.0 || along >= reach || h.cross(d).abs() >= half
-        })
-    };
-    let mut candidates: Vec<f64> = scan.iter().map(|b| b.bearing).collect();
-    candidates.push(want);
-    candidates.into_iter().filter(|&b| free(b)).min_by(|a, b| {
-        wrap_angle(a - want)
-            .abs()
-            .total_cmp(&wrap_angle(b - want).abs())
-            .then(a.total_cmp(b))
+    SCRATCH.with_borrow_mut(|s| {
+        let hits = &mut s.hits;
+        hits.clear();
+        hits.extend(
+            scan.iter()
+                .filter(|b| b.obstacle.is_some())
+                .map(|b| Vec2::from_polar(b.bearing, b.distance)),
+        );
+        let free = |beta: f64| {
+            let d = Vec2::from_angle(beta);
+            hits.iter().all(|h| {
+                let along = h.dot(d);
+                along <= 0.0 || along >= reach || h.cross(d).abs() >= half
+            })
+        };
+        // The least, by (angle from `want`, bearing), of the free among
+        // the beams' bearings and `want`: a total order (a tie is the same
+        // number), so the answer does not depend on the order candidates
+        // are looked at. From `want` outward, and a candidate that could
+        // not beat the best so far is passed over before `free` is asked.
+        let key = |b: f64| wrap_angle(b - want).abs();
+        let better = |b: f64, than: Option<f64>| {
+            than.is_none_or(|x| key(b).total_cmp(&key(x)).then(b.total_cmp(&x)).is_lt())
+        };
+        let mut best = free(want).then_some(want);
+        let split = scan.partition_point(|b| b.bearing < want);
+        let (mut lo, mut hi) = (split, split);
+        while lo > 0 || hi < scan.len() {
+            let b = if hi < scan.len() && (lo == 0 || key(scan[hi].bearing) <= key(scan[lo - 1].bearing)) {
+                hi += 1;
+                scan[hi - 1].bearing
+            } else {
+                lo -= 1;
+                scan[lo].bearing
+            };
+            if better(b, best) && free(b) {
+                best = Some(b);
+            }
+        }
+        best
     })
 }
 
@@ -314,25 +375,32 @@ impl Crossing {
         }
     }
 
-    fn classify(&self, input: &PilotInput, params: &CrossingParams) -> Vec<Seen> {
+    /// This scan's gaps, but those crossed already, into `self.seen` with
+    /// whether each is in the way.
+    fn classify(&mut self, input: &PilotInput, params: &CrossingParams) {
         let to_target = input.target - input.pose.pos;
-        gaps_in_scan(input.pose, input.scan)
-            .into_iter()
-            .filter(|g| !self.crossed.iter().any(|m| m.distance(g.mid) < 1.0))
-            .map(|gap| {
-                // The target is further along the gap's axis than the
-                // leader: beyond the gap, or heading into it.
-                let ahead = gap.normal.dot(input.target - input.pose.pos) > 0.0
-                    && gap.normal.dot(input.pose.pos - gap.mid) < 0.0;
-                let turn = wrap_angle((gap.mid - input.pose.pos).angle() - to_target.angle()).abs();
-                let near = gap.mid.distance(input.pose.pos) <= params.trigger_range_m;
-                let in_way = ahead
-                    && near
-                    && turn <= params.max_turn_rad
-                    && corridor_touches(input, input.target, input.corridor_half, gap.obstacles);
-                Seen { gap, in_way }
-            })
-            .collect()
+        gaps_into(input.pose, input.scan, &mut self.gaps);
+        let crossed = &self.crossed;
+        self.seen.clear();
+        self.seen.extend(
+            self.gaps
+                .iter()
+                .filter(|g| !crossed.iter().any(|m| m.distance(g.mid) < 1.0))
+                .map(|&gap| {
+                    // The target is further along the gap's axis than the
+                    // leader: beyond the gap, or heading into it.
+                    let ahead = gap.normal.dot(input.target - input.pose.pos) > 0.0
+                        && gap.normal.dot(input.pose.pos - gap.mid) < 0.0;
+                    let turn =
+                        wrap_angle((gap.mid - input.pose.pos).angle() - to_target.angle()).abs();
+                    let near = gap.mid.distance(input.pose.pos) <= params.trigger_range_m;
+                    let in_way = ahead
+                        && near
+                        && turn <= params.max_turn_rad
+                        && corridor_touches(input, input.target, input.corridor_half, gap.obstacles);
+                    Seen { gap, in_way }
+                }),
+        );
     }
 
     fn look_for_gap(
@@ -342,7 +410,22 @@ impl Crossing {
         events: &mut Vec<CrossingEvent>,
     ) {
         let passable = 2.0 * (input.radius + params.margin_m);
-        let seen = self.classify(input, params);
+        self.classify(input, params);
+        let seen = std::mem::take(&mut self.seen);
+        self.decide_gap(&seen, input, params, passable, events);
+        self.seen = seen;
+    }
+
+    /// Refuses the narrow gaps in the way, and takes the best passable one
+    /// once seen for `confirm_scans` scans.
+    fn decide_gap(
+        &mut self,
+        seen: &[Seen],
+        input: &PilotInput,
+        params: &CrossingParams,
+        passable: f64,
+        events: &mut Vec<CrossingEvent>,
+    ) {
         for s in seen.iter().filter(|s| s.in_way && s.gap.width < passable) {
             if !self.refused.contains(&s.gap.obstacles) {
                 self.refused.push(s.gap.obstacles);
@@ -434,10 +517,8 @@ impl Crossing {
 
     fn refresh_gap(&mut self, input: &PilotInput) {
         let Some(old) = self.gap else { return };
-        if let Some(g) = gaps_in_scan(input.pose, input.scan)
-            .into_iter()
-            .find(|g| g.obstacles == old.obstacles)
-        {
+        gaps_into(input.pose, input.scan, &mut self.gaps);
+        if let Some(&g) = self.gaps.iter().find(|g| g.obstacles == old.obstacles) {
             // Keep the normal's sense: from the start side to the far side.
             let normal = if g.normal.dot(old.normal) < 0.0 {
                 -g.normal
@@ -512,6 +593,83 @@ mod tests {
     use super::*;
     use crate::sensing::RangeSensor;
     use crate::world::{Obstacle, World};
+
+    /// The detour search as written first: every candidate tested, the
+    /// least taken by `min_by`.
+    fn detour_every_candidate(
+        pose: Pose,
+        scan: &[Beam],
+        target: Vec2,
+        half: f64,
+        reach: f64,
+    ) -> Option<f64> {
+        let want = wrap_angle((target - pose.pos).angle() - pose.theta);
+        let hits: Vec<Vec2> = scan
+            .iter()
+            .filter(|b| b.obstacle.is_some())
+            .map(|b| Vec2::from_polar(b.bearing, b.distance))
+            .collect();
+        let free = |beta: f64| {
+            let d = Vec2::from_angle(beta);
+            hits.iter().all(|h| {
+                let along = h.dot(d);
+                along <= 0.0 || along >= reach || h.cross(d).abs() >= half
+            })
+        };
+        let mut candidates: Vec<f64> = scan.iter().map(|b| b.bearing).collect();
+        candidates.push(want);
+        candidates.into_iter().filter(|&b| free(b)).min_by(|a, b| {
+            wrap_angle(a - want)
+                .abs()
+                .total_cmp(&wrap_angle(b - want).abs())
+                .then(a.total_cmp(b))
+        })
+    }
+
+    #[test]
+    fn detour_search_from_want_outward_gives_the_every_candidate_answer() {
+        let mut rng = crate::rng::Rng::new(77);
+        let (mut some, mut none, mut moved) = (0, 0, 0);
+        for case in 0..20_000 {
+            // Fields of view up to a full turn (where the angle from
+            // `want` wraps), even and uneven fans, sparse and dense hits.
+            let n = 1 + (rng.unit() * 120.0) as usize;
+            let fov = rng.uniform(0.2, 2.0 * std::f64::consts::PI);
+            let density = rng.unit();
+            let mut scan: Vec<Beam> = (0..n)
+                .map(|k| {
+                    let even = -fov / 2.0 + fov * k as f64 / (n.max(2) - 1) as f64;
+                    let bearing = if case % 3 == 0 { rng.uniform(-fov / 2.0, fov / 2.0) } else { even };
+                    let hit = rng.unit() < density;
+                    Beam {
+                        bearing,
+                        distance: if hit { rng.uniform(0.3, 5.0) } else { 5.0 },
+                        obstacle: hit.then_some(ObstacleId(k as u32 % 4)),
+                    }
+                })
+                .collect();
+            if case % 5 == 0 && n > 1 {
+                // A bearing repeated, and one exactly at `want` below.
+                scan[1].bearing = scan[0].bearing;
+            }
+            let pose = Pose::new(rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0), rng.uniform(-4.0, 4.0));
+            let mut target = pose.pos + Vec2::from_angle(rng.uniform(-4.0, 4.0)) * rng.uniform(0.5, 20.0);
+            if case % 7 == 0 {
+                target = pose.pos + Vec2::from_angle(pose.theta + scan[n / 2].bearing) * 8.0;
+            }
+            let (half, reach) = (rng.uniform(0.1, 1.5), rng.uniform(0.5, 8.0));
+            let want = detour_every_candidate(pose, &scan, target, half, reach);
+            let got = detour_bearing(pose, &scan, target, half, reach);
+            assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "case {case}");
+            match got {
+                Some(b) if b.to_bits() != wrap_angle((target - pose.pos).angle() - pose.theta).to_bits() => moved += 1,
+                Some(_) => some += 1,
+                None => none += 1,
+            }
+        }
+        // Every kind of answer came up: straight on, a detour, boxed in.
+        assert!(some > 1000 && none > 1000 && moved > 1000, "{some} {none} {moved}");
+    }
 
     fn two_circles(gap: f64) -> World {
         let r = 1.0;
