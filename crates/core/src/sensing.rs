@@ -312,6 +312,40 @@ impl RobotGrid {
         }
     }
 
+    /// [`RobotGrid::for_each_near`] into `out`, skipping robot `skip`:
+    /// `make(k, position)` for each robot within `radius` m of `p`, in the
+    /// same order. Each candidate is written and kept or not by its
+    /// distance without a branch (a neighbour list is a coin toss per
+    /// candidate, which a branch predictor loses).
+    pub fn gather_near<T: Copy>(
+        &self,
+        p: Vec2,
+        radius: f64,
+        skip: usize,
+        out: &mut Vec<T>,
+        blank: T,
+        make: impl Fn(usize, Vec2) -> T,
+    ) {
+        out.clear();
+        if self.nx == 0 || !p.is_finite() {
+            return;
+        }
+        let r2 = radius * radius;
+        let r = radius + Self::PAD * self.cell;
+        let (x0, y0) = (self.col(p.x - r), self.row_of(p.y - r));
+        let (x1, y1) = (self.col(p.x + r), self.row_of(p.y + r));
+        for cy in y0..=y1 {
+            let run = self.run(cy, x0, x1);
+            let mut n = out.len();
+            out.resize(n + run.len(), blank);
+            for (&k, &q) in self.order[run.clone()].iter().zip(&self.sorted[run]) {
+                out[n] = make(k as usize, q);
+                n += usize::from(((q - p).length_squared() <= r2) & (k as usize != skip));
+            }
+            out.truncate(n);
+        }
+    }
+
     /// The `k` robots nearest `p` within `radius` m, other than `skip`,
     /// into `best` as (squared distance, index), nearest first; ties go to
     /// the lower index. First the 3 × 3 block of cells round `p`'s; if the
@@ -690,6 +724,16 @@ mod tests {
                 assert_eq!(at, pos[k]);
                 got.push(k)
             });
+            // The branchless gather gives the same robots in the same
+            // order, less the one skipped.
+            let mut gathered = Vec::new();
+            let skip = got[got.len() / 2];
+            g.gather_near(*q, 4.0, skip, &mut gathered, usize::MAX, |k, at| {
+                assert_eq!(at, pos[k]);
+                k
+            });
+            let kept: Vec<usize> = got.iter().copied().filter(|&k| k != skip).collect();
+            assert_eq!(gathered, kept);
             got.sort();
             let want: Vec<usize> = (0..pos.len())
                 .filter(|&k| pos[k].distance(*q) <= 4.0)

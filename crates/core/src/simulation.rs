@@ -846,15 +846,18 @@ impl Simulation {
                     scan.clear();
                 }
                 world.surface_near(pose.pos, spec.proximity_range_m, near);
-                out.clear();
-                grid.for_each_near(pose.pos, spec.neighbour_range_m, |k, pos| {
-                    if k != i {
-                        out.push(Neighbour {
-                            id: RobotId(k as u32),
-                            pos,
-                            active: active[k],
-                            vel: velocities[k],
-                        });
+                let blank = Neighbour {
+                    id: RobotId(0),
+                    pos: Vec2::ZERO,
+                    active: false,
+                    vel: Vec2::ZERO,
+                };
+                grid.gather_near(pose.pos, spec.neighbour_range_m, i, out, blank, |k, pos| {
+                    Neighbour {
+                        id: RobotId(k as u32),
+                        pos,
+                        active: active[k],
+                        vel: velocities[k],
                     }
                 });
             });
