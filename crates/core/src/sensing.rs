@@ -58,49 +58,80 @@ impl RangeSensor {
         if self.rays == 0 {
             return;
         }
-        // The rays' directions by rotation from the first: two sin_cos a
-        // scan instead of one a ray.
         let theta0 = pose.theta + self.bearing(0);
         let step = if self.rays > 1 {
             self.bearing(1) - self.bearing(0)
         } else {
             0.0
         };
-        let turn = Vec2::from_angle(step);
-        SCRATCH.with_borrow_mut(|(dirs, hits)| {
-            dirs.clear();
-            let mut dir = Vec2::from_angle(theta0);
-            for _ in 0..self.rays {
-                dirs.push(dir);
-                dir = Vec2::new(
-                    dir.x * turn.x - dir.y * turn.y,
-                    dir.x * turn.y + dir.y * turn.x,
-                );
-            }
-            world.cast_fan(pose.pos, dirs, theta0, step, self.max_range, hits);
-            out.extend(hits.iter().enumerate().map(|(k, h)| {
-                let bearing = self.bearing(k);
-                match h {
-                    Some(h) => Beam {
-                        bearing,
-                        distance: h.distance,
-                        obstacle: Some(h.obstacle),
-                    },
-                    None => Beam {
-                        bearing,
-                        distance: self.max_range,
-                        obstacle: None,
-                    },
-                }
+        SCRATCH.with_borrow_mut(|fan| {
+            fan.fit(self);
+            // Ray k's direction: the first's turned by ray k's bearing
+            // from it, each from the sensor's table (one sin_cos a scan).
+            let first = Vec2::from_angle(theta0);
+            fan.dirs.clear();
+            fan.dirs.extend(fan.turns.iter().map(|t| {
+                Vec2::new(
+                    first.x * t.x - first.y * t.y,
+                    first.x * t.y + first.y * t.x,
+                )
+            }));
+            world.cast_fan(pose.pos, &fan.dirs, theta0, step, self.max_range, &mut fan.hits);
+            out.extend(fan.hits.iter().zip(&fan.bearings).map(|(h, &bearing)| match h {
+                Some(h) => Beam {
+                    bearing,
+                    distance: h.distance,
+                    obstacle: Some(h.obstacle),
+                },
+                None => Beam {
+                    bearing,
+                    distance: self.max_range,
+                    obstacle: None,
+                },
             }));
         });
     }
 }
 
+/// What a scan reuses from scan to scan (one a thread): the sensor's
+/// bearings and turns from its first ray, worked out once for the sensor
+/// last seen, and the rays' directions and hits.
+struct Fan {
+    /// The sensor the tables are for: rays and field of view (bits).
+    key: (usize, u64),
+    bearings: Vec<f64>,
+    turns: Vec<Vec2>,
+    dirs: Vec<Vec2>,
+    hits: Vec<Option<crate::world::RayHit>>,
+}
+
+impl Fan {
+    fn fit(&mut self, sensor: &RangeSensor) {
+        let key = (sensor.rays, sensor.fov.to_bits());
+        if key == self.key && self.bearings.len() == sensor.rays {
+            return;
+        }
+        self.key = key;
+        self.bearings.clear();
+        self.bearings
+            .extend((0..sensor.rays).map(|k| sensor.bearing(k)));
+        let b0 = sensor.bearing(0);
+        self.turns.clear();
+        self.turns
+            .extend(self.bearings.iter().map(|&b| Vec2::from_angle(b - b0)));
+    }
+}
+
 thread_local! {
-    /// A scan's ray directions and hits, reused from scan to scan.
-    static SCRATCH: std::cell::RefCell<(Vec<Vec2>, Vec<Option<crate::world::RayHit>>)> =
-        const { std::cell::RefCell::new((Vec::new(), Vec::new())) };
+    static SCRATCH: std::cell::RefCell<Fan> = const {
+        std::cell::RefCell::new(Fan {
+            key: (0, 0),
+            bearings: Vec::new(),
+            turns: Vec::new(),
+            dirs: Vec::new(),
+            hits: Vec::new(),
+        })
+    };
 }
 
 /// Another robot as a robot perceives it.
