@@ -62,6 +62,20 @@ fn sensing(c: &mut Criterion) {
             black_box(out.len())
         })
     });
+    let mut near = Vec::new();
+    c.bench_function("obstacle surfaces within 1 m, 2000 obstacles", |b| {
+        b.iter(|| {
+            k = (k + 1) % rays.len();
+            world.surface_near(rays[k].origin, 1.0, &mut near);
+            black_box(near.len())
+        })
+    });
+    c.bench_function("obstacle clearance within 1.5 m, 2000 obstacles", |b| {
+        b.iter(|| {
+            k = (k + 1) % rays.len();
+            black_box(world.clearance_within(rays[k].origin, 1.5))
+        })
+    });
     let positions: Vec<Vec2> = (0..10_000)
         .map(|_| Vec2::new(rng.uniform(-500.0, 500.0), rng.uniform(-500.0, 500.0)))
         .collect();

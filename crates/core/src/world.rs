@@ -210,6 +210,10 @@ struct Grid {
     /// Start of each cell's run in `items` (`nx·ny + 1` entries).
     starts: Vec<u32>,
     items: Vec<u32>,
+    /// A lower bound, per cell, on the distance from any point of the
+    /// cell (or beyond the grid, of its nearest cell) to any piece, m:
+    /// where it exceeds a query's radius the query is over at once.
+    clear: Vec<f64>,
 }
 
 impl Grid {
@@ -227,7 +231,7 @@ impl Grid {
             (bb.max.x - bb.min.x).max(0.0),
             (bb.max.y - bb.min.y).max(0.0),
         );
-        let most = (4 * prims.len()).clamp(64, 1 << 20) as f64;
+        let most = (16 * prims.len()).clamp(64, 1 << 20) as f64;
         let cell = cell.max((w * h / most).sqrt());
         let nx = ((w / cell).floor() as usize + 1).min(4096);
         let ny = ((h / cell).floor() as usize + 1).min(4096);
@@ -243,6 +247,7 @@ impl Grid {
             ny,
             starts: vec![0; nx * ny + 1],
             items: Vec::new(),
+            clear: Vec::new(),
         };
         let mut cells: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
         for (k, (p, _)) in prims.iter().enumerate() {
@@ -260,7 +265,52 @@ impl Grid {
             g.items.extend_from_slice(list);
         }
         g.starts[nx * ny] = g.items.len() as u32;
+        g.clear = g.clearances(prims);
         g
+    }
+
+    /// [`Grid::clear`]: for each cell, the least distance from its square
+    /// to the box of a piece filed within two cells of it; two cells
+    /// (what lies farther off) if none. Pieces are filed in every cell
+    /// their box meets, so one filed farther off lies beyond the two
+    /// rings of cells round it. Shrunk a little for rounding.
+    fn clearances(&self, prims: &[(Primitive, ObstacleId)]) -> Vec<f64> {
+        const RINGS: usize = 2;
+        let boxes: Vec<Aabb> = prims.iter().map(|(p, _)| p.aabb()).collect();
+        let mut clear = vec![0.0; self.nx * self.ny];
+        for cy in 0..self.ny {
+            for cx in 0..self.nx {
+                let lo = self.origin + Vec2::new(cx as f64, cy as f64) * self.cell;
+                let square = Aabb {
+                    min: lo,
+                    max: lo + Vec2::new(self.cell, self.cell),
+                };
+                let mut least = RINGS as f64 * self.cell;
+                for y in cy.saturating_sub(RINGS)..=(cy + RINGS).min(self.ny - 1) {
+                    for x in cx.saturating_sub(RINGS)..=(cx + RINGS).min(self.nx - 1) {
+                        let c = y * self.nx + x;
+                        for &k in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
+                            least = least.min(box_gap(&square, &boxes[k as usize]));
+                        }
+                    }
+                }
+                clear[cy * self.nx + cx] = (least * (1.0 - 1e-9) - 1e-9 * self.cell).max(0.0);
+            }
+        }
+        clear
+    }
+
+    /// The lower bound of [`Grid::clear`] at `p`: no piece lies nearer.
+    #[inline(always)]
+    fn clear_at(&self, p: Vec2) -> f64 {
+        if self.nx == 0 {
+            return f64::INFINITY;
+        }
+        if !p.is_finite() {
+            return 0.0;
+        }
+        let (x, y) = self.cell_at(p);
+        self.clear[y * self.nx + x]
     }
 
     /// The cell a piece's box corner or a query box's corner falls in,
@@ -387,6 +437,13 @@ impl Grid {
             }
         }
     }
+}
+
+/// The distance between two boxes (0 if they meet).
+fn box_gap(a: &Aabb, b: &Aabb) -> f64 {
+    let dx = (a.min.x - b.max.x).max(b.min.x - a.max.x).max(0.0);
+    let dy = (a.min.y - b.max.y).max(b.min.y - a.max.y).max(0.0);
+    (dx * dx + dy * dy).sqrt()
 }
 
 /// The obstacles of a scenario, indexed for queries.
@@ -537,6 +594,9 @@ impl World {
     /// relies on.
     pub fn surface_near(&self, p: Vec2, radius: f64, out: &mut Vec<SurfacePoint>) {
         out.clear();
+        if self.grid.clear_at(p) > radius {
+            return;
+        }
         let bb = Aabb::around([p]).grown(radius);
         self.grid.for_each_in(bb, |k| {
             let (prim, id) = self.prims[k as usize];
@@ -564,6 +624,10 @@ impl World {
     /// polygon's edges the whole polygon is consulted, so a point inside
     /// one reads negative.
     pub fn clearance_within(&self, p: Vec2, radius: f64) -> f64 {
+        let clear = self.grid.clear_at(p);
+        if clear > radius {
+            return clear;
+        }
         let mut best = f64::INFINITY;
         let mut polygon: Option<ObstacleId> = None;
         let bb = Aabb::around([p]).grown(radius);
@@ -592,6 +656,60 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A world of circles, squares and walls, sparse or dense.
+    fn mixed(rng: &mut crate::rng::Rng, n: usize, side: f64) -> World {
+        World::new(
+            (0..n)
+                .map(|k| {
+                    let c = Vec2::new(rng.uniform(-side, side), rng.uniform(-side, side));
+                    match k % 3 {
+                        0 => Obstacle::Circle {
+                            center: c,
+                            radius: rng.uniform(0.2, 3.0),
+                        },
+                        1 => square(c, rng.uniform(0.3, 4.0)),
+                        _ => Obstacle::Segment {
+                            a: c,
+                            b: c + Vec2::from_angle(rng.uniform(-3.0, 3.0)) * rng.uniform(0.5, 9.0),
+                        },
+                    }
+                })
+                .collect(),
+        )
+    }
+
+    #[test]
+    fn a_cells_clearance_bound_is_never_above_the_nearest_piece() {
+        let mut rng = crate::rng::Rng::new(31);
+        let mut skipped = 0;
+        for (n, side) in [(3, 40.0), (40, 60.0), (400, 100.0), (2000, 300.0)] {
+            let w = mixed(&mut rng, n, side);
+            for _ in 0..4000 {
+                // Inside the grid and well beyond it.
+                let p = Vec2::new(rng.uniform(-1.6 * side, 1.6 * side), rng.uniform(-1.6 * side, 1.6 * side));
+                let nearest = w
+                    .prims
+                    .iter()
+                    .map(|(q, _)| q.nearest(p).distance(p))
+                    .fold(f64::INFINITY, f64::min);
+                let bound = w.grid.clear_at(p);
+                assert!(bound <= nearest, "bound {bound} above the nearest piece {nearest} at {p:?}");
+                // The queries that stop at the bound answer as before.
+                let mut near = Vec::new();
+                w.surface_near(p, 1.0, &mut near);
+                assert_eq!(near.is_empty(), nearest > 1.0, "at {p:?}");
+                skipped += usize::from(bound > 1.5);
+                let c = w.clearance_within(p, 1.5);
+                if nearest <= 1.5 {
+                    assert!(c <= nearest + 1e-12, "{c} at {p:?}, nearest {nearest}");
+                } else {
+                    assert!(c >= 1.5 || c < 0.0, "{c} at {p:?}");
+                }
+            }
+        }
+        assert!(skipped > 4000, "the bound cut only {skipped} queries short");
+    }
 
     fn square(c: Vec2, h: f64) -> Obstacle {
         Obstacle::Polygon {
