@@ -158,7 +158,6 @@ pub struct RobotGrid {
     starts: Vec<u32>,
     order: Vec<u32>,
     cell_of: Vec<u32>,
-    fill: Vec<u32>,
     /// The positions in `order`: a cell's robots side by side in memory.
     sorted: Vec<Vec2>,
 }
@@ -240,26 +239,33 @@ impl RobotGrid {
         self.inv = 1.0 / self.cell;
         self.nx = ((hi.x - lo.x) / self.cell) as usize + 1;
         self.ny = ((hi.y - lo.y) / self.cell) as usize + 1;
+        // A counting sort by cell: counts land two places on, so that
+        // after the prefix sum `starts[c + 1]` is where cell c's robots
+        // begin, and placing them moves it to where they end, which is
+        // where cell c + 1's begin.
+        let cells = self.nx * self.ny;
         self.starts.clear();
-        self.starts.resize(self.nx * self.ny + 1, 0);
+        self.starts.resize(cells + 2, 0);
         self.cell_of.clear();
         for p in positions {
             let c = self.cell_index(*p);
             self.cell_of.push(c as u32);
-            self.starts[c + 1] += 1;
+            self.starts[c + 2] += 1;
         }
-        for c in 0..self.nx * self.ny {
-            self.starts[c + 1] += self.starts[c];
+        // The running sum in a register, not read back from memory.
+        let mut sum = 0;
+        for s in &mut self.starts[2..] {
+            sum += *s;
+            *s = sum;
         }
         self.order.clear();
         self.order.resize(n, 0);
-        self.fill.clear();
-        self.fill
-            .extend_from_slice(&self.starts[..self.nx * self.ny]);
         for (i, &c) in self.cell_of.iter().enumerate() {
-            self.order[self.fill[c as usize] as usize] = i as u32;
-            self.fill[c as usize] += 1;
+            let at = &mut self.starts[c as usize + 1];
+            self.order[*at as usize] = i as u32;
+            *at += 1;
         }
+        self.starts.truncate(cells + 1);
         self.sorted.clear();
         self.sorted
             .extend(self.order.iter().map(|&i| positions[i as usize]));
@@ -271,15 +277,12 @@ impl RobotGrid {
         }
         // Truncation is floor for the non-negative (and `floor` is a
         // library call on the baseline x86-64 target).
-        let cx = ((p.x - self.origin.x) / self.cell).max(0.0) as usize;
-        let cy = ((p.y - self.origin.y) / self.cell).max(0.0) as usize;
-        (cx.min(self.nx - 1), cy.min(self.ny - 1))
+        (self.col(p.x), self.row_of(p.y))
     }
 
-    /// The column and row of `x` and `y` by multiplication, which may
-    /// differ by one from [`RobotGrid::coords`]' (which placed the robots)
-    /// right at a cell's edge: a query pads its extents by
-    /// [`RobotGrid::PAD`] cells so that it never misses a robot.
+    /// The column and row of `x` and `y` by multiplication (robots are
+    /// placed by it too); a query pads its extents by [`RobotGrid::PAD`]
+    /// cells, so that rounding at a cell's edge never misses a robot.
     #[inline(always)]
     fn col(&self, x: f64) -> usize {
         (((x - self.origin.x) * self.inv).max(0.0) as usize).min(self.nx - 1)
