@@ -70,25 +70,36 @@ impl RangeSensor {
             // from it, each from the sensor's table (one sin_cos a scan).
             let first = Vec2::from_angle(theta0);
             fan.dirs.clear();
-            fan.dirs.extend(fan.turns.iter().map(|t| {
-                Vec2::new(
-                    first.x * t.x - first.y * t.y,
-                    first.x * t.y + first.y * t.x,
-                )
-            }));
-            world.cast_fan(pose.pos, &fan.dirs, theta0, step, self.max_range, &mut fan.hits);
-            out.extend(fan.hits.iter().zip(&fan.bearings).map(|(h, &bearing)| match h {
-                Some(h) => Beam {
-                    bearing,
-                    distance: h.distance,
-                    obstacle: Some(h.obstacle),
-                },
-                None => Beam {
-                    bearing,
-                    distance: self.max_range,
-                    obstacle: None,
-                },
-            }));
+            fan.dirs.extend(
+                fan.turns.iter().map(|t| {
+                    Vec2::new(first.x * t.x - first.y * t.y, first.x * t.y + first.y * t.x)
+                }),
+            );
+            world.cast_fan(
+                pose.pos,
+                &fan.dirs,
+                theta0,
+                step,
+                self.max_range,
+                &mut fan.hits,
+            );
+            out.extend(
+                fan.hits
+                    .iter()
+                    .zip(&fan.bearings)
+                    .map(|(h, &bearing)| match h {
+                        Some(h) => Beam {
+                            bearing,
+                            distance: h.distance,
+                            obstacle: Some(h.obstacle),
+                        },
+                        None => Beam {
+                            bearing,
+                            distance: self.max_range,
+                            obstacle: None,
+                        },
+                    }),
+            );
         });
     }
 }

@@ -160,6 +160,39 @@ impl Robot {
     }
 }
 
+/// Follower `i` receives its leader's broadcast, `delay` steps late,
+/// unless it is out of range or the packet is lost (each robot has its
+/// own random stream: the same whatever the thread count); one that
+/// misses it keeps the last it had.
+fn receive(
+    r: &mut Robot,
+    i: usize,
+    sq: &Squad,
+    noise: &crate::config::Noise,
+    seed: u64,
+    step: u64,
+) {
+    let Some(Some(m)) = (if sq.outbox.len() > noise.comm_delay_steps as usize {
+        sq.outbox.front().copied()
+    } else {
+        None
+    }) else {
+        return;
+    };
+    if noise
+        .comm_range_m
+        .is_some_and(|range| r.body.pose.pos.distance(m.leader.pos) > range)
+    {
+        return;
+    }
+    if noise.packet_loss > 0.0
+        && Rng::stream(seed ^ 0xC0AA, (i as u64) << 32 | step).unit() < noise.packet_loss
+    {
+        return;
+    }
+    r.inbox = Some(m);
+}
+
 /// The command a robot carries out: its controller's `cmd`, unless one
 /// was set from outside (`manual`), which then goes through the robot's
 /// limits and (unless turned off) the safety layer.
@@ -288,8 +321,10 @@ struct SenseBuffers {
     decisions: Vec<Option<(SquadId, Report)>>,
     /// Each squad's sum of squared slot errors and count, this step.
     slot_errors: Vec<(f64, u32)>,
-    /// The integrate phase's (distance, effort) per robot.
-    moved: Vec<(f64, f64)>,
+    /// The integrate phase's (distance, effort, state finite) per robot.
+    moved: Vec<(f64, f64, bool)>,
+    /// Whether every robot's state was finite after the last integrate.
+    all_sane: bool,
     /// The measure phase's (clearance, separation) per robot, and the
     /// robots each touches.
     contacts: Vec<(f64, f64, Vec<usize>)>,
@@ -1006,52 +1041,17 @@ impl Simulation {
         self.event(id, Some(leader), EventKind::FormationSwitched, detail);
     }
 
-    /// Communicate: every follower receives its leader's broadcast.
-    /// Communicate: followers receive their leader's broadcast, `delay`
-    /// steps late, unless they are out of range or the packet is lost;
-    /// one that misses it keeps the last it had.
+    /// Communicate: each leader's broadcast goes out, to arrive `delay`
+    /// steps late; each follower takes it in as its control begins (see
+    /// [`receive`]).
     fn communicate(&mut self) {
-        let noise = self.cfg.noise;
+        let delay = self.cfg.noise.comm_delay_steps as usize;
         for sq in &mut self.squads {
             sq.outbox.push_back(sq.broadcast);
-            while sq.outbox.len() > noise.comm_delay_steps as usize + 1 {
+            while sq.outbox.len() > delay + 1 {
                 sq.outbox.pop_front();
             }
         }
-        let (seed, step) = (self.cfg.seed, self.steps);
-        // Each robot's inbox from its squad's outbox and its own random
-        // stream: in parallel, the same whatever the thread count.
-        let squads = &self.squads;
-        self.robots
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(1024)
-            .for_each(|(i, r)| {
-                if r.role != Role::Follower {
-                    return;
-                }
-                let sq = &squads[r.squad.index()];
-                let Some(Some(m)) = (if sq.outbox.len() > noise.comm_delay_steps as usize {
-                    sq.outbox.front().copied()
-                } else {
-                    None
-                }) else {
-                    return;
-                };
-                if noise
-                    .comm_range_m
-                    .is_some_and(|range| r.body.pose.pos.distance(m.leader.pos) > range)
-                {
-                    return;
-                }
-                if noise.packet_loss > 0.0
-                    && Rng::stream(seed ^ 0xC0AA, (i as u64) << 32 | step).unit()
-                        < noise.packet_loss
-                {
-                    return;
-                }
-                r.inbox = Some(m);
-            });
     }
 
     /// Control: every follower runs its method on its readings and inbox
@@ -1061,6 +1061,7 @@ impl Simulation {
         let body = self.ctl_body();
         let mut outs = std::mem::take(&mut self.sense.decisions);
         let (t, cfg, safety) = (self.t, &self.cfg, &self.safety);
+        let (seed, step) = (cfg.seed, self.steps);
         let (method, squads, sense) = (&*self.method, &self.squads, &self.sense);
         self.robots
             .par_iter_mut()
@@ -1072,6 +1073,7 @@ impl Simulation {
                     return None;
                 }
                 let sq = &squads[r.squad.index()];
+                receive(r, i, sq, &cfg.noise, seed, step);
                 let readings = sense.readings(i, &r.body);
                 let view = FollowerView {
                     t,
@@ -1141,11 +1143,15 @@ impl Simulation {
     }
 
     /// Integrate: exact arcs, within the physical limits whatever was asked;
-    /// robots in parallel, the path and effort sums in order.
+    /// robots in parallel, the path and effort sums in order. Notes
+    /// whether any robot's state turned non-finite, for the quarantine.
     fn integrate(&mut self) {
         let dt = self.cfg.dt;
         let limits = self.cfg.robot.limits;
         let mut moved = std::mem::take(&mut self.sense.moved);
+        let sane = |r: &Robot| {
+            r.body.pose.is_finite() && r.body.cmd.v.is_finite() && r.body.cmd.omega.is_finite()
+        };
         self.robots
             .par_iter_mut()
             .with_min_len(256)
@@ -1153,7 +1159,7 @@ impl Simulation {
                 if r.role == Role::Lost {
                     r.body.cmd = r.drift.unwrap_or(Command::STOP);
                     if r.drift.is_none() {
-                        return (0.0, 0.0);
+                        return (0.0, 0.0, sane(r));
                     }
                 }
                 let cmd = Command::new(
@@ -1166,12 +1172,15 @@ impl Simulation {
                 (
                     r.body.pose.pos.distance(before),
                     (cmd.v * cmd.v + cmd.omega * cmd.omega) * dt,
+                    sane(r),
                 )
             })
             .collect_into_vec(&mut moved);
-        for (i, &(d, e)) in moved.iter().enumerate() {
+        self.sense.all_sane = true;
+        for (i, &(d, e, ok)) in moved.iter().enumerate() {
             self.metrics.path_length[i] += d;
             self.metrics.control_effort += e;
+            self.sense.all_sane &= ok;
         }
         self.sense.moved = moved;
     }
@@ -1259,14 +1268,15 @@ impl Simulation {
     /// sane and taken out of action (`lost`), and the trace says so: it
     /// must not poison its neighbours' readings.
     fn quarantine(&mut self) {
-        let sane =
-            |r: &Robot| r.body.pose.is_finite() && r.body.cmd.v.is_finite() && r.body.cmd.omega.is_finite();
-        if self.robots.par_iter().with_min_len(1024).all(sane) {
+        if self.sense.all_sane {
             return;
         }
         let mut bad = Vec::new();
         for (i, r) in self.robots.iter_mut().enumerate() {
-            if !sane(r) {
+            if !(r.body.pose.is_finite()
+                && r.body.cmd.v.is_finite()
+                && r.body.cmd.omega.is_finite())
+            {
                 let last = self
                     .samples
                     .get(i)

@@ -289,7 +289,8 @@ impl Grid {
                 for y in cy.saturating_sub(RINGS)..=(cy + RINGS).min(self.ny - 1) {
                     for x in cx.saturating_sub(RINGS)..=(cx + RINGS).min(self.nx - 1) {
                         let c = y * self.nx + x;
-                        for &k in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize] {
+                        for &k in &self.items[self.starts[c] as usize..self.starts[c + 1] as usize]
+                        {
                             least = least.min(box_gap(&square, &boxes[k as usize]));
                         }
                     }
@@ -687,14 +688,20 @@ mod tests {
             let w = mixed(&mut rng, n, side);
             for _ in 0..4000 {
                 // Inside the grid and well beyond it.
-                let p = Vec2::new(rng.uniform(-1.6 * side, 1.6 * side), rng.uniform(-1.6 * side, 1.6 * side));
+                let p = Vec2::new(
+                    rng.uniform(-1.6 * side, 1.6 * side),
+                    rng.uniform(-1.6 * side, 1.6 * side),
+                );
                 let nearest = w
                     .prims
                     .iter()
                     .map(|(q, _)| q.nearest(p).distance(p))
                     .fold(f64::INFINITY, f64::min);
                 let bound = w.grid.clear_at(p);
-                assert!(bound <= nearest, "bound {bound} above the nearest piece {nearest} at {p:?}");
+                assert!(
+                    bound <= nearest,
+                    "bound {bound} above the nearest piece {nearest} at {p:?}"
+                );
                 // The queries that stop at the bound answer as before.
                 let mut near = Vec::new();
                 w.surface_near(p, 1.0, &mut near);

@@ -64,7 +64,13 @@ fn a_warm_step_allocates_nothing_per_robot_or_squad() {
         // One allocation a squad (or a robot) a step would be 30 (300)
         // in every step; the step allocated 105 times before its buffers
         // were kept.
-        assert!(worst < squads / 4, "a step without events allocated {worst} times");
-        assert!(total < quiet / 4, "{total} allocations in {quiet} steps without events");
+        assert!(
+            worst < squads / 4,
+            "a step without events allocated {worst} times"
+        );
+        assert!(
+            total < quiet / 4,
+            "{total} allocations in {quiet} steps without events"
+        );
     });
 }

@@ -324,7 +324,9 @@ pub fn detour_bearing(
         let split = scan.partition_point(|b| b.bearing < want);
         let (mut lo, mut hi) = (split, split);
         while lo > 0 || hi < scan.len() {
-            let b = if hi < scan.len() && (lo == 0 || key(scan[hi].bearing) <= key(scan[lo - 1].bearing)) {
+            let b = if hi < scan.len()
+                && (lo == 0 || key(scan[hi].bearing) <= key(scan[lo - 1].bearing))
+            {
                 hi += 1;
                 scan[hi - 1].bearing
             } else {
@@ -397,7 +399,12 @@ impl Crossing {
                     let in_way = ahead
                         && near
                         && turn <= params.max_turn_rad
-                        && corridor_touches(input, input.target, input.corridor_half, gap.obstacles);
+                        && corridor_touches(
+                            input,
+                            input.target,
+                            input.corridor_half,
+                            gap.obstacles,
+                        );
                     Seen { gap, in_way }
                 }),
         );
@@ -639,7 +646,11 @@ mod tests {
             let mut scan: Vec<Beam> = (0..n)
                 .map(|k| {
                     let even = -fov / 2.0 + fov * k as f64 / (n.max(2) - 1) as f64;
-                    let bearing = if case % 3 == 0 { rng.uniform(-fov / 2.0, fov / 2.0) } else { even };
+                    let bearing = if case % 3 == 0 {
+                        rng.uniform(-fov / 2.0, fov / 2.0)
+                    } else {
+                        even
+                    };
                     let hit = rng.unit() < density;
                     Beam {
                         bearing,
@@ -652,8 +663,13 @@ mod tests {
                 // A bearing repeated, and one exactly at `want` below.
                 scan[1].bearing = scan[0].bearing;
             }
-            let pose = Pose::new(rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0), rng.uniform(-4.0, 4.0));
-            let mut target = pose.pos + Vec2::from_angle(rng.uniform(-4.0, 4.0)) * rng.uniform(0.5, 20.0);
+            let pose = Pose::new(
+                rng.uniform(-5.0, 5.0),
+                rng.uniform(-5.0, 5.0),
+                rng.uniform(-4.0, 4.0),
+            );
+            let mut target =
+                pose.pos + Vec2::from_angle(rng.uniform(-4.0, 4.0)) * rng.uniform(0.5, 20.0);
             if case % 7 == 0 {
                 target = pose.pos + Vec2::from_angle(pose.theta + scan[n / 2].bearing) * 8.0;
             }
@@ -662,13 +678,21 @@ mod tests {
             let got = detour_bearing(pose, &scan, target, half, reach);
             assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "case {case}");
             match got {
-                Some(b) if b.to_bits() != wrap_angle((target - pose.pos).angle() - pose.theta).to_bits() => moved += 1,
+                Some(b)
+                    if b.to_bits()
+                        != wrap_angle((target - pose.pos).angle() - pose.theta).to_bits() =>
+                {
+                    moved += 1
+                }
                 Some(_) => some += 1,
                 None => none += 1,
             }
         }
         // Every kind of answer came up: straight on, a detour, boxed in.
-        assert!(some > 1000 && none > 1000 && moved > 1000, "{some} {none} {moved}");
+        assert!(
+            some > 1000 && none > 1000 && moved > 1000,
+            "{some} {none} {moved}"
+        );
     }
 
     fn two_circles(gap: f64) -> World {
