@@ -405,10 +405,10 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
             positions.clear();
             positions.extend(pose.iter().map(|p| p.pos));
             grid.rebuild(&positions, NEIGHBOUR_DIST);
-            for i in 0..n {
-                grid.for_each_near(positions[i], 4.0 * RADIUS, |k, q| {
+            for (i, &p) in positions.iter().enumerate() {
+                grid.for_each_near(p, 4.0 * RADIUS, |k, q| {
                     if k > i {
-                        min_sep = min_sep.min(positions[i].distance(q));
+                        min_sep = min_sep.min(p.distance(q));
                     }
                 });
             }

@@ -711,7 +711,7 @@ mod tests {
                 if nearest <= 1.5 {
                     assert!(c <= nearest + 1e-12, "{c} at {p:?}, nearest {nearest}");
                 } else {
-                    assert!(c >= 1.5 || c < 0.0, "{c} at {p:?}");
+                    assert!(!(0.0..1.5).contains(&c), "{c} at {p:?}");
                 }
             }
         }
