@@ -357,9 +357,9 @@ impl RobotGrid {
         }
     }
 
-    /// [`RobotGrid::for_each_near`] into `out`, skipping robot `skip`:
-    /// `make(k, position)` for each robot within `radius` m of `p`, in the
-    /// same order. Each candidate is written and kept or not by its
+    /// [`RobotGrid::for_each_near`] appended to `out`, skipping robot
+    /// `skip`: `make(k, position)` for each robot within `radius` m of
+    /// `p`, in the same order. Each candidate is written and kept or not by its
     /// distance without a branch (a neighbour list is a coin toss per
     /// candidate, which a branch predictor loses).
     pub fn gather_near<T: Copy>(
@@ -371,7 +371,6 @@ impl RobotGrid {
         blank: T,
         make: impl Fn(usize, Vec2) -> T,
     ) {
-        out.clear();
         if self.nx == 0 || !p.is_finite() {
             return;
         }

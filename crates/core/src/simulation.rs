@@ -299,14 +299,71 @@ pub struct Squad {
     last_change_t: f64,
 }
 
+/// Robots a chunk of [`Chunked`] lists.
+const CHUNK: usize = 64;
+
+/// A list per robot, kept in chunks of [`CHUNK`] robots, one buffer a
+/// chunk: a phase that goes through the robots in order reads memory in
+/// order, and a chunk is filled by one thread, in robot order.
+struct Chunked<T> {
+    robots: usize,
+    chunks: Vec<Chunk<T>>,
+}
+
+struct Chunk<T> {
+    items: Vec<T>,
+    /// Where each of the chunk's robots' lists ends in `items`.
+    ends: Vec<u32>,
+}
+
+impl<T> Default for Chunked<T> {
+    fn default() -> Self {
+        Chunked {
+            robots: 0,
+            chunks: Vec::new(),
+        }
+    }
+}
+
+impl<T> Chunked<T> {
+    /// Room for `robots` lists (their contents are the filler's).
+    fn resize(&mut self, robots: usize) {
+        self.robots = robots;
+        self.chunks.resize_with(robots.div_ceil(CHUNK), || Chunk {
+            items: Vec::new(),
+            ends: Vec::new(),
+        });
+    }
+
+    /// Robot `i`'s list.
+    fn get(&self, i: usize) -> &[T] {
+        let c = &self.chunks[i / CHUNK];
+        let j = i % CHUNK;
+        let start = if j == 0 { 0 } else { c.ends[j - 1] as usize };
+        &c.items[start..c.ends[j] as usize]
+    }
+}
+
+impl<T> Chunk<T> {
+    fn clear(&mut self) {
+        self.items.clear();
+        self.ends.clear();
+    }
+
+    /// Ends the list of the chunk's next robot at what `items` holds now.
+    fn close(&mut self) {
+        self.ends.push(self.items.len() as u32);
+    }
+}
+
 /// Per-robot sensor buffers, reused every step.
 #[derive(Default)]
 struct SenseBuffers {
     positions: Vec<Vec2>,
     grid: RobotGrid,
     scans: Vec<Vec<Beam>>,
-    near: Vec<Vec<SurfacePoint>>,
-    neighbours: Vec<Vec<Neighbour>>,
+    near: Chunked<SurfacePoint>,
+    neighbours: Chunked<Neighbour>,
     /// Each robot's estimate of its own pose (the truth without noise).
     estimates: Vec<Pose>,
     /// Each robot's velocity (last command along its heading), as its
@@ -337,8 +394,8 @@ impl SenseBuffers {
             pose: self.estimates.get(i).copied().unwrap_or(body.pose),
             prev_cmd: body.cmd,
             scan: &self.scans[i],
-            near: &self.near[i],
-            neighbours: &self.neighbours[i],
+            near: self.near.get(i),
+            neighbours: self.neighbours.get(i),
         }
     }
 }
@@ -848,53 +905,64 @@ impl Simulation {
                 *act = r.role != Role::Lost;
             });
         scans.resize_with(n, Vec::new);
-        near.resize_with(n, Vec::new);
-        neighbours.resize_with(n, Vec::new);
+        near.resize(n);
+        neighbours.resize(n);
         let spec = &self.cfg.robot;
         grid.rebuild(positions, spec.neighbour_range_m);
         let (velocities, active, grid, world, robots) =
             (&*velocities, &*active, &*grid, &self.world, &self.robots);
+        let blank = Neighbour {
+            id: RobotId(0),
+            pos: Vec2::ZERO,
+            active: false,
+            vel: Vec2::ZERO,
+        };
         scans
-            .par_iter_mut()
-            .zip(near.par_iter_mut())
-            .zip(neighbours.par_iter_mut())
+            .par_chunks_mut(CHUNK)
+            .zip(near.chunks.par_iter_mut())
+            .zip(neighbours.chunks.par_iter_mut())
             .enumerate()
-            .with_min_len(64)
-            .for_each(|(i, ((scan, near), out))| {
-                let r = &robots[i];
-                let pose = r.body.pose;
-                if r.role == Role::Leader {
-                    spec.sensor.scan(world, pose, scan);
-                    if noise.range_sigma_m > 0.0 || noise.ray_dropout > 0.0 {
-                        let mut g = Rng::stream(seed ^ 0x5CA4, (i as u64) << 32 | step);
-                        for b in scan.iter_mut() {
-                            if g.unit() < noise.ray_dropout {
-                                b.distance = spec.sensor.max_range;
-                                b.obstacle = None;
-                            } else if b.obstacle.is_some() {
-                                b.distance = (b.distance + noise.range_sigma_m * g.normal())
-                                    .clamp(0.0, spec.sensor.max_range);
+            .for_each(|(c, ((scans, near), out))| {
+                near.clear();
+                out.clear();
+                for (j, scan) in scans.iter_mut().enumerate() {
+                    let i = c * CHUNK + j;
+                    let r = &robots[i];
+                    let pose = r.body.pose;
+                    if r.role == Role::Leader {
+                        spec.sensor.scan(world, pose, scan);
+                        if noise.range_sigma_m > 0.0 || noise.ray_dropout > 0.0 {
+                            let mut g = Rng::stream(seed ^ 0x5CA4, (i as u64) << 32 | step);
+                            for b in scan.iter_mut() {
+                                if g.unit() < noise.ray_dropout {
+                                    b.distance = spec.sensor.max_range;
+                                    b.obstacle = None;
+                                } else if b.obstacle.is_some() {
+                                    b.distance = (b.distance + noise.range_sigma_m * g.normal())
+                                        .clamp(0.0, spec.sensor.max_range);
+                                }
                             }
                         }
+                    } else {
+                        scan.clear();
                     }
-                } else {
-                    scan.clear();
+                    world.append_surface_near(pose.pos, spec.proximity_range_m, &mut near.items);
+                    near.close();
+                    grid.gather_near(
+                        pose.pos,
+                        spec.neighbour_range_m,
+                        i,
+                        &mut out.items,
+                        blank,
+                        |k, pos| Neighbour {
+                            id: RobotId(k as u32),
+                            pos,
+                            active: active[k],
+                            vel: velocities[k],
+                        },
+                    );
+                    out.close();
                 }
-                world.surface_near(pose.pos, spec.proximity_range_m, near);
-                let blank = Neighbour {
-                    id: RobotId(0),
-                    pos: Vec2::ZERO,
-                    active: false,
-                    vel: Vec2::ZERO,
-                };
-                grid.gather_near(pose.pos, spec.neighbour_range_m, i, out, blank, |k, pos| {
-                    Neighbour {
-                        id: RobotId(k as u32),
-                        pos,
-                        active: active[k],
-                        vel: velocities[k],
-                    }
-                });
             });
     }
 
@@ -1372,8 +1440,8 @@ impl Simulation {
         // phase's lists hold every pair that can touch, and no second grid
         // pass is needed.
         let slack = 2.0 * self.cfg.robot.limits.v_max * self.cfg.dt;
-        let lists =
-            self.cfg.robot.neighbour_range_m >= 2.0 * r + slack && self.sense.neighbours.len() == n;
+        let lists = self.cfg.robot.neighbour_range_m >= 2.0 * r + slack
+            && self.sense.neighbours.robots == n;
         let SenseBuffers {
             positions,
             grid,
@@ -1406,7 +1474,7 @@ impl Simulation {
                     }
                 };
                 if lists {
-                    for nb in &neighbours[i] {
+                    for nb in neighbours.get(i) {
                         pair(nb.id.index(), nb.pos);
                     }
                     touching.sort_unstable();

@@ -595,14 +595,20 @@ impl World {
     /// relies on.
     pub fn surface_near(&self, p: Vec2, radius: f64, out: &mut Vec<SurfacePoint>) {
         out.clear();
+        self.append_surface_near(p, radius, out);
+    }
+
+    /// [`World::surface_near`], appended to `out` after what it holds.
+    pub fn append_surface_near(&self, p: Vec2, radius: f64, out: &mut Vec<SurfacePoint>) {
         if self.grid.clear_at(p) > radius {
             return;
         }
+        let start = out.len();
         let bb = Aabb::around([p]).grown(radius);
         self.grid.for_each_in(bb, |k| {
             let (prim, id) = self.prims[k as usize];
             let q = prim.nearest(p);
-            if q.distance(p) <= radius && !out.iter().any(|s| s.point == q) {
+            if q.distance(p) <= radius && !out[start..].iter().any(|s| s.point == q) {
                 out.push(SurfacePoint {
                     point: q,
                     obstacle: id,
