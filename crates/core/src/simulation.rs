@@ -371,15 +371,14 @@ struct SenseBuffers {
     velocities: Vec<Vec2>,
     /// Whether each robot keeps clear on its own (is not lost).
     active: Vec<bool>,
-    /// The decide phase's leader memories and decisions, reused.
-    lead_memories: Vec<LeaderMemory>,
+    /// The decide phase's leader decisions, reused.
     lead_decisions: Vec<Option<crate::controller::LeaderDecision>>,
     /// The control phase's reports (squad, report), reused from step to step.
     decisions: Vec<Option<(SquadId, Report)>>,
     /// Each squad's sum of squared slot errors and count, this step.
     slot_errors: Vec<(f64, u32)>,
-    /// The integrate phase's (distance, effort, state finite) per robot.
-    moved: Vec<(f64, f64, bool)>,
+    /// The integrate phase's (effort, state finite) per robot.
+    moved: Vec<(f64, bool)>,
     /// Whether every robot's state was finite after the last integrate.
     all_sane: bool,
     /// The measure phase's (clearance, separation) per robot, and the
@@ -981,26 +980,17 @@ impl Simulation {
     /// Decide: each leader plans (gap rule, formation switch) and chooses
     /// its own command; squads in parallel, their effects applied in order.
     fn decide(&mut self) {
-        let mut memories = std::mem::take(&mut self.sense.lead_memories);
-        memories.clear();
-        memories.extend(
-            self.squads
-                .iter_mut()
-                .map(|s| std::mem::take(&mut s.memory)),
-        );
         let mut decisions = std::mem::take(&mut self.sense.lead_decisions);
         let body = self.ctl_body();
-        let this = &*self;
-        memories
+        let (t, sense, robots, method) = (self.t, &self.sense, &self.robots, &*self.method);
+        self.squads
             .par_iter_mut()
-            .enumerate()
-            .map(|(s, memory)| {
-                let sq = &this.squads[s];
-                let leader = sq.leader?;
+            .map(|sq| {
+                let leader = sq.leader?.index();
                 let view = LeaderView {
-                    t: this.t,
+                    t,
                     body,
-                    readings: this.readings(leader.index()),
+                    readings: sense.readings(leader, &robots[leader].body),
                     target: sq.target_now,
                     reports: &sq.reports,
                     plan: FormationPlan {
@@ -1011,17 +1001,15 @@ impl Simulation {
                         rotation: sq.rotation,
                     },
                 };
-                Some(this.method.lead(memory, &view))
+                Some(method.lead(&mut sq.memory, &view))
             })
             .collect_into_vec(&mut decisions);
-        for (s, (memory, d)) in memories.drain(..).zip(decisions.drain(..)).enumerate() {
-            self.squads[s].memory = memory;
+        for (s, d) in decisions.drain(..).enumerate() {
             let (Some(d), Some(leader)) = (d, self.squads[s].leader) else {
                 continue;
             };
             self.apply_lead(s, leader, d);
         }
-        self.sense.lead_memories = memories;
         self.sense.lead_decisions = decisions;
     }
 
@@ -1211,7 +1199,8 @@ impl Simulation {
     }
 
     /// Integrate: exact arcs, within the physical limits whatever was asked;
-    /// robots in parallel, the path and effort sums in order. Notes
+    /// robots in parallel (each its own path length), the effort summed in
+    /// order. Notes
     /// whether any robot's state turned non-finite, for the quarantine.
     fn integrate(&mut self) {
         let dt = self.cfg.dt;
@@ -1222,12 +1211,13 @@ impl Simulation {
         };
         self.robots
             .par_iter_mut()
+            .zip(self.metrics.path_length.par_iter_mut())
             .with_min_len(256)
-            .map(|r| {
+            .map(|(r, path)| {
                 if r.role == Role::Lost {
                     r.body.cmd = r.drift.unwrap_or(Command::STOP);
                     if r.drift.is_none() {
-                        return (0.0, 0.0, sane(r));
+                        return (0.0, sane(r));
                     }
                 }
                 let cmd = Command::new(
@@ -1237,16 +1227,12 @@ impl Simulation {
                 let before = r.body.pose.pos;
                 r.body.pose = integrate(r.body.pose, cmd, dt);
                 r.body.cmd = cmd;
-                (
-                    r.body.pose.pos.distance(before),
-                    (cmd.v * cmd.v + cmd.omega * cmd.omega) * dt,
-                    sane(r),
-                )
+                *path += r.body.pose.pos.distance(before);
+                ((cmd.v * cmd.v + cmd.omega * cmd.omega) * dt, sane(r))
             })
             .collect_into_vec(&mut moved);
         self.sense.all_sane = true;
-        for (i, &(d, e, ok)) in moved.iter().enumerate() {
-            self.metrics.path_length[i] += d;
+        for &(e, ok) in &moved {
             self.metrics.control_effort += e;
             self.sense.all_sane &= ok;
         }
