@@ -373,8 +373,8 @@ struct SenseBuffers {
     active: Vec<bool>,
     /// The decide phase's leader decisions, reused.
     lead_decisions: Vec<Option<crate::controller::LeaderDecision>>,
-    /// The control phase's reports (squad, report), reused from step to step.
-    decisions: Vec<Option<(SquadId, Report)>>,
+    /// The control phase's reports, by robot, reused from step to step.
+    decisions: Vec<Option<Report>>,
     /// Each squad's sum of squared slot errors and count, this step.
     slot_errors: Vec<(f64, u32)>,
     /// The integrate phase's (effort, state finite) per robot.
@@ -1111,8 +1111,9 @@ impl Simulation {
     }
 
     /// Control: every follower runs its method on its readings and inbox
-    /// and takes the command (with its trace row), in parallel; then, in
-    /// order, it reports its position and slot error to its leader.
+    /// and takes the command (with its trace row), in parallel; then it
+    /// reports its position and slot error to its leader, each squad's in
+    /// robot order.
     fn control(&mut self) {
         let body = self.ctl_body();
         let mut outs = std::mem::take(&mut self.sense.decisions);
@@ -1166,27 +1167,34 @@ impl Simulation {
                     lyapunov: d.lyapunov,
                     gap: None,
                 };
-                Some((r.squad, Report { pos, slot_error }))
+                Some(Report { pos, slot_error })
             })
             .collect_into_vec(&mut outs);
-        for sq in &mut self.squads {
-            sq.reports.clear();
-            sq.max_slot_error = 0.0;
-        }
+        // Each squad gathers its followers' reports, in robot order (its
+        // members are in id order): squads in parallel.
         let mut sq_err = std::mem::take(&mut self.sense.slot_errors);
-        sq_err.clear();
         sq_err.resize(self.squads.len(), (0.0, 0));
-        for &(s, report) in outs.iter().flatten() {
-            let s = s.index();
-            let e = report.slot_error;
-            if e.is_finite() {
-                sq_err[s].0 += e * e;
-                sq_err[s].1 += 1;
-            }
-            let sq = &mut self.squads[s];
-            sq.reports.push(report);
-            sq.max_slot_error = sq.max_slot_error.max(e);
-        }
+        let reports = &outs;
+        self.squads
+            .par_iter_mut()
+            .zip(sq_err.par_iter_mut())
+            .for_each(|(sq, err)| {
+                sq.reports.clear();
+                sq.max_slot_error = 0.0;
+                *err = (0.0, 0);
+                for m in &sq.members {
+                    let Some(report) = reports[m.index()] else {
+                        continue;
+                    };
+                    let e = report.slot_error;
+                    if e.is_finite() {
+                        err.0 += e * e;
+                        err.1 += 1;
+                    }
+                    sq.reports.push(report);
+                    sq.max_slot_error = sq.max_slot_error.max(e);
+                }
+            });
         self.sense.decisions = outs;
         for (s, &(sum, n)) in sq_err.iter().enumerate() {
             if n > 0 {
