@@ -369,8 +369,9 @@ struct SenseBuffers {
     /// Each robot's velocity (last command along its heading), as its
     /// neighbours sense it.
     velocities: Vec<Vec2>,
-    /// Whether each robot keeps clear on its own (is not lost).
-    active: Vec<bool>,
+    /// Each robot's role as the step began (whether it keeps clear on its
+    /// own, whether it scans), so that sensing need not read the robots.
+    roles: Vec<Role>,
     /// The decide phase's leader decisions, reused.
     lead_decisions: Vec<Option<crate::controller::LeaderDecision>>,
     /// The control phase's reports, by robot, reused from step to step.
@@ -866,7 +867,7 @@ impl Simulation {
             neighbours,
             estimates,
             velocities,
-            active,
+            roles,
             ..
         } = &mut self.sense;
         let noise = self.cfg.noise;
@@ -878,16 +879,16 @@ impl Simulation {
         estimates.resize(n, Pose::default());
         positions.resize(n, Vec2::ZERO);
         velocities.resize(n, Vec2::ZERO);
-        active.resize(n, false);
+        roles.resize(n, Role::Lost);
         estimates
             .par_iter_mut()
             .zip(positions.par_iter_mut())
             .zip(velocities.par_iter_mut())
-            .zip(active.par_iter_mut())
+            .zip(roles.par_iter_mut())
             .zip(self.robots.par_iter())
             .enumerate()
             .with_min_len(512)
-            .for_each(|(i, ((((est, pos), vel), act), r))| {
+            .for_each(|(i, ((((est, pos), vel), role), r))| {
                 let p = r.body.pose;
                 *est = if exact {
                     p
@@ -901,15 +902,21 @@ impl Simulation {
                 };
                 *pos = p.pos;
                 *vel = p.heading() * r.body.cmd.v;
-                *act = r.role != Role::Lost;
+                *role = r.role;
             });
         scans.resize_with(n, Vec::new);
         near.resize(n);
         neighbours.resize(n);
         let spec = &self.cfg.robot;
         grid.rebuild(positions, spec.neighbour_range_m);
-        let (velocities, active, grid, world, robots) =
-            (&*velocities, &*active, &*grid, &self.world, &self.robots);
+        let (positions, velocities, roles, grid, world, robots) = (
+            &*positions,
+            &*velocities,
+            &*roles,
+            &*grid,
+            &self.world,
+            &self.robots,
+        );
         let blank = Neighbour {
             id: RobotId(0),
             pos: Vec2::ZERO,
@@ -926,9 +933,9 @@ impl Simulation {
                 out.clear();
                 for (j, scan) in scans.iter_mut().enumerate() {
                     let i = c * CHUNK + j;
-                    let r = &robots[i];
-                    let pose = r.body.pose;
-                    if r.role == Role::Leader {
+                    let at = positions[i];
+                    if roles[i] == Role::Leader {
+                        let pose = robots[i].body.pose;
                         spec.sensor.scan(world, pose, scan);
                         if noise.range_sigma_m > 0.0 || noise.ray_dropout > 0.0 {
                             let mut g = Rng::stream(seed ^ 0x5CA4, (i as u64) << 32 | step);
@@ -945,10 +952,10 @@ impl Simulation {
                     } else {
                         scan.clear();
                     }
-                    world.append_surface_near(pose.pos, spec.proximity_range_m, &mut near.items);
+                    world.append_surface_near(at, spec.proximity_range_m, &mut near.items);
                     near.close();
                     grid.gather_near(
-                        pose.pos,
+                        at,
                         spec.neighbour_range_m,
                         i,
                         &mut out.items,
@@ -956,7 +963,7 @@ impl Simulation {
                         |k, pos| Neighbour {
                             id: RobotId(k as u32),
                             pos,
-                            active: active[k],
+                            active: roles[k] != Role::Lost,
                             vel: velocities[k],
                         },
                     );
@@ -1207,8 +1214,8 @@ impl Simulation {
     }
 
     /// Integrate: exact arcs, within the physical limits whatever was asked;
-    /// robots in parallel (each its own path length), the effort summed in
-    /// order. Notes
+    /// robots in parallel (each its own path length and new position, for
+    /// the measure phase), the effort summed in order. Notes
     /// whether any robot's state turned non-finite, for the quarantine.
     fn integrate(&mut self) {
         let dt = self.cfg.dt;
@@ -1217,14 +1224,17 @@ impl Simulation {
         let sane = |r: &Robot| {
             r.body.pose.is_finite() && r.body.cmd.v.is_finite() && r.body.cmd.omega.is_finite()
         };
+        self.sense.positions.resize(self.robots.len(), Vec2::ZERO);
         self.robots
             .par_iter_mut()
             .zip(self.metrics.path_length.par_iter_mut())
+            .zip(self.sense.positions.par_iter_mut())
             .with_min_len(256)
-            .map(|(r, path)| {
+            .map(|((r, path), at)| {
                 if r.role == Role::Lost {
                     r.body.cmd = r.drift.unwrap_or(Command::STOP);
                     if r.drift.is_none() {
+                        *at = r.body.pose.pos;
                         return (0.0, sane(r));
                     }
                 }
@@ -1236,6 +1246,7 @@ impl Simulation {
                 r.body.pose = integrate(r.body.pose, cmd, dt);
                 r.body.cmd = cmd;
                 *path += r.body.pose.pos.distance(before);
+                *at = r.body.pose.pos;
                 ((cmd.v * cmd.v + cmd.omega * cmd.omega) * dt, sane(r))
             })
             .collect_into_vec(&mut moved);
@@ -1350,6 +1361,7 @@ impl Simulation {
                     cmd: Command::STOP,
                 };
                 r.drift = None;
+                self.sense.positions[i] = last.pos;
                 bad.push(i);
             }
         }
@@ -1443,8 +1455,8 @@ impl Simulation {
             neighbours,
             ..
         } = &mut self.sense;
-        positions.clear();
-        positions.extend(self.robots.iter().map(|r| r.body.pose.pos));
+        // `positions` are the robots' as integrate (and the quarantine)
+        // left them.
         if !lists {
             grid.rebuild(positions, reach);
         }
