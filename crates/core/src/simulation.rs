@@ -129,16 +129,25 @@ pub struct RobotSample {
     pub gap: Option<Vec2>,
 }
 
+/// What every phase reads of a robot (kept small: a pass over 10⁵ robots
+/// is a pass over memory).
 struct Robot {
     id: RobotId,
     squad: SquadId,
     role: Role,
     body: Body,
+    /// An uncontrolled robot's command (a drifting fault).
+    drift: Option<Command>,
+}
+
+/// What only its control reads and writes, beside [`Robot`]: its slot,
+/// its controller's memory, the last broadcast it heard, and a command
+/// set from outside.
+#[derive(Default)]
+struct Mind {
     slot_index: usize,
     memory: FollowerMemory,
     inbox: Option<LeaderMsg>,
-    /// An uncontrolled robot's command (a drifting fault).
-    drift: Option<Command>,
     /// A command set from outside for the next step (see
     /// [`Simulation::command`]).
     manual: Option<Manual>,
@@ -165,7 +174,8 @@ impl Robot {
 /// own random stream: the same whatever the thread count); one that
 /// misses it keeps the last it had.
 fn receive(
-    r: &mut Robot,
+    r: &Robot,
+    mind: &mut Mind,
     i: usize,
     sq: &Squad,
     noise: &crate::config::Noise,
@@ -190,7 +200,7 @@ fn receive(
     {
         return;
     }
-    r.inbox = Some(m);
+    mind.inbox = Some(m);
 }
 
 /// The command a robot carries out: its controller's `cmd`, unless one
@@ -410,6 +420,8 @@ pub struct Simulation {
     t: f64,
     steps: u64,
     robots: Vec<Robot>,
+    /// Each robot's [`Mind`], by id.
+    minds: Vec<Mind>,
     squads: Vec<Squad>,
     sense: SenseBuffers,
     samples: Vec<RobotSample>,
@@ -459,6 +471,7 @@ impl Simulation {
             t: 0.0,
             steps: 0,
             robots: Vec::new(),
+            minds: Vec::new(),
             squads: Vec::new(),
             sense: SenseBuffers::default(),
             samples: Vec::new(),
@@ -496,12 +509,9 @@ impl Simulation {
                     pose: *pose,
                     cmd: Command::STOP,
                 },
-                slot_index: 0,
-                memory: FollowerMemory::default(),
-                inbox: None,
                 drift: None,
-                manual: None,
             });
+            self.minds.push(Mind::default());
         }
         let mut schedule = spec.schedule.clone();
         schedule.sort_by(|a, b| a.t.total_cmp(&b.t));
@@ -585,10 +595,10 @@ impl Simulation {
         let rule = self.cfg.squads[s].assignment;
         let chosen = assign(rule, &cost);
         for (f, k) in followers.iter().zip(chosen) {
-            let r = &mut self.robots[f.index()];
-            r.role = Role::Follower;
-            r.slot_index = k;
-            r.memory = FollowerMemory::default();
+            self.robots[f.index()].role = Role::Follower;
+            let mind = &mut self.minds[f.index()];
+            mind.slot_index = k;
+            mind.memory = FollowerMemory::default();
             let sl = slots[k];
             let detail = format!(
                 "slot {k} (range {:.3} m, bearing {:.1} deg)",
@@ -719,7 +729,7 @@ impl Simulation {
         let was = robot.role;
         robot.role = Role::Lost;
         // A lost robot takes no command, nor the one it was given.
-        robot.manual = None;
+        self.minds[r.index()].manual = None;
         robot.drift = match kind {
             FaultKind::Drift { v, omega } => Some(Command::new(v, omega)),
             _ => None,
@@ -776,7 +786,7 @@ impl Simulation {
         let cost = self.slot_costs(&followers, lp, &slots, sq.scale, sq.rotation);
         let chosen = assign(self.cfg.squads[s].assignment, &cost);
         for (f, k) in followers.iter().zip(&chosen) {
-            self.robots[f.index()].slot_index = *k;
+            self.minds[f.index()].slot_index = *k;
         }
         let sid = self.squads[s].id;
         self.event(
@@ -1129,34 +1139,35 @@ impl Simulation {
         let (method, squads, sense) = (&*self.method, &self.squads, &self.sense);
         self.robots
             .par_iter_mut()
+            .zip(self.minds.par_iter_mut())
             .zip(self.samples.par_iter_mut())
             .enumerate()
             .with_min_len(64)
-            .map(|(i, (r, sample))| {
+            .map(|(i, ((r, mind), sample))| {
                 if r.role != Role::Follower {
                     return None;
                 }
                 let sq = &squads[r.squad.index()];
-                receive(r, i, sq, &cfg.noise, seed, step);
+                receive(r, mind, i, sq, &cfg.noise, seed, step);
                 let readings = sense.readings(i, &r.body);
                 let view = FollowerView {
                     t,
                     body,
                     readings,
-                    msg: r.inbox.as_ref(),
+                    msg: mind.inbox.as_ref(),
                     formations: &sq.formations,
-                    slot_index: r.slot_index,
+                    slot_index: mind.slot_index,
                 };
-                let d = method.follow(&mut r.memory, &view);
+                let d = method.follow(&mut mind.memory, &view);
                 let pos = r.body.pose.pos;
                 // A follower that has never heard its leader is nowhere
                 // near its slot as far as the leader is concerned.
                 let slot_error = d.goal.map_or(f64::INFINITY, |g| g.distance(pos));
                 let (formation, scale, rotation) =
-                    r.inbox.map_or((sq.active, sq.scale, sq.rotation), |m| {
+                    mind.inbox.map_or((sq.active, sq.scale, sq.rotation), |m| {
                         (m.formation, m.scale, m.rotation)
                     });
-                let cmd = manual_command(r.manual.take(), d.cmd, &readings, cfg, safety);
+                let cmd = manual_command(mind.manual.take(), d.cmd, &readings, cfg, safety);
                 r.body.cmd = cmd;
                 *sample = RobotSample {
                     t,
@@ -1262,7 +1273,7 @@ impl Simulation {
     /// `cmd`, unless one was set from outside, which then goes through
     /// the robot's limits and (unless turned off) the safety layer.
     fn take_manual(&mut self, i: usize, cmd: Command) -> Command {
-        let manual = self.robots[i].manual.take();
+        let manual = self.minds[i].manual.take();
         let r = self.readings(i);
         manual_command(manual, cmd, &r, &self.cfg, &self.safety)
     }
@@ -1288,7 +1299,7 @@ impl Simulation {
             self.check_command(id, cmd).map_err(|e| (k, e))?;
         }
         for &(id, cmd) in commands {
-            self.robots[id.index()].manual = Some(Manual { cmd, safety });
+            self.minds[id.index()].manual = Some(Manual { cmd, safety });
         }
         Ok(())
     }
