@@ -55,6 +55,11 @@ impl RangeSensor {
     /// Scans `world` from `pose` into `out` (cleared first).
     pub fn scan(&self, world: &World, pose: Pose, out: &mut Vec<Beam>) {
         out.clear();
+        self.append_scan(world, pose, out);
+    }
+
+    /// [`RangeSensor::scan`], appended to `out` after what it holds.
+    pub fn append_scan(&self, world: &World, pose: Pose, out: &mut Vec<Beam>) {
         if self.rays == 0 {
             return;
         }

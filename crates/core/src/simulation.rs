@@ -371,7 +371,7 @@ impl<T> Chunk<T> {
 struct SenseBuffers {
     positions: Vec<Vec2>,
     grid: RobotGrid,
-    scans: Vec<Vec<Beam>>,
+    scans: Chunked<Beam>,
     near: Chunked<SurfacePoint>,
     neighbours: Chunked<Neighbour>,
     /// Each robot's estimate of its own pose (the truth without noise).
@@ -403,7 +403,7 @@ impl SenseBuffers {
         Readings {
             pose: self.estimates.get(i).copied().unwrap_or(body.pose),
             prev_cmd: body.cmd,
-            scan: &self.scans[i],
+            scan: self.scans.get(i),
             near: self.near.get(i),
             neighbours: self.neighbours.get(i),
         }
@@ -914,7 +914,7 @@ impl Simulation {
                 *vel = p.heading() * r.body.cmd.v;
                 *role = r.role;
             });
-        scans.resize_with(n, Vec::new);
+        scans.resize(n);
         near.resize(n);
         neighbours.resize(n);
         let spec = &self.cfg.robot;
@@ -934,22 +934,24 @@ impl Simulation {
             vel: Vec2::ZERO,
         };
         scans
-            .par_chunks_mut(CHUNK)
+            .chunks
+            .par_iter_mut()
             .zip(near.chunks.par_iter_mut())
             .zip(neighbours.chunks.par_iter_mut())
             .enumerate()
             .for_each(|(c, ((scans, near), out))| {
+                scans.clear();
                 near.clear();
                 out.clear();
-                for (j, scan) in scans.iter_mut().enumerate() {
-                    let i = c * CHUNK + j;
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
                     let at = positions[i];
                     if roles[i] == Role::Leader {
                         let pose = robots[i].body.pose;
-                        spec.sensor.scan(world, pose, scan);
+                        let from = scans.items.len();
+                        spec.sensor.append_scan(world, pose, &mut scans.items);
                         if noise.range_sigma_m > 0.0 || noise.ray_dropout > 0.0 {
                             let mut g = Rng::stream(seed ^ 0x5CA4, (i as u64) << 32 | step);
-                            for b in scan.iter_mut() {
+                            for b in scans.items[from..].iter_mut() {
                                 if g.unit() < noise.ray_dropout {
                                     b.distance = spec.sensor.max_range;
                                     b.obstacle = None;
@@ -959,9 +961,8 @@ impl Simulation {
                                 }
                             }
                         }
-                    } else {
-                        scan.clear();
                     }
+                    scans.close();
                     world.append_surface_near(at, spec.proximity_range_m, &mut near.items);
                     near.close();
                     grid.gather_near(
