@@ -664,8 +664,16 @@ impl World {
 mod tests {
     use super::*;
 
-    /// A world of circles, squares and walls, sparse or dense.
-    fn mixed(rng: &mut crate::rng::Rng, n: usize, side: f64) -> World {
+    /// `n` circles, squares and walls in turn, centred within `side` m of
+    /// the origin: radii and half-sides drawn from `size`, walls' lengths
+    /// from `wall`.
+    fn mixed(
+        rng: &mut crate::rng::Rng,
+        n: usize,
+        side: f64,
+        size: (f64, f64),
+        wall: (f64, f64),
+    ) -> World {
         World::new(
             (0..n)
                 .map(|k| {
@@ -673,12 +681,13 @@ mod tests {
                     match k % 3 {
                         0 => Obstacle::Circle {
                             center: c,
-                            radius: rng.uniform(0.2, 3.0),
+                            radius: rng.uniform(size.0, size.1),
                         },
-                        1 => square(c, rng.uniform(0.3, 4.0)),
+                        1 => square(c, rng.uniform(size.0, size.1)),
                         _ => Obstacle::Segment {
                             a: c,
-                            b: c + Vec2::from_angle(rng.uniform(-3.0, 3.0)) * rng.uniform(0.5, 9.0),
+                            b: c + Vec2::from_angle(rng.uniform(-3.2, 3.2))
+                                * rng.uniform(wall.0, wall.1),
                         },
                     }
                 })
@@ -691,7 +700,7 @@ mod tests {
         let mut rng = crate::rng::Rng::new(31);
         let mut skipped = 0;
         for (n, side) in [(3, 40.0), (40, 60.0), (400, 100.0), (2000, 300.0)] {
-            let w = mixed(&mut rng, n, side);
+            let w = mixed(&mut rng, n, side, (0.2, 3.5), (0.5, 9.0));
             for _ in 0..4000 {
                 // Inside the grid and well beyond it.
                 let p = Vec2::new(
@@ -810,23 +819,7 @@ mod tests {
     #[test]
     fn a_fan_sees_what_each_of_its_rays_sees() {
         let mut rng = crate::rng::Rng::new(3);
-        let obstacles: Vec<Obstacle> = (0..80)
-            .map(|i| {
-                let c = Vec2::new(rng.uniform(-20.0, 20.0), rng.uniform(-20.0, 20.0));
-                match i % 3 {
-                    0 => Obstacle::Circle {
-                        center: c,
-                        radius: rng.uniform(0.1, 2.5),
-                    },
-                    1 => square(c, rng.uniform(0.1, 2.5)),
-                    _ => Obstacle::Segment {
-                        a: c,
-                        b: c + Vec2::from_angle(rng.uniform(-3.2, 3.2)) * rng.uniform(0.1, 6.0),
-                    },
-                }
-            })
-            .collect();
-        let w = World::new(obstacles);
+        let w = mixed(&mut rng, 80, 20.0, (0.1, 2.5), (0.1, 6.0));
         let mut hits = Vec::new();
         for i in 0..400 {
             let origin = Vec2::new(rng.uniform(-22.0, 22.0), rng.uniform(-22.0, 22.0));
