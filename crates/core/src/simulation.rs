@@ -918,51 +918,67 @@ impl Simulation {
         near.resize(n);
         neighbours.resize(n);
         let spec = &self.cfg.robot;
-        grid.rebuild(positions, spec.neighbour_range_m);
-        let (positions, velocities, roles, grid, world, robots) = (
+        let (positions, velocities, roles, world, robots) = (
             &*positions,
             &*velocities,
             &*roles,
-            &*grid,
             &self.world,
             &self.robots,
         );
+        // The grid rebuild (serial) beside the leaders' scans (which do
+        // not need it), then every robot's surfaces and neighbours.
+        rayon::join(
+            || grid.rebuild(positions, spec.neighbour_range_m),
+            || {
+                scans
+                    .chunks
+                    .par_iter_mut()
+                    .enumerate()
+                    .for_each(|(c, scans)| {
+                        scans.clear();
+                        for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                            if roles[i] == Role::Leader {
+                                let from = scans.items.len();
+                                spec.sensor.append_scan(
+                                    world,
+                                    robots[i].body.pose,
+                                    &mut scans.items,
+                                );
+                                if noise.range_sigma_m > 0.0 || noise.ray_dropout > 0.0 {
+                                    let mut g = Rng::stream(seed ^ 0x5CA4, (i as u64) << 32 | step);
+                                    for b in scans.items[from..].iter_mut() {
+                                        if g.unit() < noise.ray_dropout {
+                                            b.distance = spec.sensor.max_range;
+                                            b.obstacle = None;
+                                        } else if b.obstacle.is_some() {
+                                            b.distance = (b.distance
+                                                + noise.range_sigma_m * g.normal())
+                                            .clamp(0.0, spec.sensor.max_range);
+                                        }
+                                    }
+                                }
+                            }
+                            scans.close();
+                        }
+                    })
+            },
+        );
+        let grid = &*grid;
         let blank = Neighbour {
             id: RobotId(0),
             pos: Vec2::ZERO,
             active: false,
             vel: Vec2::ZERO,
         };
-        scans
-            .chunks
+        near.chunks
             .par_iter_mut()
-            .zip(near.chunks.par_iter_mut())
             .zip(neighbours.chunks.par_iter_mut())
             .enumerate()
-            .for_each(|(c, ((scans, near), out))| {
-                scans.clear();
+            .for_each(|(c, (near, out))| {
                 near.clear();
                 out.clear();
                 for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
                     let at = positions[i];
-                    if roles[i] == Role::Leader {
-                        let pose = robots[i].body.pose;
-                        let from = scans.items.len();
-                        spec.sensor.append_scan(world, pose, &mut scans.items);
-                        if noise.range_sigma_m > 0.0 || noise.ray_dropout > 0.0 {
-                            let mut g = Rng::stream(seed ^ 0x5CA4, (i as u64) << 32 | step);
-                            for b in scans.items[from..].iter_mut() {
-                                if g.unit() < noise.ray_dropout {
-                                    b.distance = spec.sensor.max_range;
-                                    b.obstacle = None;
-                                } else if b.obstacle.is_some() {
-                                    b.distance = (b.distance + noise.range_sigma_m * g.normal())
-                                        .clamp(0.0, spec.sensor.max_range);
-                                }
-                            }
-                        }
-                    }
-                    scans.close();
                     world.append_surface_near(at, spec.proximity_range_m, &mut near.items);
                     near.close();
                     grid.gather_near(
