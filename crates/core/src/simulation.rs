@@ -977,8 +977,8 @@ impl Simulation {
             .for_each(|(c, (near, out))| {
                 near.clear();
                 out.clear();
-                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let at = positions[i];
+                let first = c * CHUNK;
+                for (i, &at) in positions.iter().enumerate().skip(first).take(CHUNK) {
                     world.append_surface_near(at, spec.proximity_range_m, &mut near.items);
                     near.close();
                     grid.gather_near(
