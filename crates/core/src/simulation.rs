@@ -1019,6 +1019,7 @@ impl Simulation {
         let (t, sense, robots, method) = (self.t, &self.sense, &self.robots, &*self.method);
         self.squads
             .par_iter_mut()
+            .with_min_len(4)
             .map(|sq| {
                 let leader = sq.leader?.index();
                 let view = LeaderView {
@@ -1213,6 +1214,7 @@ impl Simulation {
         self.squads
             .par_iter_mut()
             .zip(sq_err.par_iter_mut())
+            .with_min_len(64)
             .for_each(|(sq, err)| {
                 sq.reports.clear();
                 sq.max_slot_error = 0.0;
