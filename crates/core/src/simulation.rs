@@ -883,8 +883,8 @@ impl Simulation {
         let noise = self.cfg.noise;
         let (seed, step) = (self.cfg.seed, self.steps);
         // What each robot knows of itself and shows the others, robots in
-        // parallel: its pose estimate, position, velocity, and whether it
-        // keeps clear on its own.
+        // parallel: its pose estimate, position, velocity and role
+        // (whether it scans, whether it keeps clear on its own).
         let exact = noise.pose_sigma_m == 0.0 && noise.heading_sigma_rad == 0.0;
         estimates.resize(n, Pose::default());
         positions.resize(n, Vec2::ZERO);
