@@ -280,7 +280,9 @@ pub struct Squad {
     pub target: Target,
     /// `target.state()` now, computed once a step.
     target_now: TargetState,
-    pub formations: Vec<Formation>,
+    /// Its formations, shared with the squads that have the same table
+    /// (a swarm's thousands of squads read one table, kept in cache).
+    pub formations: std::sync::Arc<[Formation]>,
     pub cruise: usize,
     pub crossing: usize,
     /// The formation commanded now.
@@ -495,6 +497,16 @@ impl Simulation {
         sim
     }
 
+    /// The table `formations` as the squads already made hold it, if one
+    /// of them has the same (the last squad's is looked at: a swarm's
+    /// squads come one after another), else a new one.
+    fn shared_formations(&self, formations: &[Formation]) -> std::sync::Arc<[Formation]> {
+        match self.squads.last() {
+            Some(sq) if *sq.formations == *formations => sq.formations.clone(),
+            _ => formations.into(),
+        }
+    }
+
     fn add_squad(&mut self, spec: &SquadSpec) {
         let id = SquadId(self.squads.len() as u32);
         let mut members = Vec::new();
@@ -522,7 +534,7 @@ impl Simulation {
             leader: None,
             target: spec.target.clone(),
             target_now: spec.target.state(),
-            formations: spec.formations.clone(),
+            formations: self.shared_formations(&spec.formations),
             cruise: spec.cruise,
             crossing: spec.crossing,
             active: spec.cruise,

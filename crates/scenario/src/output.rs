@@ -419,7 +419,7 @@ pub fn world_json(sim: &Simulation, scenario: &Scenario) -> Value {
         .zip(&cfg.squads)
         .map(|(sq, spec)| {
             let mut forms = serde_json::Map::new();
-            for f in &sq.formations {
+            for f in sq.formations.iter() {
                 let slots: Vec<[f64; 2]> = f.slots.iter().map(|s| [s.range, s.bearing]).collect();
                 top.entry(f.name.clone()).or_insert_with(|| json!(slots));
                 forms.insert(f.name.clone(), json!(slots));
