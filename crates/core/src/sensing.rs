@@ -341,19 +341,8 @@ impl RobotGrid {
     /// Calls `f` with the index and position of every robot within
     /// `radius` m of `p` (the caller filters out itself), in a fixed order.
     pub fn for_each_near(&self, p: Vec2, radius: f64, mut f: impl FnMut(usize, Vec2)) {
-        if self.nx == 0 {
-            return;
-        }
         let r2 = radius * radius;
-        if !p.is_finite() {
-            return;
-        }
-        let r = radius + Self::PAD * self.cell;
-        let (x0, y0) = (self.col(p.x - r), self.row_of(p.y - r));
-        let (x1, y1) = (self.col(p.x + r), self.row_of(p.y + r));
-        // One run a row, in the order cell by cell would give.
-        for cy in y0..=y1 {
-            let run = self.run(cy, x0, x1);
+        for run in self.runs_near(p, radius) {
             for (&k, &q) in self.order[run.clone()].iter().zip(&self.sorted[run]) {
                 if (q - p).length_squared() <= r2 {
                     f(k as usize, q);
@@ -376,15 +365,8 @@ impl RobotGrid {
         blank: T,
         make: impl Fn(usize, Vec2) -> T,
     ) {
-        if self.nx == 0 || !p.is_finite() {
-            return;
-        }
         let r2 = radius * radius;
-        let r = radius + Self::PAD * self.cell;
-        let (x0, y0) = (self.col(p.x - r), self.row_of(p.y - r));
-        let (x1, y1) = (self.col(p.x + r), self.row_of(p.y + r));
-        for cy in y0..=y1 {
-            let run = self.run(cy, x0, x1);
+        for run in self.runs_near(p, radius) {
             let mut n = out.len();
             out.resize(n + run.len(), blank);
             for (&k, &q) in self.order[run.clone()].iter().zip(&self.sorted[run]) {
@@ -393,6 +375,22 @@ impl RobotGrid {
             }
             out.truncate(n);
         }
+    }
+
+    /// The robots of the cells the square of half-side `radius` round `p`
+    /// meets (padded against rounding): one run of `order` and `sorted` a
+    /// row of cells, bottom row first, in the order cell by cell would
+    /// give. None for a point that is not finite, or an empty grid.
+    #[inline(always)]
+    fn runs_near(&self, p: Vec2, radius: f64) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        let r = radius + Self::PAD * self.cell;
+        let (rows, x0, x1) = if self.nx == 0 || !p.is_finite() {
+            (1..=0, 0, 0)
+        } else {
+            let rows = self.row_of(p.y - r)..=self.row_of(p.y + r);
+            (rows, self.col(p.x - r), self.col(p.x + r))
+        };
+        rows.map(move |cy| self.run(cy, x0, x1))
     }
 
     /// The `k` robots nearest `p` within `radius` m, other than `skip`,
