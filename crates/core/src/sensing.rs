@@ -385,9 +385,9 @@ impl RobotGrid {
     fn runs_near(&self, p: Vec2, radius: f64) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
         let r = radius + Self::PAD * self.cell;
         let (rows, x0, x1) = if self.nx == 0 || !p.is_finite() {
-            (1..=0, 0, 0)
+            (0..0, 0, 0)
         } else {
-            let rows = self.row_of(p.y - r)..=self.row_of(p.y + r);
+            let rows = self.row_of(p.y - r)..self.row_of(p.y + r) + 1;
             (rows, self.col(p.x - r), self.col(p.x + r))
         };
         rows.map(move |cy| self.run(cy, x0, x1))
