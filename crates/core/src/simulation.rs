@@ -154,6 +154,11 @@ struct Mind {
 }
 
 impl Robot {
+    /// Whether its pose and command are finite (else it is quarantined).
+    fn is_sane(&self) -> bool {
+        self.body.pose.is_finite() && self.body.cmd.v.is_finite() && self.body.cmd.omega.is_finite()
+    }
+
     /// Its row at time `t` before anything is decided: pose, role and
     /// last command.
     fn bare_sample(&self, t: f64) -> RobotSample {
@@ -313,6 +318,11 @@ pub struct Squad {
 
 /// Robots a chunk of [`Chunked`] lists.
 const CHUNK: usize = 64;
+
+/// The robots of chunk `c` of [`Chunked`] lists of `n` robots.
+fn chunk_members(c: usize, n: usize) -> std::ops::Range<usize> {
+    c * CHUNK..((c + 1) * CHUNK).min(n)
+}
 
 /// A list per robot, kept in chunks of [`CHUNK`] robots, one buffer a
 /// chunk: a phase that goes through the robots in order reads memory in
@@ -948,7 +958,7 @@ impl Simulation {
                     .enumerate()
                     .for_each(|(c, scans)| {
                         scans.clear();
-                        for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                        for i in chunk_members(c, n) {
                             if roles[i] == Role::Leader {
                                 let from = scans.items.len();
                                 spec.sensor.append_scan(
@@ -989,8 +999,8 @@ impl Simulation {
             .for_each(|(c, (near, out))| {
                 near.clear();
                 out.clear();
-                let first = c * CHUNK;
-                for (i, &at) in positions.iter().enumerate().skip(first).take(CHUNK) {
+                let members = chunk_members(c, n);
+                for (i, &at) in members.clone().zip(&positions[members]) {
                     world.append_surface_near(at, spec.proximity_range_m, &mut near.items);
                     near.close();
                     grid.gather_near(
@@ -1263,9 +1273,6 @@ impl Simulation {
         let dt = self.cfg.dt;
         let limits = self.cfg.robot.limits;
         let mut moved = std::mem::take(&mut self.sense.moved);
-        let sane = |r: &Robot| {
-            r.body.pose.is_finite() && r.body.cmd.v.is_finite() && r.body.cmd.omega.is_finite()
-        };
         self.sense.positions.resize(self.robots.len(), Vec2::ZERO);
         self.robots
             .par_iter_mut()
@@ -1277,7 +1284,7 @@ impl Simulation {
                     r.body.cmd = r.drift.unwrap_or(Command::STOP);
                     if r.drift.is_none() {
                         *at = r.body.pose.pos;
-                        return (0.0, sane(r));
+                        return (0.0, r.is_sane());
                     }
                 }
                 let cmd = Command::new(
@@ -1289,7 +1296,7 @@ impl Simulation {
                 r.body.cmd = cmd;
                 *path += r.body.pose.pos.distance(before);
                 *at = r.body.pose.pos;
-                ((cmd.v * cmd.v + cmd.omega * cmd.omega) * dt, sane(r))
+                ((cmd.v * cmd.v + cmd.omega * cmd.omega) * dt, r.is_sane())
             })
             .collect_into_vec(&mut moved);
         self.sense.all_sane = true;
@@ -1388,10 +1395,7 @@ impl Simulation {
         }
         let mut bad = Vec::new();
         for (i, r) in self.robots.iter_mut().enumerate() {
-            if !(r.body.pose.is_finite()
-                && r.body.cmd.v.is_finite()
-                && r.body.cmd.omega.is_finite())
-            {
+            if !r.is_sane() {
                 let last = self
                     .samples
                     .get(i)
