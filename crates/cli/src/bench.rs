@@ -105,6 +105,8 @@ fn paper(json: bool) -> Result<()> {
     for _ in 0..15 {
         let start = Instant::now();
         let mut sim = Simulation::new(sc.config.clone());
+        // No trace is kept: no rows (the run with files below writes them).
+        sim.set_rows(false);
         while !sim.done() {
             sim.step();
         }
@@ -159,6 +161,8 @@ fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
     let sc = formica_scenario::parse(&text, "bench", "squads")?;
     let before = rss();
     let mut sim = Simulation::new(sc.config);
+    // Robot-steps, not recording: no trace rows, as in a sweep.
+    sim.set_rows(false);
     sim.step();
     let bytes = rss().saturating_sub(before) as f64 / (squads * 10) as f64;
     let steps = steps.unwrap_or(((2e6 / n as f64) as u64).clamp(5, 400));

@@ -109,6 +109,8 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<String> {
             s
         }
         None => {
+            // Only the summary is kept: no trace rows.
+            sim.set_rows(false);
             while !sim.done() {
                 sim.step();
             }

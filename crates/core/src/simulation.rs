@@ -4,7 +4,8 @@
 //!
 //! Only this module sees the whole world; controllers get readings.
 //! Recording happens outside: after each step, [`Simulation::samples`]
-//! holds one row per robot for the time the step started at.
+//! holds one row per robot for the time the step started at (unless the
+//! caller wants none: [`Simulation::set_rows`]).
 
 use crate::avoidance::crossing::{CrossingEvent, Gap};
 use crate::config::{Fault, FaultKind, FaultWho, LossPolicy, MethodSpec, SimConfig, SquadSpec};
@@ -24,6 +25,7 @@ use crate::sensing::{Beam, Neighbour, RobotGrid};
 use crate::target::{Target, TargetState};
 use crate::tracking::PostureError;
 use crate::world::{SurfacePoint, World};
+use rayon::iter::Either;
 use rayon::prelude::*;
 
 /// The timed phases of a step.
@@ -445,6 +447,8 @@ pub struct Simulation {
     phase_ns: [u64; 6],
     /// Whether [`Simulation::bare_rows`] ran this step.
     bare_rows_written: bool,
+    /// Whether steps write their trace rows (see [`Simulation::set_rows`]).
+    rows: bool,
 }
 
 fn make_method(
@@ -494,6 +498,7 @@ impl Simulation {
             switches: 0,
             phase_ns: [0; 6],
             bare_rows_written: false,
+            rows: true,
             cfg,
         };
         let specs = sim.cfg.squads.clone();
@@ -830,6 +835,10 @@ impl Simulation {
     fn reset_samples(&mut self) {
         let t = self.t;
         self.bare_rows_written = false;
+        if !self.rows {
+            self.samples.clear();
+            return;
+        }
         self.samples
             .resize(self.robots.len(), RobotSample::default());
         self.samples
@@ -847,7 +856,7 @@ impl Simulation {
     /// once a step, before the first fault changes a role: a robot lost
     /// now keeps the row of what it was when the step began.
     fn bare_rows(&mut self) {
-        if self.bare_rows_written {
+        if self.bare_rows_written || !self.rows {
             return;
         }
         self.bare_rows_written = true;
@@ -1089,6 +1098,9 @@ impl Simulation {
             rotation: sq.rotation,
             t: self.t,
         });
+        if !self.rows {
+            return;
+        }
         self.samples[li] = RobotSample {
             t: self.t,
             id: leader,
@@ -1177,10 +1189,16 @@ impl Simulation {
         let (t, cfg, safety) = (self.t, &self.cfg, &self.safety);
         let (seed, step) = (cfg.seed, self.steps);
         let (method, squads, sense) = (&*self.method, &self.squads, &self.sense);
+        // A row to write, or none (rows off).
+        let rows = if self.rows {
+            Either::Left(self.samples.par_iter_mut().map(Some))
+        } else {
+            Either::Right((0..self.robots.len()).into_par_iter().map(|_| None))
+        };
         self.robots
             .par_iter_mut()
             .zip(self.minds.par_iter_mut())
-            .zip(self.samples.par_iter_mut())
+            .zip(rows)
             .enumerate()
             .with_min_len(64)
             .map(|(i, ((r, mind), sample))| {
@@ -1209,6 +1227,9 @@ impl Simulation {
                     });
                 let cmd = manual_command(mind.manual.take(), d.cmd, &readings, cfg, safety);
                 r.body.cmd = cmd;
+                let Some(sample) = sample else {
+                    return Some(Report { pos, slot_error });
+                };
                 *sample = RobotSample {
                     t,
                     id: r.id,
@@ -1267,8 +1288,9 @@ impl Simulation {
 
     /// Integrate: exact arcs, within the physical limits whatever was asked;
     /// robots in parallel (each its own path length and new position, for
-    /// the measure phase), the effort summed in order. Notes
-    /// whether any robot's state turned non-finite, for the quarantine.
+    /// the measure phase), the effort summed in order. A robot whose state
+    /// turned non-finite is put back where it was (at the origin if that
+    /// was not finite either), stopped, and noted for the quarantine.
     fn integrate(&mut self) {
         let dt = self.cfg.dt;
         let limits = self.cfg.robot.limits;
@@ -1283,20 +1305,32 @@ impl Simulation {
                 if r.role == Role::Lost {
                     r.body.cmd = r.drift.unwrap_or(Command::STOP);
                     if r.drift.is_none() {
+                        let sane = r.is_sane();
+                        if !sane {
+                            r.body.pose = Pose::default();
+                        }
                         *at = r.body.pose.pos;
-                        return (0.0, r.is_sane());
+                        return (0.0, sane);
                     }
                 }
                 let cmd = Command::new(
                     r.body.cmd.v.clamp(-limits.v_max, limits.v_max),
                     r.body.cmd.omega.clamp(-limits.omega_max, limits.omega_max),
                 );
-                let before = r.body.pose.pos;
+                let before = r.body.pose;
                 r.body.pose = integrate(r.body.pose, cmd, dt);
                 r.body.cmd = cmd;
-                *path += r.body.pose.pos.distance(before);
+                *path += r.body.pose.pos.distance(before.pos);
+                let sane = r.is_sane();
+                if !sane {
+                    // Stopped where it last was sane, for the quarantine.
+                    r.body = Body {
+                        pose: Some(before).filter(Pose::is_finite).unwrap_or_default(),
+                        cmd: Command::STOP,
+                    };
+                }
                 *at = r.body.pose.pos;
-                ((cmd.v * cmd.v + cmd.omega * cmd.omega) * dt, r.is_sane())
+                ((cmd.v * cmd.v + cmd.omega * cmd.omega) * dt, sane)
             })
             .collect_into_vec(&mut moved);
         self.sense.all_sane = true;
@@ -1393,25 +1427,12 @@ impl Simulation {
         if self.sense.all_sane {
             return;
         }
-        let mut bad = Vec::new();
-        for (i, r) in self.robots.iter_mut().enumerate() {
-            if !r.is_sane() {
-                let last = self
-                    .samples
-                    .get(i)
-                    .map(|s| s.pose)
-                    .filter(|p| p.is_finite())
-                    .unwrap_or_default();
-                r.body = Body {
-                    pose: last,
-                    cmd: Command::STOP,
-                };
-                r.drift = None;
-                self.sense.positions[i] = last.pos;
-                bad.push(i);
-            }
-        }
+        // Integrate has put each back where it was (see there).
+        let bad: Vec<usize> = (self.sense.moved.iter().enumerate())
+            .filter_map(|(i, &(_, sane))| (!sane).then_some(i))
+            .collect();
         for i in bad {
+            self.robots[i].drift = None;
             let sq = self.robots[i].squad;
             self.event(
                 sq,
@@ -1594,16 +1615,27 @@ impl Simulation {
     }
 
     /// The rows of the last step, one per robot (lost robots included),
-    /// for the time the step started at.
+    /// for the time the step started at; none if rows are off.
     pub fn samples(&self) -> &[RobotSample] {
         &self.samples
+    }
+
+    /// Whether the steps to come write their trace rows (on from the
+    /// start). A caller that reads only the summary, the metrics or the
+    /// poses (a sweep, a benchmark) turns them off: a row is some 200
+    /// bytes a robot a step, which at 10⁵ robots is memory traffic the
+    /// step pays for. Off, [`Simulation::samples`] is empty and
+    /// [`Simulation::final_samples`] gives bare rows (pose, role, command).
+    pub fn set_rows(&mut self, on: bool) {
+        self.rows = on;
     }
 
     /// Every robot's state now, with the commands of the last step: the
     /// closing rows of a trace.
     pub fn final_samples(&self) -> Vec<RobotSample> {
         if self.samples.len() != self.robots.len() {
-            // Before the first step: the starting poses, nothing decided.
+            // Before the first step (or with rows off): the poses and
+            // commands, nothing decided.
             return self.robots.iter().map(|r| r.bare_sample(self.t)).collect();
         }
         let mut out: Vec<RobotSample> = self.samples.clone();

@@ -227,3 +227,50 @@ fn with_strong_noise_the_widened_margin_keeps_robots_apart() {
         "contacts under strong noise"
     );
 }
+
+/// Rows off changes what is written, not what happens: with faults, a
+/// quarantine and noise, the poses, roles and events of every step and
+/// the summary are the same bit for bit with and without trace rows, and
+/// no rows are kept when they are off.
+#[test]
+fn trace_rows_off_change_nothing_but_the_rows() {
+    let text = "seed = 4\n[sim]\nduration = 8.0\nstop_on_catch = false\n[noise]\npose_sigma = 0.01\npacket_loss = 0.1\n[[faults]]\nrate = 0.02\nkind = \"drift\"\n[[faults]]\nrobot = \"leader\"\nsquad = 1\nt = 2.0\nkind = \"stop\"\n[swarm]\nsquads = 5\nrobots = 6\nfield = [70.0, 70.0]\n";
+    let sc = formica_scenario::parse(text, "f", "f").unwrap();
+    let run = |rows: bool| {
+        let mut sim = Simulation::new(sc.config.clone());
+        sim.set_rows(rows);
+        let mut steps = Vec::new();
+        while !sim.done() {
+            if sim.steps() == 30 {
+                let bad = formica_core::robot::Pose {
+                    pos: formica_core::geometry::Vec2::new(f64::INFINITY, 0.0),
+                    theta: 0.0,
+                };
+                sim.set_pose(formica_core::robot::RobotId(7), bad);
+            }
+            sim.step();
+            assert_eq!(sim.samples().is_empty(), !rows, "rows {rows}");
+            let events: Vec<String> = sim
+                .drain_events()
+                .iter()
+                .map(|e| format!("{} {:?} {:?} {}", e.t, e.robot, e.kind, e.detail))
+                .collect();
+            let poses: Vec<[u64; 3]> = (sim.poses().iter())
+                .map(|p| [p.pos.x.to_bits(), p.pos.y.to_bits(), p.theta.to_bits()])
+                .collect();
+            steps.push((poses, sim.roles(), events));
+        }
+        (steps, format!("{:?}", sim.summary()))
+    };
+    let (on, off) = (run(true), run(false));
+    let quarantined =
+        on.0.iter()
+            .flat_map(|s| &s.2)
+            .any(|e| e.contains("Quarantined"));
+    assert!(quarantined, "the quarantine did not run");
+    assert_eq!(on.0.len(), off.0.len());
+    for (k, (a, b)) in on.0.iter().zip(&off.0).enumerate() {
+        assert_eq!(a, b, "step {k}");
+    }
+    assert_eq!(on.1, off.1);
+}
