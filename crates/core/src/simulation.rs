@@ -316,6 +316,9 @@ pub struct Squad {
     outbox: std::collections::VecDeque<Option<LeaderMsg>>,
     reports: Vec<Report>,
     last_change_t: f64,
+    /// Its leader's command and trace row this step, from the decide
+    /// phase to the control phase.
+    lead: Option<(Command, RobotSample)>,
 }
 
 /// Robots a chunk of [`Chunked`] lists.
@@ -397,7 +400,7 @@ struct SenseBuffers {
     /// own, whether it scans), so that sensing need not read the robots.
     roles: Vec<Role>,
     /// The decide phase's leader decisions, reused.
-    lead_decisions: Vec<Option<crate::controller::LeaderDecision>>,
+    lead_decisions: Vec<Option<(crate::controller::LeaderDecision, Pose)>>,
     /// The control phase's reports, by robot, reused from step to step.
     decisions: Vec<Option<Report>>,
     /// Each squad's sum of squared slot errors and count, this step.
@@ -568,6 +571,7 @@ impl Simulation {
             outbox: std::collections::VecDeque::new(),
             reports: Vec::new(),
             last_change_t: 0.0,
+            lead: None,
         });
         let _ = spec.assignment;
     }
@@ -1030,10 +1034,6 @@ impl Simulation {
             });
     }
 
-    fn readings(&self, i: usize) -> Readings<'_> {
-        self.sense.readings(i, &self.robots[i].body)
-    }
-
     fn ctl_body(&self) -> CtlBody {
         CtlBody {
             radius: self.cfg.robot.radius,
@@ -1043,16 +1043,28 @@ impl Simulation {
     }
 
     /// Decide: each leader plans (gap rule, formation switch) and chooses
-    /// its own command; squads in parallel, their effects applied in order.
+    /// its own command (a command set from outside goes through its limits
+    /// and safety here); squads in parallel, their effects applied in
+    /// order. What is the leader's own (its command, its row) waits in its
+    /// squad for the control phase, which goes through the robots in order.
     fn decide(&mut self) {
         let mut decisions = std::mem::take(&mut self.sense.lead_decisions);
         let body = self.ctl_body();
-        let (t, sense, robots, method) = (self.t, &self.sense, &self.robots, &*self.method);
+        let (t, sense, robots, minds, method) = (
+            self.t,
+            &self.sense,
+            &self.robots,
+            &self.minds,
+            &*self.method,
+        );
+        let (cfg, safety) = (&self.cfg, &self.safety);
         self.squads
             .par_iter_mut()
             .with_min_len(4)
             .map(|sq| {
+                sq.lead = None;
                 let leader = sq.leader?.index();
+                let pose = robots[leader].body.pose;
                 let view = LeaderView {
                     t,
                     body,
@@ -1067,47 +1079,49 @@ impl Simulation {
                         rotation: sq.rotation,
                     },
                 };
-                Some(method.lead(&mut sq.memory, &view))
+                let mut d = method.lead(&mut sq.memory, &view);
+                d.cmd = manual_command(minds[leader].manual, d.cmd, &view.readings, cfg, safety);
+                Some((d, pose))
             })
             .collect_into_vec(&mut decisions);
         for (s, d) in decisions.drain(..).enumerate() {
-            let (Some(d), Some(leader)) = (d, self.squads[s].leader) else {
+            let (Some((d, pose)), Some(leader)) = (d, self.squads[s].leader) else {
                 continue;
             };
-            self.apply_lead(s, leader, d);
+            self.apply_lead(s, leader, d, pose);
         }
         self.sense.lead_decisions = decisions;
     }
 
-    /// A leader's decision takes effect: events, formation, command,
-    /// broadcast, trace row.
-    fn apply_lead(&mut self, s: usize, leader: RobotId, d: crate::controller::LeaderDecision) {
-        let li = leader.index();
+    /// A leader's decision takes effect in its squad: events, formation,
+    /// broadcast, and the command and trace row the control phase gives
+    /// the leader (`pose`: where it is).
+    fn apply_lead(
+        &mut self,
+        s: usize,
+        leader: RobotId,
+        d: crate::controller::LeaderDecision,
+        pose: Pose,
+    ) {
         self.log_crossing(s, leader, &d.events);
         self.switch_formation(s, leader, d.formation);
-        let cmd = self.take_manual(li, d.cmd);
         let sq = &mut self.squads[s];
         sq.gap = d.gap;
-        let r = &mut self.robots[li];
-        r.body.cmd = cmd;
         sq.broadcast = Some(LeaderMsg {
-            leader: r.body.pose,
-            leader_cmd: cmd,
+            leader: pose,
+            leader_cmd: d.cmd,
             formation: sq.active,
             scale: sq.scale,
             rotation: sq.rotation,
             t: self.t,
         });
-        if !self.rows {
-            return;
-        }
-        self.samples[li] = RobotSample {
+        let row = RobotSample {
             t: self.t,
             id: leader,
             squad: sq.id,
             role: Role::Leader,
-            pose: r.body.pose,
-            cmd,
+            pose,
+            cmd: d.cmd,
             formation: sq.active,
             scale: sq.scale,
             rotation: sq.rotation,
@@ -1117,6 +1131,7 @@ impl Simulation {
             lyapunov: d.lyapunov,
             gap: d.gap.map(|g| g.mid),
         };
+        sq.lead = Some((d.cmd, row));
     }
 
     fn log_crossing(&mut self, s: usize, leader: RobotId, events: &[CrossingEvent]) {
@@ -1180,7 +1195,8 @@ impl Simulation {
     }
 
     /// Control: every follower runs its method on its readings and inbox
-    /// and takes the command (with its trace row), in parallel; then it
+    /// and takes the command (with its trace row), and every leader the
+    /// command its decide phase chose, in parallel; then each follower
     /// reports its position and slot error to its leader, each squad's in
     /// robot order.
     fn control(&mut self) {
@@ -1202,10 +1218,22 @@ impl Simulation {
             .enumerate()
             .with_min_len(64)
             .map(|(i, ((r, mind), sample))| {
-                if r.role != Role::Follower {
-                    return None;
-                }
                 let sq = &squads[r.squad.index()];
+                match r.role {
+                    Role::Follower => {}
+                    Role::Lost => return None,
+                    Role::Leader => {
+                        // The command and row its decide phase chose.
+                        if let Some((cmd, row)) = sq.lead.filter(|_| sq.leader == Some(r.id)) {
+                            r.body.cmd = cmd;
+                            mind.manual = None;
+                            if let Some(sample) = sample {
+                                *sample = row;
+                            }
+                        }
+                        return None;
+                    }
+                }
                 receive(r, mind, i, sq, &cfg.noise, seed, step);
                 let readings = sense.readings(i, &r.body);
                 let view = FollowerView {
@@ -1339,15 +1367,6 @@ impl Simulation {
             self.sense.all_sane &= ok;
         }
         self.sense.moved = moved;
-    }
-
-    /// The command robot `i` carries out this step: its controller's
-    /// `cmd`, unless one was set from outside, which then goes through
-    /// the robot's limits and (unless turned off) the safety layer.
-    fn take_manual(&mut self, i: usize, cmd: Command) -> Command {
-        let manual = self.minds[i].manual.take();
-        let r = self.readings(i);
-        manual_command(manual, cmd, &r, &self.cfg, &self.safety)
     }
 
     /// Drives robot `id` with `cmd` for the next step instead of its

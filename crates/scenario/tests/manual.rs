@@ -196,3 +196,43 @@ fn each_new_touch_of_an_obstacle_counts_once() {
     assert!(begun >= 2, "the drive must touch more than once: {begun}");
     assert_eq!(s.metrics().collisions, begun);
 }
+
+/// A leader takes a command from outside as a follower does: for one
+/// step, within its limits, and it is the command its followers hear.
+#[test]
+fn a_leader_is_commanded_for_one_step_too() {
+    let mut s = sim();
+    s.step();
+    assert_eq!(s.roles()[0], Role::Leader);
+    let lim = s.config().robot.limits;
+    let (before, prev) = (s.poses()[0], s.samples()[0].cmd);
+    let odd = Command::new(0.0123, -0.0456);
+    s.command(RobotId(0), odd, false).unwrap();
+    s.step();
+    let expect = lim.clamp(odd, prev, s.config().dt);
+    assert_eq!(s.samples()[0].cmd, expect);
+    assert_eq!(s.samples()[0].role, Role::Leader);
+    assert_eq!(
+        s.poses()[0],
+        formica_core::robot::integrate(before, expect, s.config().dt)
+    );
+    s.step();
+    assert_ne!(
+        s.samples()[0].cmd,
+        expect,
+        "the command lasted a second step"
+    );
+    // With rows off the leader still carries it out.
+    let mut a = sim();
+    let mut b = sim();
+    b.set_rows(false);
+    for k in 0..6 {
+        if k == 3 {
+            a.command(RobotId(0), odd, true).unwrap();
+            b.command(RobotId(0), odd, true).unwrap();
+        }
+        a.step();
+        b.step();
+        assert_eq!(a.poses(), b.poses(), "step {k}");
+    }
+}
