@@ -185,7 +185,9 @@ fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
         );
     }
     let rays = sc_rays(&text) * squads as f64;
-    let sense_s = (t1[1] - t0[1]) as f64 * 1e-9;
+    // The leaders scan in the decide phase: sense and decide together
+    // bound what the rays cost.
+    let sense_s = (t1[1] - t0[1] + t1[2] - t0[2]) as f64 * 1e-9;
     let mut v = json!({
         "workload": "squads", "robots": robots as usize, "threads": threads(), "steps": steps,
         "robot_steps_per_s": robots / per, "ns_per_robot_step": per * 1e9 / robots,

@@ -32,8 +32,9 @@ use rayon::prelude::*;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Phase {
     Schedule,
+    /// Proximity and neighbour readings.
     Sense,
-    /// Leaders' decisions and the broadcast.
+    /// Leaders' range scans, their decisions and the broadcast.
     Decide,
     /// Followers' controllers, with the safety layer and limits.
     Control,
@@ -321,6 +322,12 @@ pub struct Squad {
     lead: Option<(Command, RobotSample)>,
 }
 
+thread_local! {
+    /// A leader's range scan, as the decide phase takes it (a buffer a
+    /// thread, kept from leader to leader).
+    static SCAN: std::cell::Cell<Vec<Beam>> = const { std::cell::Cell::new(Vec::new()) };
+}
+
 /// Robots a chunk of [`Chunked`] lists.
 const CHUNK: usize = 64;
 
@@ -388,7 +395,6 @@ impl<T> Chunk<T> {
 struct SenseBuffers {
     positions: Vec<Vec2>,
     grid: RobotGrid,
-    scans: Chunked<Beam>,
     near: Chunked<SurfacePoint>,
     neighbours: Chunked<Neighbour>,
     /// Each robot's estimate of its own pose (the truth without noise).
@@ -415,12 +421,13 @@ struct SenseBuffers {
 }
 
 impl SenseBuffers {
-    /// What robot `i`, whose body is `body`, read this step.
-    fn readings(&self, i: usize, body: &Body) -> Readings<'_> {
+    /// What robot `i`, whose body is `body`, read this step, and its
+    /// range scan, `scan` (a leader's; a follower has none).
+    fn readings<'a>(&'a self, i: usize, body: &Body, scan: &'a [Beam]) -> Readings<'a> {
         Readings {
             pose: self.estimates.get(i).copied().unwrap_or(body.pose),
             prev_cmd: body.cmd,
-            scan: self.scans.get(i),
+            scan,
             near: self.near.get(i),
             neighbours: self.neighbours.get(i),
         }
@@ -899,15 +906,14 @@ impl Simulation {
         }
     }
 
-    /// Sense: every robot's proximity and neighbour readings; leaders also
-    /// scan with their range sensor. Robots in parallel, each writing only
-    /// its own buffers.
+    /// Sense: every robot's proximity and neighbour readings, robots in
+    /// parallel, each writing only its own buffers. (A leader's range scan
+    /// is taken in the decide phase, as it plans.)
     fn sense(&mut self) {
         let n = self.robots.len();
         let SenseBuffers {
             positions,
             grid,
-            scans,
             near,
             neighbours,
             estimates,
@@ -949,51 +955,25 @@ impl Simulation {
                 *vel = p.heading() * r.body.cmd.v;
                 *role = r.role;
             });
-        scans.resize(n);
         near.resize(n);
         neighbours.resize(n);
         let spec = &self.cfg.robot;
-        let (positions, velocities, roles, world, robots) = (
-            &*positions,
-            &*velocities,
-            &*roles,
-            &self.world,
-            &self.robots,
-        );
-        // The grid rebuild (serial) beside the leaders' scans (which do
-        // not need it), then every robot's surfaces and neighbours.
+        let (positions, velocities, roles, world) =
+            (&*positions, &*velocities, &*roles, &self.world);
+        // The grid rebuild (serial) beside every robot's surfaces (which
+        // do not need it), then every robot's neighbours. (The leaders
+        // scan as they plan: see `decide`.)
         rayon::join(
             || grid.rebuild(positions, spec.neighbour_range_m),
             || {
-                scans
-                    .chunks
+                near.chunks
                     .par_iter_mut()
                     .enumerate()
-                    .for_each(|(c, scans)| {
-                        scans.clear();
-                        for i in chunk_members(c, n) {
-                            if roles[i] == Role::Leader {
-                                let from = scans.items.len();
-                                spec.sensor.append_scan(
-                                    world,
-                                    robots[i].body.pose,
-                                    &mut scans.items,
-                                );
-                                if noise.range_sigma_m > 0.0 || noise.ray_dropout > 0.0 {
-                                    let mut g = Rng::stream(seed ^ 0x5CA4, (i as u64) << 32 | step);
-                                    for b in scans.items[from..].iter_mut() {
-                                        if g.unit() < noise.ray_dropout {
-                                            b.distance = spec.sensor.max_range;
-                                            b.obstacle = None;
-                                        } else if b.obstacle.is_some() {
-                                            b.distance = (b.distance
-                                                + noise.range_sigma_m * g.normal())
-                                            .clamp(0.0, spec.sensor.max_range);
-                                        }
-                                    }
-                                }
-                            }
-                            scans.close();
+                    .for_each(|(c, near)| {
+                        near.clear();
+                        for &at in &positions[chunk_members(c, n)] {
+                            world.append_surface_near(at, spec.proximity_range_m, &mut near.items);
+                            near.close();
                         }
                     })
             },
@@ -1005,17 +985,14 @@ impl Simulation {
             active: false,
             vel: Vec2::ZERO,
         };
-        near.chunks
+        neighbours
+            .chunks
             .par_iter_mut()
-            .zip(neighbours.chunks.par_iter_mut())
             .enumerate()
-            .for_each(|(c, (near, out))| {
-                near.clear();
+            .for_each(|(c, out)| {
                 out.clear();
                 let members = chunk_members(c, n);
                 for (i, &at) in members.clone().zip(&positions[members]) {
-                    world.append_surface_near(at, spec.proximity_range_m, &mut near.items);
-                    near.close();
                     grid.gather_near(
                         at,
                         spec.neighbour_range_m,
@@ -1032,6 +1009,27 @@ impl Simulation {
                     out.close();
                 }
             });
+    }
+
+    /// Robot `i`'s range scan from `pose` into `out` (cleared first), with
+    /// the sensor's noise: rays that drop out read nothing, the others
+    /// read their distance give or take `range_sigma` (each robot its own
+    /// random stream, whatever the thread count).
+    fn scan(cfg: &SimConfig, world: &World, i: usize, pose: Pose, step: u64, out: &mut Vec<Beam>) {
+        let (sensor, noise) = (&cfg.robot.sensor, &cfg.noise);
+        sensor.scan(world, pose, out);
+        if noise.range_sigma_m > 0.0 || noise.ray_dropout > 0.0 {
+            let mut g = Rng::stream(cfg.seed ^ 0x5CA4, (i as u64) << 32 | step);
+            for b in out.iter_mut() {
+                if g.unit() < noise.ray_dropout {
+                    b.distance = sensor.max_range;
+                    b.obstacle = None;
+                } else if b.obstacle.is_some() {
+                    b.distance = (b.distance + noise.range_sigma_m * g.normal())
+                        .clamp(0.0, sensor.max_range);
+                }
+            }
+        }
     }
 
     fn ctl_body(&self) -> CtlBody {
@@ -1057,7 +1055,7 @@ impl Simulation {
             &self.minds,
             &*self.method,
         );
-        let (cfg, safety) = (&self.cfg, &self.safety);
+        let (cfg, safety, world, step) = (&self.cfg, &self.safety, &self.world, self.steps);
         self.squads
             .par_iter_mut()
             .with_min_len(4)
@@ -1065,10 +1063,14 @@ impl Simulation {
                 sq.lead = None;
                 let leader = sq.leader?.index();
                 let pose = robots[leader].body.pose;
+                // The scan is taken as the leader plans, into a buffer of
+                // the thread's: 2 KB a leader that never leave the cache.
+                let mut scan = SCAN.take();
+                Self::scan(cfg, world, leader, pose, step, &mut scan);
                 let view = LeaderView {
                     t,
                     body,
-                    readings: sense.readings(leader, &robots[leader].body),
+                    readings: sense.readings(leader, &robots[leader].body, &scan),
                     target: sq.target_now,
                     reports: &sq.reports,
                     plan: FormationPlan {
@@ -1081,6 +1083,7 @@ impl Simulation {
                 };
                 let mut d = method.lead(&mut sq.memory, &view);
                 d.cmd = manual_command(minds[leader].manual, d.cmd, &view.readings, cfg, safety);
+                SCAN.set(scan);
                 Some((d, pose))
             })
             .collect_into_vec(&mut decisions);
@@ -1235,7 +1238,7 @@ impl Simulation {
                     }
                 }
                 receive(r, mind, i, sq, &cfg.noise, seed, step);
-                let readings = sense.readings(i, &r.body);
+                let readings = sense.readings(i, &r.body, &[]);
                 let view = FollowerView {
                     t,
                     body,
