@@ -320,21 +320,12 @@ pub struct Squad {
     /// Its leader's command and trace row this step, from the decide
     /// phase to the control phase.
     lead: Option<(Command, RobotSample)>,
-}
-
-thread_local! {
-    /// A leader's range scan, as the decide phase takes it (a buffer a
-    /// thread, kept from leader to leader).
-    static SCAN: std::cell::Cell<Vec<Beam>> = const { std::cell::Cell::new(Vec::new()) };
+    /// Its leader's neighbours' ids this step, likewise.
+    lead_ids: Vec<u32>,
 }
 
 /// Robots a chunk of [`Chunked`] lists.
 const CHUNK: usize = 64;
-
-/// The robots of chunk `c` of [`Chunked`] lists of `n` robots.
-fn chunk_members(c: usize, n: usize) -> std::ops::Range<usize> {
-    c * CHUNK..((c + 1) * CHUNK).min(n)
-}
 
 /// A list per robot, kept in chunks of [`CHUNK`] robots, one buffer a
 /// chunk: a phase that goes through the robots in order reads memory in
@@ -395,15 +386,16 @@ impl<T> Chunk<T> {
 struct SenseBuffers {
     positions: Vec<Vec2>,
     grid: RobotGrid,
-    near: Chunked<SurfacePoint>,
-    neighbours: Chunked<Neighbour>,
+    /// Whether `grid` indexes `positions` as they are, in cells of the
+    /// neighbour range (the measure phase builds it for the next step).
+    grid_fresh: bool,
     /// Each robot's estimate of its own pose (the truth without noise).
     estimates: Vec<Pose>,
     /// Each robot's velocity (last command along its heading), as its
     /// neighbours sense it.
     velocities: Vec<Vec2>,
     /// Each robot's role as the step began (whether it keeps clear on its
-    /// own, whether it scans), so that sensing need not read the robots.
+    /// own), so that sensing need not read the robots.
     roles: Vec<Role>,
     /// The decide phase's leader decisions, reused.
     lead_decisions: Vec<Option<(crate::controller::LeaderDecision, Pose)>>,
@@ -418,18 +410,84 @@ struct SenseBuffers {
     /// The measure phase's (clearance, separation) per robot, and the
     /// robots each touches.
     contacts: Vec<(f64, f64, Vec<usize>)>,
+    /// Each robot's neighbours this step (the robots within the neighbour
+    /// range as the step began), by index, for the contact count.
+    near_ids: Chunked<u32>,
+}
+
+/// What one robot senses, as its decision is taken: a buffer a thread,
+/// kept from robot to robot (see [`SCRATCH`]).
+#[derive(Default)]
+struct Senses {
+    scan: Vec<Beam>,
+    near: Vec<SurfacePoint>,
+    neighbours: Vec<Neighbour>,
+}
+
+thread_local! {
+    /// The thread's [`Senses`], each robot's in turn.
+    static SCRATCH: std::cell::RefCell<Senses> = const {
+        std::cell::RefCell::new(Senses {
+            scan: Vec::new(),
+            near: Vec::new(),
+            neighbours: Vec::new(),
+        })
+    };
 }
 
 impl SenseBuffers {
-    /// What robot `i`, whose body is `body`, read this step, and its
-    /// range scan, `scan` (a leader's; a follower has none).
-    fn readings<'a>(&'a self, i: usize, body: &Body, scan: &'a [Beam]) -> Readings<'a> {
+    /// Robot `i` senses round it, from where the step found every robot:
+    /// the obstacle surfaces within the proximity range, and the robots
+    /// within the neighbour range (not itself), into `out`.
+    fn sense_round(
+        &self,
+        world: &World,
+        spec: &crate::config::RobotSpec,
+        i: usize,
+        out: &mut Senses,
+    ) {
+        let at = self.positions[i];
+        out.near.clear();
+        world.append_surface_near(at, spec.proximity_range_m, &mut out.near);
+        out.neighbours.clear();
+        let blank = Neighbour {
+            id: RobotId(0),
+            pos: Vec2::ZERO,
+            active: false,
+            vel: Vec2::ZERO,
+        };
+        self.grid.gather_near(
+            at,
+            spec.neighbour_range_m,
+            i,
+            &mut out.neighbours,
+            blank,
+            |k, pos| Neighbour {
+                id: RobotId(k as u32),
+                pos,
+                active: self.roles[k] != Role::Lost,
+                vel: self.velocities[k],
+            },
+        );
+    }
+
+    /// The ids of the robots within the neighbour range of robot `i` (not
+    /// itself), appended to `ids`, in the order [`Self::sense_round`]
+    /// gives them.
+    fn neighbour_ids(&self, spec: &crate::config::RobotSpec, i: usize, ids: &mut Vec<u32>) {
+        let at = self.positions[i];
+        (self.grid).gather_near(at, spec.neighbour_range_m, i, ids, 0, |k, _| k as u32);
+    }
+
+    /// What robot `i`, whose body is `body`, reads this step: its pose
+    /// estimate, its last command, and what it sensed (`senses`).
+    fn readings<'a>(&self, i: usize, body: &Body, senses: &'a Senses) -> Readings<'a> {
         Readings {
             pose: self.estimates.get(i).copied().unwrap_or(body.pose),
             prev_cmd: body.cmd,
-            scan,
-            near: self.near.get(i),
-            neighbours: self.neighbours.get(i),
+            scan: &senses.scan,
+            near: &senses.near,
+            neighbours: &senses.neighbours,
         }
     }
 }
@@ -579,6 +637,7 @@ impl Simulation {
             reports: Vec::new(),
             last_change_t: 0.0,
             lead: None,
+            lead_ids: Vec::new(),
         });
         let _ = spec.assignment;
     }
@@ -906,16 +965,18 @@ impl Simulation {
         }
     }
 
-    /// Sense: every robot's proximity and neighbour readings, robots in
-    /// parallel, each writing only its own buffers. (A leader's range scan
-    /// is taken in the decide phase, as it plans.)
+    /// Sense: what each robot knows of itself and shows the others (its
+    /// pose estimate, position, velocity and role), robots in parallel,
+    /// and the grid of their positions. What each senses round it is read
+    /// as its decision begins, from these: leaders in the decide phase,
+    /// followers in the control phase (see [`SenseBuffers::sense_round`]),
+    /// so that the lists pass through a buffer of the thread's, not memory.
     fn sense(&mut self) {
         let n = self.robots.len();
         let SenseBuffers {
             positions,
             grid,
-            near,
-            neighbours,
+            grid_fresh,
             estimates,
             velocities,
             roles,
@@ -923,9 +984,6 @@ impl Simulation {
         } = &mut self.sense;
         let noise = self.cfg.noise;
         let (seed, step) = (self.cfg.seed, self.steps);
-        // What each robot knows of itself and shows the others, robots in
-        // parallel: its pose estimate, position, velocity and role
-        // (whether it scans, whether it keeps clear on its own).
         let exact = noise.pose_sigma_m == 0.0 && noise.heading_sigma_rad == 0.0;
         estimates.resize(n, Pose::default());
         positions.resize(n, Vec2::ZERO);
@@ -955,60 +1013,12 @@ impl Simulation {
                 *vel = p.heading() * r.body.cmd.v;
                 *role = r.role;
             });
-        near.resize(n);
-        neighbours.resize(n);
-        let spec = &self.cfg.robot;
-        let (positions, velocities, roles, world) =
-            (&*positions, &*velocities, &*roles, &self.world);
-        // The grid rebuild (serial) beside every robot's surfaces (which
-        // do not need it), then every robot's neighbours. (The leaders
-        // scan as they plan: see `decide`.)
-        rayon::join(
-            || grid.rebuild(positions, spec.neighbour_range_m),
-            || {
-                near.chunks
-                    .par_iter_mut()
-                    .enumerate()
-                    .for_each(|(c, near)| {
-                        near.clear();
-                        for &at in &positions[chunk_members(c, n)] {
-                            world.append_surface_near(at, spec.proximity_range_m, &mut near.items);
-                            near.close();
-                        }
-                    })
-            },
-        );
-        let grid = &*grid;
-        let blank = Neighbour {
-            id: RobotId(0),
-            pos: Vec2::ZERO,
-            active: false,
-            vel: Vec2::ZERO,
-        };
-        neighbours
-            .chunks
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(c, out)| {
-                out.clear();
-                let members = chunk_members(c, n);
-                for (i, &at) in members.clone().zip(&positions[members]) {
-                    grid.gather_near(
-                        at,
-                        spec.neighbour_range_m,
-                        i,
-                        &mut out.items,
-                        blank,
-                        |k, pos| Neighbour {
-                            id: RobotId(k as u32),
-                            pos,
-                            active: roles[k] != Role::Lost,
-                            vel: velocities[k],
-                        },
-                    );
-                    out.close();
-                }
-            });
+        // The measure phase leaves the grid of these positions, unless
+        // a pose was set from outside since (or this is the first step).
+        if !*grid_fresh {
+            grid.rebuild(positions, self.cfg.robot.neighbour_range_m);
+        }
+        *grid_fresh = false;
     }
 
     /// Robot `i`'s range scan from `pose` into `out` (cleared first), with
@@ -1056,6 +1066,7 @@ impl Simulation {
             &*self.method,
         );
         let (cfg, safety, world, step) = (&self.cfg, &self.safety, &self.world, self.steps);
+        let spec = &cfg.robot;
         self.squads
             .par_iter_mut()
             .with_min_len(4)
@@ -1063,28 +1074,32 @@ impl Simulation {
                 sq.lead = None;
                 let leader = sq.leader?.index();
                 let pose = robots[leader].body.pose;
-                // The scan is taken as the leader plans, into a buffer of
-                // the thread's: 2 KB a leader that never leave the cache.
-                let mut scan = SCAN.take();
-                Self::scan(cfg, world, leader, pose, step, &mut scan);
-                let view = LeaderView {
-                    t,
-                    body,
-                    readings: sense.readings(leader, &robots[leader].body, &scan),
-                    target: sq.target_now,
-                    reports: &sq.reports,
-                    plan: FormationPlan {
-                        table: &sq.formations,
-                        cruise: sq.cruise,
-                        crossing: sq.crossing,
-                        scale: sq.scale,
-                        rotation: sq.rotation,
-                    },
-                };
-                let mut d = method.lead(&mut sq.memory, &view);
-                d.cmd = manual_command(minds[leader].manual, d.cmd, &view.readings, cfg, safety);
-                SCAN.set(scan);
-                Some((d, pose))
+                // It senses as it plans, into the thread's buffers: its
+                // scan (2 KB) and lists never leave the cache.
+                SCRATCH.with_borrow_mut(|senses| {
+                    Self::scan(cfg, world, leader, pose, step, &mut senses.scan);
+                    sense.sense_round(world, spec, leader, senses);
+                    sq.lead_ids.clear();
+                    (sq.lead_ids).extend(senses.neighbours.iter().map(|nb| nb.id.0));
+                    let view = LeaderView {
+                        t,
+                        body,
+                        readings: sense.readings(leader, &robots[leader].body, senses),
+                        target: sq.target_now,
+                        reports: &sq.reports,
+                        plan: FormationPlan {
+                            table: &sq.formations,
+                            cruise: sq.cruise,
+                            crossing: sq.crossing,
+                            scale: sq.scale,
+                            rotation: sq.rotation,
+                        },
+                    };
+                    let mut d = method.lead(&mut sq.memory, &view);
+                    d.cmd =
+                        manual_command(minds[leader].manual, d.cmd, &view.readings, cfg, safety);
+                    Some((d, pose))
+                })
             })
             .collect_into_vec(&mut decisions);
         for (s, d) in decisions.drain(..).enumerate() {
@@ -1205,40 +1220,52 @@ impl Simulation {
     fn control(&mut self) {
         let body = self.ctl_body();
         let mut outs = std::mem::take(&mut self.sense.decisions);
+        let mut near_ids = std::mem::take(&mut self.sense.near_ids);
         let (t, cfg, safety) = (self.t, &self.cfg, &self.safety);
         let (seed, step) = (cfg.seed, self.steps);
         let (method, squads, sense) = (&*self.method, &self.squads, &self.sense);
-        // A row to write, or none (rows off).
-        let rows = if self.rows {
-            Either::Left(self.samples.par_iter_mut().map(Some))
-        } else {
-            Either::Right((0..self.robots.len()).into_par_iter().map(|_| None))
-        };
-        self.robots
-            .par_iter_mut()
-            .zip(self.minds.par_iter_mut())
-            .zip(rows)
-            .enumerate()
-            .with_min_len(64)
-            .map(|(i, ((r, mind), sample))| {
-                let sq = &squads[r.squad.index()];
-                match r.role {
-                    Role::Follower => {}
-                    Role::Lost => return None,
-                    Role::Leader => {
-                        // The command and row its decide phase chose.
-                        if let Some((cmd, row)) = sq.lead.filter(|_| sq.leader == Some(r.id)) {
-                            r.body.cmd = cmd;
-                            mind.manual = None;
-                            if let Some(sample) = sample {
-                                *sample = row;
-                            }
-                        }
-                        return None;
-                    }
+        let (world, spec) = (&self.world, &self.cfg.robot);
+        let n = self.robots.len();
+        near_ids.resize(n);
+        outs.resize(n, None);
+        // Robot `i` takes its command (a follower decides it), writes its
+        // row, if any, and notes the ids of its neighbours in `ids`.
+        let one = |i: usize,
+                   r: &mut Robot,
+                   mind: &mut Mind,
+                   sample: Option<&mut RobotSample>,
+                   ids: &mut Vec<u32>|
+         -> Option<Report> {
+            let sq = &squads[r.squad.index()];
+            match r.role {
+                Role::Follower => {}
+                Role::Lost => {
+                    sense.neighbour_ids(spec, i, ids);
+                    return None;
                 }
-                receive(r, mind, i, sq, &cfg.noise, seed, step);
-                let readings = sense.readings(i, &r.body, &[]);
+                Role::Leader => {
+                    // The command, row and neighbours of its decide phase.
+                    if let Some((cmd, row)) = sq.lead.filter(|_| sq.leader == Some(r.id)) {
+                        ids.extend_from_slice(&sq.lead_ids);
+                        r.body.cmd = cmd;
+                        mind.manual = None;
+                        if let Some(sample) = sample {
+                            *sample = row;
+                        }
+                    } else {
+                        sense.neighbour_ids(spec, i, ids);
+                    }
+                    return None;
+                }
+            }
+            receive(r, mind, i, sq, &cfg.noise, seed, step);
+            // It senses round it (no scan: followers have none) into the
+            // thread's buffers, and decides.
+            let (d, cmd) = SCRATCH.with_borrow_mut(|senses| {
+                senses.scan.clear();
+                sense.sense_round(world, spec, i, senses);
+                ids.extend(senses.neighbours.iter().map(|nb| nb.id.0));
+                let readings = sense.readings(i, &r.body, senses);
                 let view = FollowerView {
                     t,
                     body,
@@ -1248,19 +1275,19 @@ impl Simulation {
                     slot_index: mind.slot_index,
                 };
                 let d = method.follow(&mut mind.memory, &view);
-                let pos = r.body.pose.pos;
-                // A follower that has never heard its leader is nowhere
-                // near its slot as far as the leader is concerned.
-                let slot_error = d.goal.map_or(f64::INFINITY, |g| g.distance(pos));
+                let cmd = manual_command(mind.manual.take(), d.cmd, &readings, cfg, safety);
+                (d, cmd)
+            });
+            let pos = r.body.pose.pos;
+            // A follower that has never heard its leader is nowhere near
+            // its slot as far as the leader is concerned.
+            let slot_error = d.goal.map_or(f64::INFINITY, |g| g.distance(pos));
+            r.body.cmd = cmd;
+            if let Some(sample) = sample {
                 let (formation, scale, rotation) =
                     mind.inbox.map_or((sq.active, sq.scale, sq.rotation), |m| {
                         (m.formation, m.scale, m.rotation)
                     });
-                let cmd = manual_command(mind.manual.take(), d.cmd, &readings, cfg, safety);
-                r.body.cmd = cmd;
-                let Some(sample) = sample else {
-                    return Some(Report { pos, slot_error });
-                };
                 *sample = RobotSample {
                     t,
                     id: r.id,
@@ -1277,9 +1304,33 @@ impl Simulation {
                     lyapunov: d.lyapunov,
                     gap: None,
                 };
-                Some(Report { pos, slot_error })
-            })
-            .collect_into_vec(&mut outs);
+            }
+            Some(Report { pos, slot_error })
+        };
+        // Chunks of robots in parallel, each chunk's robots in order (a
+        // chunk of neighbour ids is filled by one thread); rows, or none.
+        let rows = if self.rows {
+            Either::Left(self.samples.par_chunks_mut(CHUNK).map(Some))
+        } else {
+            Either::Right((0..n.div_ceil(CHUNK)).into_par_iter().map(|_| None))
+        };
+        self.robots
+            .par_chunks_mut(CHUNK)
+            .zip(self.minds.par_chunks_mut(CHUNK))
+            .zip(outs.par_chunks_mut(CHUNK))
+            .zip(near_ids.chunks.par_iter_mut())
+            .zip(rows)
+            .enumerate()
+            .for_each(|(c, ((((robots, minds), outs), ids), mut rows))| {
+                ids.clear();
+                let members = robots.iter_mut().zip(minds).zip(outs);
+                for (j, ((r, mind), out)) in members.enumerate() {
+                    let sample = rows.as_deref_mut().map(|s| &mut s[j]);
+                    *out = one(c * CHUNK + j, r, mind, sample, &mut ids.items);
+                    ids.close();
+                }
+            });
+        self.sense.near_ids = near_ids;
         // Each squad gathers its followers' reports, in robot order (its
         // members are in id order): squads in parallel.
         let mut sq_err = std::mem::take(&mut self.sense.slot_errors);
@@ -1525,60 +1576,73 @@ impl Simulation {
     }
 
     /// Contacts, least clearance and separation: robots in parallel (each
-    /// looking at the robots after it), the tallies in order.
+    /// looking at the robots after it), the tallies in order. The grid of
+    /// the positions integrate left is built here, for the next step's
+    /// sensing.
     fn measure_contacts(&mut self) {
         let r = self.cfg.robot.radius;
-        let reach = (2.0 * r).max(self.cfg.robot.neighbour_range_m);
+        let range = self.cfg.robot.neighbour_range_m;
+        let reach = (2.0 * r).max(range);
         let n = self.robots.len();
         // Two robots within 2r now were within 2r + 2·v_max·dt when the
-        // step sensed them: if the neighbour range covers that, the sense
-        // phase's lists hold every pair that can touch, and no second grid
-        // pass is needed.
+        // step sensed them: if the neighbour range covers that, this
+        // step's neighbour lists hold every pair that can touch.
         let slack = 2.0 * self.cfg.robot.limits.v_max * self.cfg.dt;
-        let lists = self.cfg.robot.neighbour_range_m >= 2.0 * r + slack
-            && self.sense.neighbours.robots == n;
+        let lists = range >= 2.0 * r + slack && self.sense.near_ids.robots == n;
         let SenseBuffers {
             positions,
             grid,
+            grid_fresh,
             contacts,
-            neighbours,
+            near_ids,
             ..
         } = &mut self.sense;
-        // `positions` are the robots' as integrate (and the quarantine)
-        // left them.
-        if !lists {
-            grid.rebuild(positions, reach);
-        }
         let mut per = std::mem::take(contacts);
-        let (positions, grid, neighbours, world) = (&*positions, &*grid, &*neighbours, &self.world);
-        (0..positions.len())
-            .into_par_iter()
-            .with_min_len(64)
-            .map(|i| {
-                let p = positions[i];
-                let clearance = world.clearance_within(p, reach) - r;
-                let mut sep = f64::INFINITY;
-                let mut touching = Vec::new();
-                let mut pair = |k: usize, _: Vec2| {
-                    if k > i {
-                        let d = p.distance(positions[k]);
-                        sep = sep.min(d);
-                        if d < 2.0 * r {
-                            touching.push(k);
-                        }
-                    }
-                };
-                if lists {
-                    for nb in neighbours.get(i) {
-                        pair(nb.id.index(), nb.pos);
-                    }
+        per.resize_with(n, || (0.0, 0.0, Vec::new()));
+        let (positions, near_ids, world) = (&*positions, &*near_ids, &self.world);
+        let clearance = |p: Vec2| world.clearance_within(p, reach) - r;
+        if lists {
+            // The grid (serial) beside the contacts from the lists.
+            rayon::join(
+                || grid.rebuild(positions, range),
+                || {
+                    per.par_iter_mut().enumerate().with_min_len(64).for_each(
+                        |(i, (c, sep, touching))| {
+                            let p = positions[i];
+                            *c = clearance(p);
+                            *sep = f64::INFINITY;
+                            touching.clear();
+                            for k in near_ids.get(i).iter().map(|&k| k as usize) {
+                                if k > i {
+                                    let d = p.distance(positions[k]);
+                                    *sep = sep.min(d);
+                                    if d < 2.0 * r {
+                                        touching.push(k);
+                                    }
+                                }
+                            }
+                            touching.sort_unstable();
+                        },
+                    )
+                },
+            );
+            *grid_fresh = true;
+        } else {
+            grid.rebuild(positions, reach);
+            let grid = &*grid;
+            per.par_iter_mut()
+                .enumerate()
+                .with_min_len(64)
+                .for_each(|(i, (c, sep, touching))| {
+                    *c = clearance(positions[i]);
+                    touching.clear();
+                    *sep = grid.least_after(positions[i], reach, i, 2.0 * r, touching);
                     touching.sort_unstable();
-                } else {
-                    grid.for_each_near(p, reach, pair);
-                }
-                (clearance, sep, touching)
-            })
-            .collect_into_vec(&mut per);
+                });
+            // In cells of the neighbour range it is the grid the next
+            // step's sensing would build from these positions.
+            *grid_fresh = reach == range;
+        }
         let mut new_contacts = Vec::new();
         for (i, (clearance, sep, touching)) in per.iter().enumerate() {
             let (clearance, sep) = (*clearance, *sep);
@@ -1714,6 +1778,8 @@ impl Simulation {
     pub fn set_pose(&mut self, id: RobotId, pose: Pose) {
         if let Some(r) = self.robots.get_mut(id.index()) {
             r.body.pose = pose;
+            // The grid the measure phase left no longer holds.
+            self.sense.grid_fresh = false;
         }
     }
 
