@@ -121,12 +121,25 @@ fn bad_commands_are_refused_with_a_reason() {
     );
 }
 
-/// Contacts are measured from the sense phase's neighbour lists, not a
+/// Contacts are measured from the step's neighbour lists, not a
 /// second pass over all robots: with the safety layer off and robots
 /// crowding a point, the count of contacts begun and the least
 /// separation must be those of a brute-force pass over every pair.
 #[test]
 fn contacts_from_the_neighbour_lists_are_those_of_every_pair() {
+    contacts_are_those_of_every_pair(None);
+}
+
+/// With a neighbour range too short for the lists to hold every pair that
+/// can touch over a step (a scenario file may not ask it, the library
+/// may), the contacts are counted from a grid of the new positions: still
+/// those of every pair (the least separation within the range).
+#[test]
+fn contacts_with_a_short_neighbour_range_are_those_of_every_pair() {
+    contacts_are_those_of_every_pair(Some(0.35));
+}
+
+fn contacts_are_those_of_every_pair(range: Option<f64>) {
     let text = r#"
 name = "crowding"
 seed = 3
@@ -149,8 +162,12 @@ formation = "line"
 spawn = { kind = "random", min = [-3.0, -3.0], max = [3.0, 3.0] }
 target = { path = "fixed", point = [0.5, 0.0] }
 "#;
-    let sc = formica_scenario::parse(text, "crowding.toml", "crowding").unwrap();
+    let mut sc = formica_scenario::parse(text, "crowding.toml", "crowding").unwrap();
+    if let Some(range) = range {
+        sc.config.robot.neighbour_range_m = range;
+    }
     let r = sc.config.robot.radius;
+    let reach = (2.0 * r).max(sc.config.robot.neighbour_range_m);
     let mut s = Simulation::new(sc.config);
     let mut touching = std::collections::BTreeSet::new();
     let (mut begun, mut least) = (0u64, f64::INFINITY);
@@ -160,7 +177,7 @@ target = { path = "fixed", point = [0.5, 0.0] }
         for i in 0..p.len() {
             for k in i + 1..p.len() {
                 let d = p[i].pos.distance(p[k].pos);
-                if d < 1.5 {
+                if d <= reach {
                     least = least.min(d);
                 }
                 if d < 2.0 * r {
