@@ -398,15 +398,21 @@ struct SenseBuffers {
     /// own), so that sensing need not read the robots.
     roles: Vec<Role>,
     /// The decide phase's leader decisions, reused.
-    lead_decisions: Vec<Option<(crate::controller::LeaderDecision, Pose)>>,
+    /// What each squad's leader left for the log (crossing events, the
+    /// formation it switched from), reused.
+    lead_decisions: Vec<Option<(Vec<CrossingEvent>, Option<usize>)>>,
     /// The control phase's reports, by robot, reused from step to step.
     decisions: Vec<Option<Report>>,
-    /// Each squad's sum of squared slot errors and count, this step.
-    slot_errors: Vec<(f64, u32)>,
+    /// Each squad's sum of squared slot errors and count this step, and
+    /// whether its formation has had time to settle.
+    slot_errors: Vec<(f64, u32, bool)>,
     /// The integrate phase's (effort, state finite) per robot.
     moved: Vec<(f64, bool)>,
     /// Whether every robot's state was finite after the last integrate.
     all_sane: bool,
+    /// The measure phase's catch (distance) and stall (since when, how
+    /// far) per squad, this step, reused.
+    squad_marks: Vec<(Option<f64>, Option<(f64, f64)>)>,
     /// The measure phase's (clearance, separation) per robot, and the
     /// robots each touches.
     contacts: Vec<(f64, f64, Vec<usize>)>,
@@ -1098,32 +1104,47 @@ impl Simulation {
                     let mut d = method.lead(&mut sq.memory, &view);
                     d.cmd =
                         manual_command(minds[leader].manual, d.cmd, &view.readings, cfg, safety);
-                    Some((d, pose))
+                    Self::apply_lead(sq, RobotId(leader as u32), &mut d, pose, t)
                 })
             })
             .collect_into_vec(&mut decisions);
-        for (s, d) in decisions.drain(..).enumerate() {
-            let (Some((d, pose)), Some(leader)) = (d, self.squads[s].leader) else {
+        // What is not the squad's own, in squad order: events, tallies.
+        for (s, effects) in decisions.drain(..).enumerate() {
+            let (Some((events, left)), Some(leader)) = (effects, self.squads[s].leader) else {
                 continue;
             };
-            self.apply_lead(s, leader, d, pose);
+            self.log_crossing(s, leader, &events);
+            if let Some(left) = left {
+                let sq = &self.squads[s];
+                let detail = format!(
+                    "{} -> {}",
+                    sq.formations[left].name, sq.formations[sq.active].name
+                );
+                let id = sq.id;
+                self.switches += 1;
+                self.event(id, Some(leader), EventKind::FormationSwitched, detail);
+            }
         }
         self.sense.lead_decisions = decisions;
     }
 
-    /// A leader's decision takes effect in its squad: events, formation,
-    /// broadcast, and the command and trace row the control phase gives
-    /// the leader (`pose`: where it is).
+    /// A leader's decision `d` takes effect in its squad `sq`, at time
+    /// `t`: the formation it commands, the gap, the broadcast, and the
+    /// command and trace row the control phase gives the leader (`pose`:
+    /// where it is). What it leaves for the log, if anything: its crossing
+    /// events and the formation it switched from.
     fn apply_lead(
-        &mut self,
-        s: usize,
+        sq: &mut Squad,
         leader: RobotId,
-        d: crate::controller::LeaderDecision,
+        d: &mut crate::controller::LeaderDecision,
         pose: Pose,
-    ) {
-        self.log_crossing(s, leader, &d.events);
-        self.switch_formation(s, leader, d.formation);
-        let sq = &mut self.squads[s];
+        t: f64,
+    ) -> Option<(Vec<CrossingEvent>, Option<usize>)> {
+        let left = (d.formation != sq.active).then_some(sq.active);
+        if left.is_some() {
+            sq.active = d.formation;
+            sq.last_change_t = t;
+        }
         sq.gap = d.gap;
         sq.broadcast = Some(LeaderMsg {
             leader: pose,
@@ -1131,10 +1152,10 @@ impl Simulation {
             formation: sq.active,
             scale: sq.scale,
             rotation: sq.rotation,
-            t: self.t,
+            t,
         });
         let row = RobotSample {
-            t: self.t,
+            t,
             id: leader,
             squad: sq.id,
             role: Role::Leader,
@@ -1150,6 +1171,7 @@ impl Simulation {
             gap: d.gap.map(|g| g.mid),
         };
         sq.lead = Some((d.cmd, row));
+        (left.is_some() || !d.events.is_empty()).then(|| (std::mem::take(&mut d.events), left))
     }
 
     fn log_crossing(&mut self, s: usize, leader: RobotId, events: &[CrossingEvent]) {
@@ -1181,22 +1203,6 @@ impl Simulation {
             };
             self.event(sid, Some(leader), kind, detail);
         }
-    }
-
-    fn switch_formation(&mut self, s: usize, leader: RobotId, formation: usize) {
-        let sq = &mut self.squads[s];
-        if formation == sq.active {
-            return;
-        }
-        let detail = format!(
-            "{} -> {}",
-            sq.formations[sq.active].name, sq.formations[formation].name
-        );
-        sq.active = formation;
-        sq.last_change_t = self.t;
-        let id = sq.id;
-        self.switches += 1;
-        self.event(id, Some(leader), EventKind::FormationSwitched, detail);
     }
 
     /// Communicate: each leader's broadcast goes out, to arrive `delay`
@@ -1334,8 +1340,9 @@ impl Simulation {
         // Each squad gathers its followers' reports, in robot order (its
         // members are in id order): squads in parallel.
         let mut sq_err = std::mem::take(&mut self.sense.slot_errors);
-        sq_err.resize(self.squads.len(), (0.0, 0));
+        sq_err.resize(self.squads.len(), (0.0, 0, false));
         let reports = &outs;
+        let settled_after = (self.t, self.cfg.settle_s);
         self.squads
             .par_iter_mut()
             .zip(sq_err.par_iter_mut())
@@ -1343,7 +1350,8 @@ impl Simulation {
             .for_each(|(sq, err)| {
                 sq.reports.clear();
                 sq.max_slot_error = 0.0;
-                *err = (0.0, 0);
+                let (t, settle) = settled_after;
+                *err = (0.0, 0, t - sq.last_change_t >= settle);
                 for m in &sq.members {
                     let Some(report) = reports[m.index()] else {
                         continue;
@@ -1358,9 +1366,8 @@ impl Simulation {
                 }
             });
         self.sense.decisions = outs;
-        for (s, &(sum, n)) in sq_err.iter().enumerate() {
+        for &(sum, n, settled) in &sq_err {
             if n > 0 {
-                let settled = self.t - self.squads[s].last_change_t >= self.cfg.settle_s;
                 self.metrics
                     .formation_sample((sum / n as f64).sqrt(), settled);
             }
@@ -1476,20 +1483,26 @@ impl Simulation {
         self.robots.len()
     }
 
+    /// Each squad's target moves on (squads in parallel); `targets` keeps
+    /// where they were as the step began.
     fn advance_targets(&mut self) {
-        self.targets.clear();
-        for sq in &mut self.squads {
-            self.targets.push(sq.target_now);
-            sq.target.advance(self.cfg.dt);
-            sq.target_now = sq.target.state();
-        }
+        let dt = self.cfg.dt;
+        self.squads
+            .par_iter_mut()
+            .with_min_len(64)
+            .map(|sq| {
+                let was = sq.target_now;
+                sq.target.advance(dt);
+                sq.target_now = sq.target.state();
+                was
+            })
+            .collect_into_vec(&mut self.targets);
     }
 
-    /// Measure: quarantine, catches, stalls, contacts, clearances.
+    /// Measure: quarantine, catches and stalls, contacts, clearances.
     fn measure(&mut self) {
         self.quarantine();
-        self.measure_catch();
-        self.measure_stall();
+        self.measure_squads();
         self.measure_contacts();
     }
 
@@ -1517,35 +1530,37 @@ impl Simulation {
         }
     }
 
-    /// A squad stalls when, over the last `stall_window_s`, its leader has
-    /// neither come `stall_progress_m` nearer the target nor moved that far
-    /// from where it was: stuck, or rocking on the spot (a deadlock or a
-    /// local minimum). A leader that waits for its formation creeps on, and
-    /// one that chases a target as fast as itself moves: neither stalls.
-    fn measure_stall(&mut self) {
-        const SAMPLE_S: f64 = 0.25;
-        let window = self.cfg.stall_window_s;
-        let progress = self.cfg.stall_progress_m;
-        for s in 0..self.squads.len() {
-            let sq = &self.squads[s];
-            let (Some(l), None, None) = (sq.leader, sq.caught_at, sq.stalled_at) else {
-                continue;
-            };
-            let p = self.robots[l.index()].body.pose.pos;
-            let d = p.distance(sq.target_now.pose.pos);
-            let t = self.t;
-            let sq = &mut self.squads[s];
-            if sq.history.back().is_some_and(|h| t - h.0 < SAMPLE_S - 1e-9) {
-                continue;
+    /// Catches and stalls: squads in parallel, then their events in order
+    /// (every catch, then every stall).
+    fn measure_squads(&mut self) {
+        let (t, robots, cfg) = (self.t, &self.robots, &self.cfg);
+        let mut found = std::mem::take(&mut self.sense.squad_marks);
+        self.squads
+            .par_iter_mut()
+            .with_min_len(64)
+            .map(|sq| {
+                let Some(l) = sq.leader else {
+                    return (None, None);
+                };
+                let p = robots[l.index()].body.pose.pos;
+                let d = p.distance(sq.target_now.pose.pos);
+                let mut caught = None;
+                if sq.caught_at.is_none() && d <= cfg.catch_radius {
+                    sq.caught_at = Some(t);
+                    caught = Some(d);
+                }
+                (caught, Self::stall(sq, p, d, t, cfg))
+            })
+            .collect_into_vec(&mut found);
+        for (s, &(caught, _)) in found.iter().enumerate() {
+            if let (Some(d), Some(l)) = (caught, self.squads[s].leader) {
+                let id = self.squads[s].id;
+                self.event(id, Some(l), EventKind::Caught, format!("distance {d:.3} m"));
             }
-            sq.history.push_back((t, p, d));
-            while sq.history.len() > 2 && t - sq.history[1].0 >= window - 1e-9 {
-                sq.history.pop_front();
-            }
-            let (t0, p0, d0) = sq.history[0];
-            if t - t0 >= window - 1e-9 && d0 - d < progress && p0.distance(p) < progress {
-                sq.stalled_at = Some(t);
-                let id = sq.id;
+        }
+        for (s, &(_, stalled)) in found.iter().enumerate() {
+            if let (Some((t0, d)), Some(l)) = (stalled, self.squads[s].leader) {
+                let id = self.squads[s].id;
                 self.event(
                     id,
                     Some(l),
@@ -1554,25 +1569,35 @@ impl Simulation {
                 );
             }
         }
+        self.sense.squad_marks = found;
     }
 
-    fn measure_catch(&mut self) {
-        for s in 0..self.squads.len() {
-            let sq = &self.squads[s];
-            let (Some(l), None) = (sq.leader, sq.caught_at) else {
-                continue;
-            };
-            let d = self.robots[l.index()]
-                .body
-                .pose
-                .pos
-                .distance(sq.target_now.pose.pos);
-            if d <= self.cfg.catch_radius {
-                self.squads[s].caught_at = Some(self.t);
-                let id = self.squads[s].id;
-                self.event(id, Some(l), EventKind::Caught, format!("distance {d:.3} m"));
-            }
+    /// A squad stalls when, over the last `stall_window_s`, its leader has
+    /// neither come `stall_progress_m` nearer the target nor moved that far
+    /// from where it was: stuck, or rocking on the spot (a deadlock or a
+    /// local minimum). A leader that waits for its formation creeps on, and
+    /// one that chases a target as fast as itself moves: neither stalls.
+    /// Its leader at `p`, `d` from the target, at `t`; since when there was
+    /// no progress (and how far it is) if it stalled now.
+    fn stall(sq: &mut Squad, p: Vec2, d: f64, t: f64, cfg: &SimConfig) -> Option<(f64, f64)> {
+        const SAMPLE_S: f64 = 0.25;
+        let (window, progress) = (cfg.stall_window_s, cfg.stall_progress_m);
+        if sq.caught_at.is_some() || sq.stalled_at.is_some() {
+            return None;
         }
+        if sq.history.back().is_some_and(|h| t - h.0 < SAMPLE_S - 1e-9) {
+            return None;
+        }
+        sq.history.push_back((t, p, d));
+        while sq.history.len() > 2 && t - sq.history[1].0 >= window - 1e-9 {
+            sq.history.pop_front();
+        }
+        let (t0, p0, d0) = sq.history[0];
+        if t - t0 >= window - 1e-9 && d0 - d < progress && p0.distance(p) < progress {
+            sq.stalled_at = Some(t);
+            return Some((t0, d));
+        }
+        None
     }
 
     /// Contacts, least clearance and separation: robots in parallel (each
