@@ -132,16 +132,15 @@ pub struct RobotSample {
     pub gap: Option<Vec2>,
 }
 
-/// What every phase reads of a robot (kept small: a pass over 10⁵ robots
-/// is a pass over memory).
+/// What every phase reads of a robot, by id (kept small, 48 bytes: a
+/// pass over 10⁵ robots is a pass over memory).
 struct Robot {
-    id: RobotId,
     squad: SquadId,
     role: Role,
     body: Body,
-    /// An uncontrolled robot's command (a drifting fault).
-    drift: Option<Command>,
 }
+
+const _: () = assert!(std::mem::size_of::<Robot>() == 48);
 
 /// What only its control reads and writes, beside [`Robot`]: its slot,
 /// its controller's memory, the last broadcast it heard, and a command
@@ -154,6 +153,8 @@ struct Mind {
     /// A command set from outside for the next step (see
     /// [`Simulation::command`]).
     manual: Option<Manual>,
+    /// An uncontrolled robot's command (a drifting fault).
+    drift: Option<Command>,
 }
 
 impl Robot {
@@ -162,12 +163,12 @@ impl Robot {
         self.body.pose.is_finite() && self.body.cmd.v.is_finite() && self.body.cmd.omega.is_finite()
     }
 
-    /// Its row at time `t` before anything is decided: pose, role and
-    /// last command.
-    fn bare_sample(&self, t: f64) -> RobotSample {
+    /// Its row at time `t` before anything is decided (it is robot `i`):
+    /// pose, role and last command.
+    fn bare_sample(&self, i: usize, t: f64) -> RobotSample {
         RobotSample {
             t,
-            id: self.id,
+            id: RobotId(i as u32),
             squad: self.squad,
             role: self.role,
             pose: self.body.pose,
@@ -603,14 +604,12 @@ impl Simulation {
             let rid = RobotId(self.robots.len() as u32);
             members.push(rid);
             self.robots.push(Robot {
-                id: rid,
                 squad: id,
                 role: Role::Follower,
                 body: Body {
                     pose: *pose,
                     cmd: Command::STOP,
                 },
-                drift: None,
             });
             self.minds.push(Mind::default());
         }
@@ -833,7 +832,7 @@ impl Simulation {
         robot.role = Role::Lost;
         // A lost robot takes no command, nor the one it was given.
         self.minds[r.index()].manual = None;
-        robot.drift = match kind {
+        self.minds[r.index()].drift = match kind {
             FaultKind::Drift { v, omega } => Some(Command::new(v, omega)),
             _ => None,
         };
@@ -920,10 +919,11 @@ impl Simulation {
         self.samples
             .par_iter_mut()
             .zip(&self.robots)
+            .enumerate()
             .with_min_len(1024)
-            .for_each(|(s, r)| {
+            .for_each(|(i, (s, r))| {
                 if r.role == Role::Lost {
-                    *s = r.bare_sample(t);
+                    *s = r.bare_sample(i, t);
                 }
             });
     }
@@ -940,8 +940,9 @@ impl Simulation {
         self.samples
             .par_iter_mut()
             .zip(&self.robots)
+            .enumerate()
             .with_min_len(1024)
-            .for_each(|(s, r)| *s = r.bare_sample(t));
+            .for_each(|(i, (s, r))| *s = r.bare_sample(i, t));
     }
 
     fn apply_schedule(&mut self) {
@@ -1251,7 +1252,9 @@ impl Simulation {
                 }
                 Role::Leader => {
                     // The command, row and neighbours of its decide phase.
-                    if let Some((cmd, row)) = sq.lead.filter(|_| sq.leader == Some(r.id)) {
+                    if let Some((cmd, row)) =
+                        sq.lead.filter(|_| sq.leader == Some(RobotId(i as u32)))
+                    {
                         ids.extend_from_slice(&sq.lead_ids);
                         r.body.cmd = cmd;
                         mind.manual = None;
@@ -1296,7 +1299,7 @@ impl Simulation {
                     });
                 *sample = RobotSample {
                     t,
-                    id: r.id,
+                    id: RobotId(i as u32),
                     squad: r.squad,
                     role: Role::Follower,
                     pose: r.body.pose,
@@ -1387,13 +1390,14 @@ impl Simulation {
         self.sense.positions.resize(self.robots.len(), Vec2::ZERO);
         self.robots
             .par_iter_mut()
+            .zip(self.minds.par_iter())
             .zip(self.metrics.path_length.par_iter_mut())
             .zip(self.sense.positions.par_iter_mut())
             .with_min_len(256)
-            .map(|((r, path), at)| {
+            .map(|(((r, mind), path), at)| {
                 if r.role == Role::Lost {
-                    r.body.cmd = r.drift.unwrap_or(Command::STOP);
-                    if r.drift.is_none() {
+                    r.body.cmd = mind.drift.unwrap_or(Command::STOP);
+                    if mind.drift.is_none() {
                         let sane = r.is_sane();
                         if !sane {
                             r.body.pose = Pose::default();
@@ -1518,7 +1522,7 @@ impl Simulation {
             .filter_map(|(i, &(_, sane))| (!sane).then_some(i))
             .collect();
         for i in bad {
-            self.robots[i].drift = None;
+            self.minds[i].drift = None;
             let sq = self.robots[i].squad;
             self.event(
                 sq,
@@ -1747,7 +1751,9 @@ impl Simulation {
         if self.samples.len() != self.robots.len() {
             // Before the first step (or with rows off): the poses and
             // commands, nothing decided.
-            return self.robots.iter().map(|r| r.bare_sample(self.t)).collect();
+            return (self.robots.iter().enumerate())
+                .map(|(i, r)| r.bare_sample(i, self.t))
+                .collect();
         }
         let mut out: Vec<RobotSample> = self.samples.clone();
         for s in &mut out {
