@@ -143,18 +143,12 @@ struct Robot {
 const _: () = assert!(std::mem::size_of::<Robot>() == 48);
 
 /// What only its control reads and writes, beside [`Robot`]: its slot,
-/// its controller's memory, the last broadcast it heard, and a command
-/// set from outside.
+/// its controller's memory and the last broadcast it heard.
 #[derive(Default)]
 struct Mind {
     slot_index: usize,
     memory: FollowerMemory,
     inbox: Option<LeaderMsg>,
-    /// A command set from outside for the next step (see
-    /// [`Simulation::command`]).
-    manual: Option<Manual>,
-    /// An uncontrolled robot's command (a drifting fault).
-    drift: Option<Command>,
 }
 
 impl Robot {
@@ -511,6 +505,12 @@ pub struct Simulation {
     robots: Vec<Robot>,
     /// Each robot's [`Mind`], by id.
     minds: Vec<Mind>,
+    /// A command set from outside for the next step, by id (see
+    /// [`Simulation::command`]), and whether any is.
+    manual: Vec<Option<Manual>>,
+    manual_pending: bool,
+    /// A lost robot's uncontrolled command (a drifting fault), by id.
+    drift: Vec<Option<Command>>,
     squads: Vec<Squad>,
     sense: SenseBuffers,
     samples: Vec<RobotSample>,
@@ -563,6 +563,9 @@ impl Simulation {
             steps: 0,
             robots: Vec::new(),
             minds: Vec::new(),
+            manual: Vec::new(),
+            manual_pending: false,
+            drift: Vec::new(),
             squads: Vec::new(),
             sense: SenseBuffers::default(),
             samples: Vec::new(),
@@ -612,6 +615,8 @@ impl Simulation {
                 },
             });
             self.minds.push(Mind::default());
+            self.manual.push(None);
+            self.drift.push(None);
         }
         let mut schedule = spec.schedule.clone();
         schedule.sort_by(|a, b| a.t.total_cmp(&b.t));
@@ -831,8 +836,8 @@ impl Simulation {
         let was = robot.role;
         robot.role = Role::Lost;
         // A lost robot takes no command, nor the one it was given.
-        self.minds[r.index()].manual = None;
-        self.minds[r.index()].drift = match kind {
+        self.manual[r.index()] = None;
+        self.drift[r.index()] = match kind {
             FaultKind::Drift { v, omega } => Some(Command::new(v, omega)),
             _ => None,
         };
@@ -1065,13 +1070,9 @@ impl Simulation {
     fn decide(&mut self) {
         let mut decisions = std::mem::take(&mut self.sense.lead_decisions);
         let body = self.ctl_body();
-        let (t, sense, robots, minds, method) = (
-            self.t,
-            &self.sense,
-            &self.robots,
-            &self.minds,
-            &*self.method,
-        );
+        let (t, sense, robots, method) = (self.t, &self.sense, &self.robots, &*self.method);
+        // The commands from outside, if there are any.
+        let manual = self.manual_pending.then_some(&self.manual[..]);
         let (cfg, safety, world, step) = (&self.cfg, &self.safety, &self.world, self.steps);
         let spec = &cfg.robot;
         self.squads
@@ -1103,8 +1104,13 @@ impl Simulation {
                         },
                     };
                     let mut d = method.lead(&mut sq.memory, &view);
-                    d.cmd =
-                        manual_command(minds[leader].manual, d.cmd, &view.readings, cfg, safety);
+                    d.cmd = manual_command(
+                        manual.and_then(|m| m[leader]),
+                        d.cmd,
+                        &view.readings,
+                        cfg,
+                        safety,
+                    );
                     Self::apply_lead(sq, RobotId(leader as u32), &mut d, pose, t)
                 })
             })
@@ -1237,12 +1243,16 @@ impl Simulation {
         outs.resize(n, None);
         // Robot `i` takes its command (a follower decides it), writes its
         // row, if any, and notes the ids of its neighbours in `ids`.
+        // A command from outside is taken (once) if there is any.
+        let pending = self.manual_pending;
         let one = |i: usize,
                    r: &mut Robot,
                    mind: &mut Mind,
+                   manual: &mut Option<Manual>,
                    sample: Option<&mut RobotSample>,
                    ids: &mut Vec<u32>|
          -> Option<Report> {
+            let manual = if pending { manual.take() } else { None };
             let sq = &squads[r.squad.index()];
             match r.role {
                 Role::Follower => {}
@@ -1257,7 +1267,6 @@ impl Simulation {
                     {
                         ids.extend_from_slice(&sq.lead_ids);
                         r.body.cmd = cmd;
-                        mind.manual = None;
                         if let Some(sample) = sample {
                             *sample = row;
                         }
@@ -1284,7 +1293,7 @@ impl Simulation {
                     slot_index: mind.slot_index,
                 };
                 let d = method.follow(&mut mind.memory, &view);
-                let cmd = manual_command(mind.manual.take(), d.cmd, &readings, cfg, safety);
+                let cmd = manual_command(manual, d.cmd, &readings, cfg, safety);
                 (d, cmd)
             });
             let pos = r.body.pose.pos;
@@ -1326,20 +1335,26 @@ impl Simulation {
         self.robots
             .par_chunks_mut(CHUNK)
             .zip(self.minds.par_chunks_mut(CHUNK))
+            .zip(self.manual.par_chunks_mut(CHUNK))
             .zip(outs.par_chunks_mut(CHUNK))
             .zip(near_ids.chunks.par_iter_mut())
             .zip(rows)
             .enumerate()
-            .for_each(|(c, ((((robots, minds), outs), ids), mut rows))| {
-                ids.clear();
-                let members = robots.iter_mut().zip(minds).zip(outs);
-                for (j, ((r, mind), out)) in members.enumerate() {
-                    let sample = rows.as_deref_mut().map(|s| &mut s[j]);
-                    *out = one(c * CHUNK + j, r, mind, sample, &mut ids.items);
-                    ids.close();
-                }
-            });
+            .for_each(
+                |(c, (((((robots, minds), manual), outs), ids), mut rows))| {
+                    ids.clear();
+                    let members = robots.iter_mut().zip(minds).zip(manual).zip(outs);
+                    for (j, (((r, mind), manual), out)) in members.enumerate() {
+                        let sample = rows.as_deref_mut().map(|s| &mut s[j]);
+                        *out = one(c * CHUNK + j, r, mind, manual, sample, &mut ids.items);
+                        ids.close();
+                    }
+                },
+            );
         self.sense.near_ids = near_ids;
+        // Every command from outside was taken (a lost robot's was dropped
+        // when it was lost).
+        self.manual_pending = false;
         // Each squad gathers its followers' reports, in robot order (its
         // members are in id order): squads in parallel.
         let mut sq_err = std::mem::take(&mut self.sense.slot_errors);
@@ -1390,14 +1405,14 @@ impl Simulation {
         self.sense.positions.resize(self.robots.len(), Vec2::ZERO);
         self.robots
             .par_iter_mut()
-            .zip(self.minds.par_iter())
+            .zip(self.drift.par_iter())
             .zip(self.metrics.path_length.par_iter_mut())
             .zip(self.sense.positions.par_iter_mut())
             .with_min_len(256)
-            .map(|(((r, mind), path), at)| {
+            .map(|(((r, drift), path), at)| {
                 if r.role == Role::Lost {
-                    r.body.cmd = mind.drift.unwrap_or(Command::STOP);
-                    if mind.drift.is_none() {
+                    r.body.cmd = drift.unwrap_or(Command::STOP);
+                    if drift.is_none() {
                         let sane = r.is_sane();
                         if !sane {
                             r.body.pose = Pose::default();
@@ -1455,7 +1470,8 @@ impl Simulation {
             self.check_command(id, cmd).map_err(|e| (k, e))?;
         }
         for &(id, cmd) in commands {
-            self.minds[id.index()].manual = Some(Manual { cmd, safety });
+            self.manual[id.index()] = Some(Manual { cmd, safety });
+            self.manual_pending = true;
         }
         Ok(())
     }
@@ -1522,7 +1538,7 @@ impl Simulation {
             .filter_map(|(i, &(_, sane))| (!sane).then_some(i))
             .collect();
         for i in bad {
-            self.minds[i].drift = None;
+            self.drift[i] = None;
             let sq = self.robots[i].squad;
             self.event(
                 sq,
