@@ -191,7 +191,7 @@ fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
     let mut v = json!({
         "workload": "squads", "robots": robots as usize, "threads": threads(), "steps": steps,
         "robot_steps_per_s": robots / per, "ns_per_robot_step": per * 1e9 / robots,
-        "bytes_per_robot": bytes, "obstacles": n / 5,
+        "bytes_per_robot": bytes, "obstacles": n / 5, "trace_rows": false,
         "ns_per_ray_upper_bound": sense_s * 1e9 / (rays * steps as f64),
         "phase_share": total / (steps as f64 * robots),
     });

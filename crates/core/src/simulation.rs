@@ -405,15 +405,23 @@ struct SenseBuffers {
     moved: Vec<(f64, bool)>,
     /// Whether every robot's state was finite after the last integrate.
     all_sane: bool,
-    /// The measure phase's catch (distance) and stall (since when, how
-    /// far) per squad, this step, reused.
-    squad_marks: Vec<(Option<f64>, Option<(f64, f64)>)>,
+    /// The measure phase's catches and stalls per squad, reused.
+    squad_marks: Vec<SquadMarks>,
     /// The measure phase's (clearance, separation) per robot, and the
     /// robots each touches.
     contacts: Vec<(f64, f64, Vec<usize>)>,
     /// Each robot's neighbours this step (the robots within the neighbour
     /// range as the step began), by index, for the contact count.
     near_ids: Chunked<u32>,
+}
+
+/// What a squad's leader did this step, as the measure phase finds it.
+#[derive(Clone, Copy, Default)]
+struct SquadMarks {
+    /// It caught the target, this far from it (m).
+    caught: Option<f64>,
+    /// It stalled: no progress since (s), this far from the target (m).
+    stalled: Option<(f64, f64)>,
 }
 
 /// What one robot senses, as its decision is taken: a buffer a thread,
@@ -1560,7 +1568,7 @@ impl Simulation {
             .with_min_len(64)
             .map(|sq| {
                 let Some(l) = sq.leader else {
-                    return (None, None);
+                    return SquadMarks::default();
                 };
                 let p = robots[l.index()].body.pose.pos;
                 let d = p.distance(sq.target_now.pose.pos);
@@ -1569,17 +1577,18 @@ impl Simulation {
                     sq.caught_at = Some(t);
                     caught = Some(d);
                 }
-                (caught, Self::stall(sq, p, d, t, cfg))
+                let stalled = Self::stall(sq, p, d, t, cfg);
+                SquadMarks { caught, stalled }
             })
             .collect_into_vec(&mut found);
-        for (s, &(caught, _)) in found.iter().enumerate() {
-            if let (Some(d), Some(l)) = (caught, self.squads[s].leader) {
+        for (s, m) in found.iter().enumerate() {
+            if let (Some(d), Some(l)) = (m.caught, self.squads[s].leader) {
                 let id = self.squads[s].id;
                 self.event(id, Some(l), EventKind::Caught, format!("distance {d:.3} m"));
             }
         }
-        for (s, &(_, stalled)) in found.iter().enumerate() {
-            if let (Some((t0, d)), Some(l)) = (stalled, self.squads[s].leader) {
+        for (s, m) in found.iter().enumerate() {
+            if let (Some((t0, d)), Some(l)) = (m.stalled, self.squads[s].leader) {
                 let id = self.squads[s].id;
                 self.event(
                     id,
