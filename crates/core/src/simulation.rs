@@ -1249,10 +1249,10 @@ impl Simulation {
         let n = self.robots.len();
         near_ids.resize(n);
         outs.resize(n, None);
-        // Robot `i` takes its command (a follower decides it), writes its
-        // row, if any, and notes the ids of its neighbours in `ids`.
         // A command from outside is taken (once) if there is any.
         let pending = self.manual_pending;
+        // Robot `i` takes its command (a follower decides it), writes its
+        // row, if any, and notes the ids of its neighbours in `ids`.
         let one = |i: usize,
                    r: &mut Robot,
                    mind: &mut Mind,
