@@ -27,7 +27,7 @@ use formica_core::geometry::Vec2;
 use formica_core::kernel::{FollowerColumns, KernelParams};
 use formica_core::robot::{integrate, Command, Limits, Pose, RobotId};
 use formica_core::sensing::{Neighbour, RobotGrid};
-use formica_core::simulation::{Phase, Simulation};
+use formica_core::simulation::{Phase, Recorder, Simulation};
 use formica_core::tracking::{kanayama, posture_error, Gains, Reference};
 use serde_json::json;
 
@@ -184,6 +184,7 @@ fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
             json!((t1[k] - t0[k]) as f64 / (steps as f64 * robots)),
         );
     }
+    let extra = squads_extra(&mut sim, steps, robots)?;
     let rays = sc_rays(&text) * squads as f64;
     // The leaders scan in the decide phase: sense and decide together
     // bound what the rays cost.
@@ -196,8 +197,71 @@ fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
         "phase_share": total / (steps as f64 * robots),
     });
     v.as_object_mut().expect("object").extend(phases);
+    v.as_object_mut().expect("object").extend(extra);
     emit(json, v);
     Ok(())
+}
+
+/// What the squads' phases hold inside them or leave out, from a few more
+/// steps of `sim` (`robots` robots): `ns_safety`, the safety filter's time
+/// a robot-step (its calls timed, less what an empty timing takes),
+/// and `ns_record_csv`, `ns_record_binary`, a recorder's time a
+/// robot-step to take every row into a trace of that format (the rows
+/// on; the recorder's calls alone, not the rows written in the step).
+fn squads_extra(
+    sim: &mut Simulation,
+    steps: u64,
+    robots: f64,
+) -> Result<serde_json::Map<String, serde_json::Value>> {
+    use formica_scenario::output::{RunRecorder, TraceFormat, TraceOptions};
+    let extra = (steps / 4).max(2);
+    let mut out = serde_json::Map::new();
+    safety::time_filter(true);
+    for _ in 0..extra {
+        sim.step();
+    }
+    let (spent, calls) = safety::filter_time_ns();
+    safety::time_filter(false);
+    // Less what an interval round nothing reads (the clock's own part of
+    // each timed call).
+    let empty = {
+        let k = 10_000u32;
+        let total: u128 = (0..k)
+            .map(|_| std::hint::black_box(Instant::now()).elapsed().as_nanos())
+            .sum();
+        total as f64 / k as f64
+    };
+    let spent = (spent as f64 - calls as f64 * empty).max(0.0);
+    out.insert("ns_safety".into(), json!(spent / (extra as f64 * robots)));
+    sim.set_rows(true);
+    for (name, format) in [("csv", TraceFormat::Csv), ("binary", TraceFormat::Binary)] {
+        let dir = std::env::temp_dir().join(format!(
+            "formica-bench-record-{}-{name}",
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir)?;
+        let opts = TraceOptions {
+            robots: None,
+            format,
+        };
+        let mut rec = RunRecorder::with_options(&dir, sim, &opts)?;
+        let mut spent = 0.0;
+        for _ in 0..extra {
+            sim.step();
+            let start = Instant::now();
+            rec.frame(sim.samples(), sim.target_samples());
+            spent += start.elapsed().as_secs_f64();
+        }
+        rec.finish()?;
+        let _ = std::fs::remove_dir_all(&dir);
+        out.insert(
+            format!("ns_record_{name}"),
+            json!(spent * 1e9 / (extra as f64 * robots)),
+        );
+    }
+    sim.set_rows(false);
+    Ok(out)
 }
 
 fn sc_rays(_text: &str) -> f64 {

@@ -60,6 +60,12 @@ fn every_workload_reports_its_fields() {
         assert!(r["robot_steps_per_s"].as_f64().unwrap() > 0.0);
     }
     assert!(rows[0].get("ns_sense").is_some() && rows[0].get("ns_control").is_some());
+    // The safety filter's share and a recorder's cost, timed apart.
+    for k in ["ns_safety", "ns_record_csv", "ns_record_binary"] {
+        let ns = rows[0][k].as_f64().unwrap_or(-1.0);
+        assert!(ns > 0.0, "squads {k} = {ns}");
+    }
+    assert_eq!(rows[0]["trace_rows"], false);
     assert!(rows[2].get("overlap").is_some() && rows[2].get("steps_until_all_arrived").is_some());
     let arrived = rows[2]["arrived_at_end"].as_u64().unwrap();
     assert!(arrived <= rows[2]["robots"].as_u64().unwrap());
