@@ -172,6 +172,16 @@ impl Robot {
     }
 }
 
+/// Communicate: squad `sq`'s broadcast goes out, to arrive `delay` steps
+/// late; each follower takes it in as its control begins (see
+/// [`receive`]). Run for each squad in the decide pass, after its leader.
+fn communicate(sq: &mut Squad, delay: usize) {
+    sq.outbox.push_back(sq.broadcast);
+    while sq.outbox.len() > delay + 1 {
+        sq.outbox.pop_front();
+    }
+}
+
 /// Follower `i` receives its leader's broadcast, `delay` steps late,
 /// unless it is out of range or the packet is lost (each robot has its
 /// own random stream: the same whatever the thread count); one that
@@ -733,8 +743,8 @@ impl Simulation {
         self.lap(Phase::Schedule, &mut clock);
         self.sense();
         self.lap(Phase::Sense, &mut clock);
+        // (with each squad's communicate)
         self.decide();
-        self.communicate();
         self.lap(Phase::Decide, &mut clock);
         self.control();
         self.lap(Phase::Control, &mut clock);
@@ -1070,9 +1080,10 @@ impl Simulation {
         }
     }
 
-    /// Decide: each leader plans (gap rule, formation switch) and chooses
-    /// its own command (a command set from outside goes through its limits
-    /// and safety here); squads in parallel, their effects applied in
+    /// Decide, then communicate: each leader plans (gap rule, formation
+    /// switch) and chooses its own command (a command set from outside
+    /// goes through its limits and safety here), and its squad's broadcast
+    /// goes out; squads in parallel, their events and tallies applied in
     /// order. What is the leader's own (its command, its row) waits in its
     /// squad for the control phase, which goes through the robots in order.
     fn decide(&mut self) {
@@ -1082,45 +1093,51 @@ impl Simulation {
         // The commands from outside, if there are any.
         let manual = self.manual_pending.then_some(&self.manual[..]);
         let (cfg, safety, world, step) = (&self.cfg, &self.safety, &self.world, self.steps);
+        let delay = cfg.noise.comm_delay_steps as usize;
         let spec = &cfg.robot;
         self.squads
             .par_iter_mut()
             .with_min_len(4)
             .map(|sq| {
                 sq.lead = None;
-                let leader = sq.leader?.index();
-                let pose = robots[leader].body.pose;
-                // It senses as it plans, into the thread's buffers: its
-                // scan (2 KB) and lists never leave the cache.
-                SCRATCH.with_borrow_mut(|senses| {
-                    Self::scan(cfg, world, leader, pose, step, &mut senses.scan);
-                    sense.sense_round(world, spec, leader, senses);
-                    sq.lead_ids.clear();
-                    (sq.lead_ids).extend(senses.neighbours.iter().map(|nb| nb.id.0));
-                    let view = LeaderView {
-                        t,
-                        body,
-                        readings: sense.readings(leader, &robots[leader].body, senses),
-                        target: sq.target_now,
-                        reports: &sq.reports,
-                        plan: FormationPlan {
-                            table: &sq.formations,
-                            cruise: sq.cruise,
-                            crossing: sq.crossing,
-                            scale: sq.scale,
-                            rotation: sq.rotation,
-                        },
-                    };
-                    let mut d = method.lead(&mut sq.memory, &view);
-                    d.cmd = manual_command(
-                        manual.and_then(|m| m[leader]),
-                        d.cmd,
-                        &view.readings,
-                        cfg,
-                        safety,
-                    );
-                    Self::apply_lead(sq, RobotId(leader as u32), &mut d, pose, t)
-                })
+                let effects = (|| {
+                    let leader = sq.leader?.index();
+                    let pose = robots[leader].body.pose;
+                    // It senses as it plans, into the thread's buffers: its
+                    // scan (2 KB) and lists never leave the cache.
+                    SCRATCH.with_borrow_mut(|senses| {
+                        Self::scan(cfg, world, leader, pose, step, &mut senses.scan);
+                        sense.sense_round(world, spec, leader, senses);
+                        sq.lead_ids.clear();
+                        (sq.lead_ids).extend(senses.neighbours.iter().map(|nb| nb.id.0));
+                        let view = LeaderView {
+                            t,
+                            body,
+                            readings: sense.readings(leader, &robots[leader].body, senses),
+                            target: sq.target_now,
+                            reports: &sq.reports,
+                            plan: FormationPlan {
+                                table: &sq.formations,
+                                cruise: sq.cruise,
+                                crossing: sq.crossing,
+                                scale: sq.scale,
+                                rotation: sq.rotation,
+                            },
+                        };
+                        let mut d = method.lead(&mut sq.memory, &view);
+                        d.cmd = manual_command(
+                            manual.and_then(|m| m[leader]),
+                            d.cmd,
+                            &view.readings,
+                            cfg,
+                            safety,
+                        );
+                        Self::apply_lead(sq, RobotId(leader as u32), &mut d, pose, t)
+                    })
+                })();
+                // Communicate, while the squad is at hand.
+                communicate(sq, delay);
+                effects
             })
             .collect_into_vec(&mut decisions);
         // What is not the squad's own, in squad order: events, tallies.
@@ -1217,19 +1234,6 @@ impl Simulation {
                 ),
             };
             self.event(sid, Some(leader), kind, detail);
-        }
-    }
-
-    /// Communicate: each leader's broadcast goes out, to arrive `delay`
-    /// steps late; each follower takes it in as its control begins (see
-    /// [`receive`]).
-    fn communicate(&mut self) {
-        let delay = self.cfg.noise.comm_delay_steps as usize;
-        for sq in &mut self.squads {
-            sq.outbox.push_back(sq.broadcast);
-            while sq.outbox.len() > delay + 1 {
-                sq.outbox.pop_front();
-            }
         }
     }
 
