@@ -377,51 +377,6 @@ impl RobotGrid {
         }
     }
 
-    /// The robots after robot `i` (of higher index) within `radius` m of
-    /// `p`, as contacts are counted (each pair once): the least distance
-    /// to one of them (infinite if none), and those nearer than `touch` m
-    /// pushed on `touching`, in grid order. Without a branch a candidate
-    /// but for the few near enough to touch.
-    pub fn least_after(
-        &self,
-        p: Vec2,
-        radius: f64,
-        i: usize,
-        touch: f64,
-        touching: &mut Vec<usize>,
-    ) -> f64 {
-        let r2 = radius * radius;
-        // Loose by a hair: the test on the distance itself decides.
-        let t2 = touch * touch * (1.0 + 1e-9);
-        // Four running minima, not one chain of them (the minimum is the
-        // same in any order).
-        let mut least = [f64::INFINITY; 4];
-        let mut offer = |lane: usize, k: u32, q: Vec2| {
-            let d2 = (q - p).length_squared();
-            let keep = (k as usize > i) & (d2 <= r2);
-            least[lane] = least[lane].min(if keep { d2 } else { f64::INFINITY });
-            if keep & (d2 < t2) && d2.sqrt() < touch {
-                touching.push(k as usize);
-            }
-        };
-        for run in self.runs_near(p, radius) {
-            let (ks, qs) = (&self.order[run.clone()], &self.sorted[run]);
-            let mut ks4 = ks.chunks_exact(4);
-            let mut qs4 = qs.chunks_exact(4);
-            for (k4, q4) in (&mut ks4).zip(&mut qs4) {
-                for lane in 0..4 {
-                    offer(lane, k4[lane], q4[lane]);
-                }
-            }
-            for (&k, &q) in ks4.remainder().iter().zip(qs4.remainder()) {
-                offer(0, k, q);
-            }
-        }
-        // The square root is monotone: the root of the least square is
-        // the least distance.
-        least[0].min(least[1]).min(least[2].min(least[3])).sqrt()
-    }
-
     /// The robots of the cells the square of half-side `radius` round `p`
     /// meets (padded against rounding): one run of `order` and `sorted` a
     /// row of cells, bottom row first, in the order cell by cell would
@@ -826,19 +781,6 @@ mod tests {
             });
             let kept: Vec<usize> = got.iter().copied().filter(|&k| k != skip).collect();
             assert_eq!(gathered, kept);
-            // The robots after `skip` within range: the least distance and
-            // those touching (within 1.2 m here), as every pair gives them.
-            let mut touching = Vec::new();
-            let least = g.least_after(*q, 4.0, skip, 1.2, &mut touching);
-            let after: Vec<usize> = got.iter().copied().filter(|&k| k > skip).collect();
-            let want_least = (after.iter())
-                .map(|&k| pos[k].distance(*q))
-                .fold(f64::INFINITY, f64::min);
-            assert_eq!(least, want_least);
-            let near: Vec<usize> = (after.iter().copied())
-                .filter(|&k| pos[k].distance(*q) < 1.2)
-                .collect();
-            assert_eq!(touching, near);
             got.sort();
             let want: Vec<usize> = (0..pos.len())
                 .filter(|&k| pos[k].distance(*q) <= 4.0)

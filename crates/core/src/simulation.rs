@@ -32,11 +32,14 @@ use rayon::prelude::*;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Phase {
     Schedule,
-    /// Proximity and neighbour readings.
+    /// What each robot shows the others (positions, velocities, roles)
+    /// and the neighbour grid.
     Sense,
-    /// Leaders' range scans, their decisions and the broadcast.
+    /// Leaders' sensing (range scan, surfaces, neighbours), their
+    /// decisions and the broadcast.
     Decide,
-    /// Followers' controllers, with the safety layer and limits.
+    /// Followers' sensing and controllers, with the safety layer and
+    /// limits.
     Control,
     /// Integration and the targets.
     Integrate,
@@ -179,6 +182,28 @@ fn communicate(sq: &mut Squad, delay: usize) {
     sq.outbox.push_back(sq.broadcast);
     while sq.outbox.len() > delay + 1 {
         sq.outbox.pop_front();
+    }
+}
+
+/// The contact rule for robot `i` at `p` and robot `k` at `q` (radius `r`
+/// each), each pair counted once, by the lower index: the least distance
+/// to a robot after it so far, `sep`, and those it touches.
+#[inline]
+fn pair_after(
+    i: usize,
+    p: Vec2,
+    k: usize,
+    q: Vec2,
+    r: f64,
+    sep: &mut f64,
+    touching: &mut Vec<usize>,
+) {
+    if k > i {
+        let d = p.distance(q);
+        *sep = sep.min(d);
+        if d < 2.0 * r {
+            touching.push(k);
+        }
     }
 }
 
@@ -402,7 +427,6 @@ struct SenseBuffers {
     /// Each robot's role as the step began (whether it keeps clear on its
     /// own), so that sensing need not read the robots.
     roles: Vec<Role>,
-    /// The decide phase's leader decisions, reused.
     /// What each squad's leader left for the log (crossing events, the
     /// formation it switched from), reused.
     lead_decisions: Vec<Option<(Vec<CrossingEvent>, Option<usize>)>>,
@@ -1100,8 +1124,8 @@ impl Simulation {
             .with_min_len(4)
             .map(|sq| {
                 sq.lead = None;
-                let effects = (|| {
-                    let leader = sq.leader?.index();
+                let effects = sq.leader.and_then(|leader| {
+                    let leader = leader.index();
                     let pose = robots[leader].body.pose;
                     // It senses as it plans, into the thread's buffers: its
                     // scan (2 KB) and lists never leave the cache.
@@ -1134,7 +1158,7 @@ impl Simulation {
                         );
                         Self::apply_lead(sq, RobotId(leader as u32), &mut d, pose, t)
                     })
-                })();
+                });
                 // Communicate, while the squad is at hand.
                 communicate(sq, delay);
                 effects
@@ -1671,13 +1695,7 @@ impl Simulation {
                             *sep = f64::INFINITY;
                             touching.clear();
                             for k in near_ids.get(i).iter().map(|&k| k as usize) {
-                                if k > i {
-                                    let d = p.distance(positions[k]);
-                                    *sep = sep.min(d);
-                                    if d < 2.0 * r {
-                                        touching.push(k);
-                                    }
-                                }
+                                pair_after(i, p, k, positions[k], r, sep, touching);
                             }
                             touching.sort_unstable();
                         },
@@ -1692,9 +1710,11 @@ impl Simulation {
                 .enumerate()
                 .with_min_len(64)
                 .for_each(|(i, (c, sep, touching))| {
-                    *c = clearance(positions[i]);
+                    let p = positions[i];
+                    *c = clearance(p);
+                    *sep = f64::INFINITY;
                     touching.clear();
-                    *sep = grid.least_after(positions[i], reach, i, 2.0 * r, touching);
+                    grid.for_each_near(p, reach, |k, q| pair_after(i, p, k, q, r, sep, touching));
                     touching.sort_unstable();
                 });
             // In cells of the neighbour range it is the grid the next
