@@ -177,7 +177,7 @@ fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
     let robots = (squads * 10) as f64;
     let per = median(laps);
     let mut phases = serde_json::Map::new();
-    let total: f64 = (0..6).map(|k| (t1[k] - t0[k]) as f64).sum();
+    let total: f64 = (0..Phase::ALL.len()).map(|k| (t1[k] - t0[k]) as f64).sum();
     for (k, p) in Phase::ALL.iter().enumerate() {
         phases.insert(
             format!("ns_{}", p.name()),
@@ -188,7 +188,8 @@ fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
     let rays = sc_rays(&text) * squads as f64;
     // The leaders scan in the decide phase: sense and decide together
     // bound what the rays cost.
-    let sense_s = (t1[1] - t0[1] + t1[2] - t0[2]) as f64 * 1e-9;
+    let (sense, decide) = (Phase::Sense as usize, Phase::Decide as usize);
+    let sense_s = (t1[sense] - t0[sense] + t1[decide] - t0[decide]) as f64 * 1e-9;
     let mut v = json!({
         "workload": "squads", "robots": robots as usize, "threads": threads(), "steps": steps,
         "robot_steps_per_s": robots / per, "ns_per_robot_step": per * 1e9 / robots,

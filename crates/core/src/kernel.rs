@@ -18,8 +18,8 @@
 use crate::formation::gradient;
 use crate::formation::Slot;
 use crate::geometry::{sin_cos, Vec2};
+use crate::robot::integrate_in;
 use crate::robot::Pose;
-use crate::robot::{integrate_in, Command};
 use crate::tracking::{kanayama, posture_error_in, Gains};
 use std::f64::consts::PI;
 
@@ -119,11 +119,7 @@ pub fn step_one(
             theta: leader.theta,
         },
     );
-    let cmd = kanayama(e, p.v_r, p.omega_r, p.gains);
-    let cmd = Command::new(
-        cmd.v.clamp(-p.v_max, p.v_max),
-        cmd.omega.clamp(-p.omega_max, p.omega_max),
-    );
+    let cmd = kanayama(e, p.v_r, p.omega_r, p.gains).saturated(p.v_max, p.omega_max);
     let next = integrate_in(c, own, cmd, p.dt);
     cols.x[i] = next.pos.x;
     cols.y[i] = next.pos.y;

@@ -78,6 +78,16 @@ impl Command {
         let left = (self.v - self.omega * l / 2.0) / r;
         (right, left)
     }
+
+    /// This command with its speed within ±`v_max` (m/s) and its turn rate
+    /// within ±`omega_max` (rad/s): the one saturation of a command.
+    #[inline]
+    pub fn saturated(self, v_max: f64, omega_max: f64) -> Command {
+        Command::new(
+            self.v.clamp(-v_max, v_max),
+            self.omega.clamp(-omega_max, omega_max),
+        )
+    }
 }
 
 /// Physical limits of a robot. Accelerations are optional (`None`: the
@@ -126,6 +136,13 @@ impl Limits {
             ),
             None => (-self.omega_max, self.omega_max),
         }
+    }
+
+    /// `cmd` within the speed and turn limits, whatever was asked: what
+    /// the wheels carry out (acceleration limits are the controller's
+    /// part, [`Limits::clamp`]).
+    pub fn saturate(&self, cmd: Command) -> Command {
+        cmd.saturated(self.v_max, self.omega_max)
     }
 
     /// The command nearest to `cmd` that the robot can carry out, given the
@@ -178,7 +195,7 @@ pub fn integrate_in(pose: Pose, heading: (f64, f64), cmd: Command, dt: f64) -> P
 
 /// The state of one robot that the simulation integrates.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Body {
+pub struct State {
     pub pose: Pose,
     /// The command carried out in the last step.
     pub cmd: Command,

@@ -53,7 +53,13 @@ impl Recorder for Fnv {
             self.u(u64::from(s.id.0));
             self.u(u64::from(s.squad.0));
             self.bytes(format!("{:?}", s.role).as_bytes());
-            for x in [s.pose.pos.x, s.pose.pos.y, s.pose.theta, s.cmd.v, s.cmd.omega] {
+            for x in [
+                s.pose.pos.x,
+                s.pose.pos.y,
+                s.pose.theta,
+                s.cmd.v,
+                s.cmd.omega,
+            ] {
                 self.f(x);
             }
             self.u(s.formation as u64);

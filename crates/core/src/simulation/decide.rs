@@ -1,0 +1,198 @@
+//! Decide: each leader senses (range scan, nearby surfaces, neighbours),
+//! plans on its readings, the target and its followers' reports (the gap
+//! rule, eqs 16-21, and the formation to command) and chooses its own
+//! command; squads in parallel, the effects that are not the squad's own
+//! (events, tallies) applied in squad order.
+
+use rayon::prelude::*;
+
+use crate::avoidance::crossing::CrossingEvent;
+use crate::avoidance::safety::SafetyParams;
+use crate::config::SimConfig;
+use crate::controller::{Body, FormationPlan, LeaderDecision, LeaderMsg, LeaderView, Method};
+use crate::events::EventKind;
+use crate::robot::{Pose, RobotId};
+use crate::world::World;
+
+use super::manual::{manual_command, Manual};
+use super::record::RobotSample;
+use super::sense::{self, Perception};
+use super::state::{Robot, Squad};
+use super::Simulation;
+
+/// What a leader leaves for the log: its crossing events and the
+/// formation it switched from, if any.
+type LeadEffects = (Vec<CrossingEvent>, Option<usize>);
+
+/// The decide phase's buffers, kept from step to step.
+#[derive(Default)]
+pub(super) struct DecideScratch {
+    /// What each squad's leader left for the log.
+    effects: Vec<Option<LeadEffects>>,
+}
+
+/// What every leader's decision reads, the same for all.
+struct Context<'a> {
+    t: f64,
+    step: u64,
+    body: Body,
+    cfg: &'a SimConfig,
+    safety: &'a SafetyParams,
+    world: &'a World,
+    method: &'a dyn Method,
+    perception: &'a Perception,
+    robots: &'a [Robot],
+    /// The commands from outside, if there are any.
+    manual: Option<&'a [Option<Manual>]>,
+}
+
+impl Simulation {
+    /// The decide phase. What is the leader's own (its command, its row)
+    /// waits in its squad for the control phase, which goes through the
+    /// robots in order.
+    pub(super) fn decide(&mut self) {
+        let mut effects = std::mem::take(&mut self.decide_scratch.effects);
+        let cx = Context {
+            t: self.t,
+            step: self.steps,
+            body: self.ctl_body(),
+            cfg: &self.cfg,
+            safety: &self.safety,
+            world: &self.world,
+            method: &*self.method,
+            perception: &self.perception,
+            robots: &self.robots,
+            manual: self.manual_pending.then_some(&self.manual[..]),
+        };
+        self.squads
+            .par_iter_mut()
+            .with_min_len(4)
+            .map(|sq| {
+                sq.lead = None;
+                let leader = sq.leader?;
+                lead(&cx, sq, leader)
+            })
+            .collect_into_vec(&mut effects);
+        for (s, e) in effects.drain(..).enumerate() {
+            if let (Some((events, left)), Some(leader)) = (e, self.squads[s].leader) {
+                self.log_lead(s, leader, &events, left);
+            }
+        }
+        self.decide_scratch.effects = effects;
+    }
+
+    /// A leader's events in the log, and the tallies: its crossing events,
+    /// and its formation switch (from `left`), if any.
+    fn log_lead(
+        &mut self,
+        s: usize,
+        leader: RobotId,
+        events: &[CrossingEvent],
+        left: Option<usize>,
+    ) {
+        let sid = self.squads[s].id;
+        for e in events {
+            if matches!(e, CrossingEvent::Started { .. }) {
+                self.crossings += 1;
+            }
+            let (kind, detail) = crossing_event(e);
+            self.event(sid, Some(leader), kind, detail);
+        }
+        if let Some(left) = left {
+            let sq = &self.squads[s];
+            let detail = format!(
+                "{} -> {}",
+                sq.formations[left].name, sq.formations[sq.active].name
+            );
+            self.switches += 1;
+            self.event(sid, Some(leader), EventKind::FormationSwitched, detail);
+        }
+    }
+}
+
+/// Squad `sq`'s `leader` senses as it plans, into the thread's buffers
+/// (its scan, 2 KB, and its lists never leave the cache), decides, and
+/// its decision takes effect in the squad.
+fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
+    let i = leader.index();
+    let state = &cx.robots[i].state;
+    sense::with_senses(|senses| {
+        sense::scan(cx.cfg, cx.world, i, state.pose, cx.step, &mut senses.scan);
+        cx.perception
+            .sense_round(cx.world, &cx.cfg.robot, i, senses);
+        sq.lead_ids.clear();
+        (sq.lead_ids).extend(senses.neighbours.iter().map(|nb| nb.id.0));
+        let view = LeaderView {
+            t: cx.t,
+            body: cx.body,
+            readings: cx.perception.readings(i, state, senses),
+            target: sq.target_now,
+            reports: &sq.reports,
+            plan: FormationPlan {
+                table: &sq.formations,
+                cruise: sq.cruise,
+                crossing: sq.crossing,
+                scale: sq.scale,
+                rotation: sq.rotation,
+            },
+        };
+        let mut d = cx.method.lead(&mut sq.memory, &view);
+        let manual = cx.manual.and_then(|m| m[i]);
+        d.cmd = manual_command(manual, d.cmd, &view.readings, cx.cfg, cx.safety);
+        take_effect(sq, leader, &mut d, state.pose, cx.t)
+    })
+}
+
+/// A leader's decision `d` takes effect in its squad `sq`, at time `t`:
+/// the formation it commands, the gap, the broadcast, and the command and
+/// trace row the control phase gives the leader (`pose`: where it is).
+fn take_effect(
+    sq: &mut Squad,
+    leader: RobotId,
+    d: &mut LeaderDecision,
+    pose: Pose,
+    t: f64,
+) -> Option<LeadEffects> {
+    let left = (d.formation != sq.active).then_some(sq.active);
+    if left.is_some() {
+        sq.active = d.formation;
+        sq.last_change_t = t;
+    }
+    sq.gap = d.gap;
+    sq.broadcast = Some(LeaderMsg {
+        leader: pose,
+        leader_cmd: d.cmd,
+        formation: sq.active,
+        scale: sq.scale,
+        rotation: sq.rotation,
+        t,
+    });
+    let row = RobotSample::leader(t, leader, sq, pose, d);
+    sq.lead = Some((d.cmd, row));
+    (left.is_some() || !d.events.is_empty()).then(|| (std::mem::take(&mut d.events), left))
+}
+
+/// A crossing event as the log says it.
+fn crossing_event(e: &CrossingEvent) -> (EventKind, String) {
+    match e {
+        CrossingEvent::Started { width, mid, line } => (
+            EventKind::CrossingStarted,
+            format!(
+                "gap {width:.3} m at ({:.3}, {:.3}), line {line}",
+                mid.x, mid.y
+            ),
+        ),
+        CrossingEvent::Ended => (EventKind::CrossingEnded, String::new()),
+        CrossingEvent::Refused { width, mid } => (
+            EventKind::GapRefused,
+            format!(
+                "gap {width:.3} m at ({:.3}, {:.3}) too narrow",
+                mid.x, mid.y
+            ),
+        ),
+        CrossingEvent::Detour { bearing } => (
+            EventKind::Detour,
+            format!("bearing {:.1} deg", bearing.to_degrees()),
+        ),
+    }
+}

@@ -1,0 +1,367 @@
+//! The simulation loop: the paper's loop (§4) as a list of phases, one
+//! file a phase, each owning its buffers.
+//!
+//! Only this module sees the whole world; controllers get readings. A
+//! step, in order ([`Simulation::step`]):
+//!
+//! | phase | file | what |
+//! | --- | --- | --- |
+//! | rows | `record.rs` | the lost robots' trace rows begun |
+//! | schedule | `schedule.rs` | scale, rotation, cruise formation at their times |
+//! | faults | `faults.rs` | robots fail; their squads react |
+//! | elect | `elect.rs` | a silent leader replaced (steps B and C) |
+//! | sense | `sense.rs` | what each robot shows the others, the neighbour grid |
+//! | decide | `decide.rs` | leaders sense, plan (gap rule) and command |
+//! | communicate | `communicate.rs` | the leaders' broadcasts go out |
+//! | control | `control.rs` | followers sense, hear and command; reports |
+//! | integrate | `integrate.rs` | exact arcs within the limits; targets move |
+//! | measure | `measure.rs` | quarantine, catches, stalls, contacts |
+//!
+//! Recording happens outside: after each step, [`Simulation::samples`]
+//! holds one row per robot for the time the step started at (unless the
+//! caller wants none: [`Simulation::set_rows`]). Commands from outside are
+//! in `manual.rs`, the end of a run and its summary in `outcome.rs`.
+
+mod chunked;
+mod communicate;
+mod control;
+mod decide;
+mod elect;
+mod faults;
+mod integrate;
+mod manual;
+mod measure;
+mod outcome;
+mod record;
+mod schedule;
+mod sense;
+mod state;
+
+use std::sync::Arc;
+
+use crate::avoidance::safety::SafetyParams;
+use crate::config::{MethodSpec, SimConfig, SquadSpec};
+use crate::controller::{Body, Limited, Method, Paper, Safe};
+use crate::events::{Event, EventKind};
+use crate::formation::Formation;
+use crate::metrics::Metrics;
+use crate::robot::{Command, Pose, RobotId, SquadId, State};
+use crate::target::TargetState;
+use crate::world::World;
+
+pub use manual::{CommandError, Manual};
+pub use record::{run, Recorder, RobotSample};
+pub use state::{Role, Squad};
+
+use state::{Mind, Robot};
+
+/// The timed phases of a step, in the order they run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// The lost robots' rows begun.
+    Rows,
+    Schedule,
+    Faults,
+    /// A new leader for a squad whose leader fell silent.
+    Elect,
+    /// What each robot shows the others, and the neighbour grid.
+    Sense,
+    /// Leaders' sensing (range scan, surfaces, neighbours) and decisions.
+    Decide,
+    /// The broadcasts.
+    Communicate,
+    /// Followers' sensing and controllers, with the safety layer and
+    /// limits; the reports.
+    Control,
+    /// Integration and the targets.
+    Integrate,
+    /// Metrics and contacts (what a recorder reads).
+    Measure,
+}
+
+impl Phase {
+    pub const ALL: [Phase; 10] = [
+        Phase::Rows,
+        Phase::Schedule,
+        Phase::Faults,
+        Phase::Elect,
+        Phase::Sense,
+        Phase::Decide,
+        Phase::Communicate,
+        Phase::Control,
+        Phase::Integrate,
+        Phase::Measure,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Rows => "rows",
+            Phase::Schedule => "schedule",
+            Phase::Faults => "faults",
+            Phase::Elect => "elect",
+            Phase::Sense => "sense",
+            Phase::Decide => "decide",
+            Phase::Communicate => "communicate",
+            Phase::Control => "control",
+            Phase::Integrate => "integrate",
+            Phase::Measure => "measure",
+        }
+    }
+}
+
+/// A running simulation.
+pub struct Simulation {
+    cfg: SimConfig,
+    world: World,
+    method: Box<dyn Method>,
+    /// The safety layer's parameters, as the method's filter uses them.
+    safety: SafetyParams,
+    t: f64,
+    steps: u64,
+    robots: Vec<Robot>,
+    /// Each robot's [`Mind`], by id.
+    minds: Vec<Mind>,
+    /// A command set from outside for the next step, by id (see
+    /// [`Simulation::command`]), and whether any is.
+    manual: Vec<Option<Manual>>,
+    manual_pending: bool,
+    /// A lost robot's uncontrolled command (a drifting fault), by id.
+    drift: Vec<Option<Command>>,
+    squads: Vec<Squad>,
+    perception: sense::Perception,
+    decide_scratch: decide::DecideScratch,
+    control_scratch: control::ControlScratch,
+    motion: integrate::Motion,
+    measure_scratch: measure::MeasureScratch,
+    samples: Vec<RobotSample>,
+    targets: Vec<TargetState>,
+    events: Vec<Event>,
+    metrics: Metrics,
+    crossings: u64,
+    switches: u64,
+    phase_ns: [u64; Phase::ALL.len()],
+    /// Whether [`Simulation::bare_rows`] ran this step.
+    bare_rows_written: bool,
+    /// Whether steps write their trace rows (see [`Simulation::set_rows`]).
+    rows: bool,
+}
+
+/// The safety layer's parameters for `cfg`: a robot unsure of its own
+/// position by σ keeps 3σ more margin.
+fn safety_params(cfg: &SimConfig) -> SafetyParams {
+    let mut safety = cfg.safety;
+    safety.margin_m += 3.0 * cfg.noise.pose_sigma_m;
+    safety
+}
+
+/// The method a scenario names, inside its limits and the safety layer.
+fn make_method(spec: &MethodSpec, safety: SafetyParams) -> Box<dyn Method> {
+    fn wrap<M: Method + 'static>(m: M, params: SafetyParams) -> Box<dyn Method> {
+        Box::new(Safe {
+            inner: Limited(m),
+            params,
+        })
+    }
+    use crate::baseline::{behaviour::Behaviour, potential_field::PotentialField};
+    match spec {
+        MethodSpec::Paper(p) => wrap(Paper { params: *p }, safety),
+        MethodSpec::PotentialField(p) => wrap(PotentialField { params: *p }, safety),
+        MethodSpec::Behaviour(p) => wrap(Behaviour { params: *p }, safety),
+    }
+}
+
+impl Simulation {
+    /// Sets up the run: robots at their starting poses, leaders elected
+    /// (step B), followers assigned to slots (step C).
+    pub fn new(cfg: SimConfig) -> Simulation {
+        let method = make_method(&cfg.method, safety_params(&cfg));
+        Simulation::with_method(cfg, method)
+    }
+
+    /// [`Simulation::new`] with a method of the caller's instead of the one
+    /// the configuration names (a controller of one's own, or one wrapped
+    /// for measurement); it is run as given, so wrap it in [`Limited`] and
+    /// [`Safe`] to keep the limits and the safety layer.
+    pub fn with_method(cfg: SimConfig, method: Box<dyn Method>) -> Simulation {
+        let world = World::new(cfg.obstacles.clone());
+        let safety = safety_params(&cfg);
+        let mut sim = Simulation {
+            world,
+            method,
+            safety,
+            t: 0.0,
+            steps: 0,
+            robots: Vec::new(),
+            minds: Vec::new(),
+            manual: Vec::new(),
+            manual_pending: false,
+            drift: Vec::new(),
+            squads: Vec::new(),
+            perception: Default::default(),
+            decide_scratch: Default::default(),
+            control_scratch: Default::default(),
+            motion: Default::default(),
+            measure_scratch: Default::default(),
+            samples: Vec::new(),
+            targets: Vec::new(),
+            events: Vec::new(),
+            metrics: Metrics::new(0),
+            crossings: 0,
+            switches: 0,
+            phase_ns: [0; Phase::ALL.len()],
+            bare_rows_written: false,
+            rows: true,
+            cfg,
+        };
+        let specs = sim.cfg.squads.clone();
+        for spec in &specs {
+            sim.add_squad(spec);
+        }
+        sim.metrics = Metrics::new(sim.robots.len());
+        for s in 0..sim.squads.len() {
+            sim.elect_and_assign(s);
+        }
+        sim
+    }
+
+    /// Advances the run by one step of `dt`: the paper's loop.
+    pub fn step(&mut self) {
+        self.timed(Phase::Rows, Self::begin_rows);
+        self.timed(Phase::Schedule, Self::apply_schedule);
+        self.timed(Phase::Faults, Self::apply_faults);
+        self.timed(Phase::Elect, Self::elect);
+        self.timed(Phase::Sense, Self::sense);
+        self.timed(Phase::Decide, Self::decide);
+        self.timed(Phase::Communicate, Self::communicate);
+        self.timed(Phase::Control, Self::control);
+        self.timed(Phase::Integrate, Self::integrate);
+        self.timed(Phase::Integrate, Self::advance_targets);
+        self.tick();
+        self.timed(Phase::Measure, Self::measure);
+    }
+
+    /// Runs `phase` and adds its wall time to its tally.
+    #[inline]
+    fn timed(&mut self, phase: Phase, run: fn(&mut Self)) {
+        let start = std::time::Instant::now();
+        run(self);
+        self.phase_ns[phase as usize] += start.elapsed().as_nanos() as u64;
+    }
+
+    /// The clock moves on one step, from the step count, so that time does
+    /// not drift by rounding.
+    fn tick(&mut self) {
+        self.steps += 1;
+        self.t = self.steps as f64 * self.cfg.dt;
+    }
+
+    /// Wall time spent in each phase so far, ns, in [`Phase::ALL`] order.
+    /// The control phase includes the safety filter and the limits,
+    /// which wrap the controller.
+    pub fn phase_times(&self) -> [u64; Phase::ALL.len()] {
+        self.phase_ns
+    }
+
+    /// The table `formations` as the squads already made hold it, if one
+    /// of them has the same (the last squad's is looked at: a swarm's
+    /// squads come one after another), else a new one.
+    fn shared_formations(&self, formations: &[Formation]) -> Arc<[Formation]> {
+        match self.squads.last() {
+            Some(sq) if *sq.formations == *formations => sq.formations.clone(),
+            _ => formations.into(),
+        }
+    }
+
+    fn add_squad(&mut self, spec: &SquadSpec) {
+        let id = SquadId(self.squads.len() as u32);
+        let mut members = Vec::new();
+        for pose in &spec.start {
+            members.push(RobotId(self.robots.len() as u32));
+            self.robots.push(Robot {
+                squad: id,
+                role: Role::Follower,
+                state: State {
+                    pose: *pose,
+                    cmd: Command::STOP,
+                },
+            });
+            self.minds.push(Mind::default());
+            self.manual.push(None);
+            self.drift.push(None);
+        }
+        let formations = self.shared_formations(&spec.formations);
+        self.squads.push(Squad::new(id, spec, members, formations));
+    }
+
+    fn event(&mut self, squad: SquadId, robot: Option<RobotId>, kind: EventKind, detail: String) {
+        self.events.push(Event {
+            t: self.t,
+            squad,
+            robot,
+            kind,
+            detail,
+        });
+    }
+
+    /// The body every controller knows itself by.
+    fn ctl_body(&self) -> Body {
+        Body {
+            radius: self.cfg.robot.radius,
+            limits: self.cfg.robot.limits,
+            dt: self.cfg.dt,
+        }
+    }
+
+    /// How many robots, all squads together (lost ones included).
+    pub fn robot_count(&self) -> usize {
+        self.robots.len()
+    }
+
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn squads(&self) -> &[Squad] {
+        &self.squads
+    }
+
+    pub fn method_name(&self) -> &str {
+        self.method.name()
+    }
+
+    /// Overwrites robot `id`'s pose, as a disturbance from outside (tests,
+    /// and front ends that drive robots by hand).
+    pub fn set_pose(&mut self, id: RobotId, pose: Pose) {
+        if let Some(r) = self.robots.get_mut(id.index()) {
+            r.state.pose = pose;
+            // The grid the measure phase left no longer holds.
+            self.perception.grid_fresh = false;
+        }
+    }
+
+    /// The robots' poses now, by id.
+    pub fn poses(&self) -> Vec<Pose> {
+        self.robots.iter().map(|r| r.state.pose).collect()
+    }
+
+    /// Each robot's role now, by id.
+    pub fn roles(&self) -> Vec<Role> {
+        self.robots.iter().map(|r| r.role).collect()
+    }
+
+    pub fn metrics(&self) -> &Metrics {
+        &self.metrics
+    }
+}

@@ -1,0 +1,75 @@
+//! The outcome: whether the run is over, and its summary.
+
+use crate::metrics::Summary;
+
+use super::Simulation;
+
+impl Simulation {
+    /// Whether the run is over: out of time, or (with `stop_on_catch`)
+    /// every target caught and every formation settled, or `after_catch_s`
+    /// since the last catch.
+    pub fn done(&self) -> bool {
+        if self.t >= self.cfg.duration - 1e-9 {
+            return true;
+        }
+        if self.cfg.stop_on_stall
+            && self
+                .squads
+                .iter()
+                .all(|s| s.caught_at.is_some() || s.stalled_at.is_some())
+        {
+            return true;
+        }
+        if !self.cfg.stop_on_catch || self.squads.iter().any(|s| s.caught_at.is_none()) {
+            return false;
+        }
+        let last = self
+            .squads
+            .iter()
+            .filter_map(|s| s.caught_at)
+            .fold(0.0, f64::max);
+        let settled = self
+            .squads
+            .iter()
+            .all(|s| s.active == s.cruise && s.max_slot_error <= self.cfg.settle_tolerance_m);
+        settled || self.t - last >= self.cfg.after_catch_s - 1e-9
+    }
+
+    /// The outcome so far.
+    pub fn summary(&self) -> Summary {
+        let m = &self.metrics;
+        let times: Vec<Option<f64>> = self.squads.iter().map(|s| s.caught_at).collect();
+        let caught = times.iter().all(Option::is_some);
+        Summary {
+            caught,
+            catch_time: if caught {
+                times.iter().flatten().copied().reduce(f64::max)
+            } else {
+                None
+            },
+            squad_catch_times: times,
+            collisions: m.collisions,
+            min_obstacle_clearance: m.min_obstacle_clearance,
+            min_separation: m.min_separation,
+            formation_rms: m.formation_rms(),
+            formation_rms_settled: m.formation_rms_settled(),
+            max_settled_rms: m.max_settled_rms,
+            path_length_total: m.path_length.iter().sum(),
+            path_length: m.path_length.clone(),
+            control_effort: m.control_effort,
+            steps: self.steps,
+            sim_time: self.t,
+            crossings: self.crossings,
+            formation_switches: self.switches,
+            stalled: self
+                .squads
+                .iter()
+                .any(|s| s.stalled_at.is_some() && s.caught_at.is_none()),
+            stall_events: self
+                .squads
+                .iter()
+                .filter(|s| s.stalled_at.is_some())
+                .count() as u64,
+        }
+    }
+}

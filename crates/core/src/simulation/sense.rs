@@ -1,0 +1,203 @@
+//! Sense: what each robot knows of itself and shows the others, and what
+//! it reads round it (range scan, obstacle surfaces, neighbours) as its
+//! decision begins.
+//!
+//! The sense phase fills only the columns every robot reads of the others
+//! (pose estimate, position, velocity, role) and the grid of positions. A
+//! robot reads its own surroundings as its decision begins ([`sense_round`],
+//! leaders in the decide phase, followers in the control phase), into a
+//! buffer of the thread's ([`Senses`]), so that what it reads never goes
+//! through memory. All of it is read from the state the step began with,
+//! so the order is immaterial.
+//!
+//! [`sense_round`]: Perception::sense_round
+
+use rayon::prelude::*;
+
+use crate::config::{RobotSpec, SimConfig};
+use crate::controller::Readings;
+use crate::geometry::Vec2;
+use crate::rng::Rng;
+use crate::robot::{Pose, RobotId, State};
+use crate::sensing::{Beam, Neighbour, RobotGrid};
+use crate::world::{SurfacePoint, World};
+
+use super::state::Role;
+use super::Simulation;
+
+/// What every robot shows the others this step, in columns by id, and the
+/// grid of their positions.
+#[derive(Default)]
+pub(super) struct Perception {
+    pub(super) positions: Vec<Vec2>,
+    pub(super) grid: RobotGrid,
+    /// Whether `grid` indexes `positions` as they are, in cells of the
+    /// neighbour range (the measure phase builds it for the next step).
+    pub(super) grid_fresh: bool,
+    /// Each robot's estimate of its own pose (the truth without noise).
+    estimates: Vec<Pose>,
+    /// Each robot's velocity (last command along its heading), as its
+    /// neighbours sense it.
+    velocities: Vec<Vec2>,
+    /// Each robot's role as the step began (whether it keeps clear on its
+    /// own), so that sensing need not read the robots.
+    roles: Vec<Role>,
+}
+
+/// What one robot senses, as its decision is taken: a buffer a thread,
+/// kept from robot to robot (see [`with_senses`]).
+#[derive(Default)]
+pub(super) struct Senses {
+    pub(super) scan: Vec<Beam>,
+    pub(super) near: Vec<SurfacePoint>,
+    pub(super) neighbours: Vec<Neighbour>,
+}
+
+thread_local! {
+    /// The thread's [`Senses`], each robot's in turn.
+    static SCRATCH: std::cell::RefCell<Senses> = const {
+        std::cell::RefCell::new(Senses {
+            scan: Vec::new(),
+            near: Vec::new(),
+            neighbours: Vec::new(),
+        })
+    };
+}
+
+/// Runs `f` on the thread's [`Senses`] buffer.
+#[inline]
+pub(super) fn with_senses<R>(f: impl FnOnce(&mut Senses) -> R) -> R {
+    SCRATCH.with_borrow_mut(f)
+}
+
+impl Perception {
+    /// Robot `i` senses round it, from where the step found every robot:
+    /// the obstacle surfaces within the proximity range, and the robots
+    /// within the neighbour range (not itself), into `out`.
+    pub(super) fn sense_round(&self, world: &World, spec: &RobotSpec, i: usize, out: &mut Senses) {
+        let at = self.positions[i];
+        out.near.clear();
+        world.append_surface_near(at, spec.proximity_range_m, &mut out.near);
+        out.neighbours.clear();
+        let blank = Neighbour {
+            id: RobotId(0),
+            pos: Vec2::ZERO,
+            active: false,
+            vel: Vec2::ZERO,
+        };
+        self.grid.gather_near(
+            at,
+            spec.neighbour_range_m,
+            i,
+            &mut out.neighbours,
+            blank,
+            |k, pos| Neighbour {
+                id: RobotId(k as u32),
+                pos,
+                active: self.roles[k] != Role::Lost,
+                vel: self.velocities[k],
+            },
+        );
+    }
+
+    /// The ids of the robots within the neighbour range of robot `i` (not
+    /// itself), appended to `ids`, in the order [`Self::sense_round`]
+    /// gives them.
+    pub(super) fn neighbour_ids(&self, spec: &RobotSpec, i: usize, ids: &mut Vec<u32>) {
+        let at = self.positions[i];
+        (self.grid).gather_near(at, spec.neighbour_range_m, i, ids, 0, |k, _| k as u32);
+    }
+
+    /// What robot `i`, whose state is `state`, reads this step: its pose
+    /// estimate, its last command, and what it sensed (`senses`).
+    pub(super) fn readings<'a>(&self, i: usize, state: &State, senses: &'a Senses) -> Readings<'a> {
+        Readings {
+            pose: self.estimates.get(i).copied().unwrap_or(state.pose),
+            prev_cmd: state.cmd,
+            scan: &senses.scan,
+            near: &senses.near,
+            neighbours: &senses.neighbours,
+        }
+    }
+}
+
+/// Robot `i`'s range scan from `pose` into `out` (cleared first), with
+/// the sensor's noise: rays that drop out read nothing, the others read
+/// their distance give or take `range_sigma` (each robot its own random
+/// stream, whatever the thread count).
+pub(super) fn scan(
+    cfg: &SimConfig,
+    world: &World,
+    i: usize,
+    pose: Pose,
+    step: u64,
+    out: &mut Vec<Beam>,
+) {
+    let (sensor, noise) = (&cfg.robot.sensor, &cfg.noise);
+    sensor.scan(world, pose, out);
+    if noise.range_sigma_m > 0.0 || noise.ray_dropout > 0.0 {
+        let mut g = Rng::stream(cfg.seed ^ 0x5CA4, (i as u64) << 32 | step);
+        for b in out.iter_mut() {
+            if g.unit() < noise.ray_dropout {
+                b.distance = sensor.max_range;
+                b.obstacle = None;
+            } else if b.obstacle.is_some() {
+                b.distance =
+                    (b.distance + noise.range_sigma_m * g.normal()).clamp(0.0, sensor.max_range);
+            }
+        }
+    }
+}
+
+impl Simulation {
+    /// Sense: what each robot knows of itself and shows the others (its
+    /// pose estimate, position, velocity and role), robots in parallel,
+    /// and the grid of their positions (left by the last step's measure
+    /// phase unless a pose was set from outside since).
+    pub(super) fn sense(&mut self) {
+        let n = self.robots.len();
+        let Perception {
+            positions,
+            grid,
+            grid_fresh,
+            estimates,
+            velocities,
+            roles,
+        } = &mut self.perception;
+        let noise = self.cfg.noise;
+        let (seed, step) = (self.cfg.seed, self.steps);
+        let exact = noise.pose_sigma_m == 0.0 && noise.heading_sigma_rad == 0.0;
+        estimates.resize(n, Pose::default());
+        positions.resize(n, Vec2::ZERO);
+        velocities.resize(n, Vec2::ZERO);
+        roles.resize(n, Role::Lost);
+        estimates
+            .par_iter_mut()
+            .zip(positions.par_iter_mut())
+            .zip(velocities.par_iter_mut())
+            .zip(roles.par_iter_mut())
+            .zip(self.robots.par_iter())
+            .enumerate()
+            .with_min_len(512)
+            .for_each(|(i, ((((est, pos), vel), role), r))| {
+                let p = r.state.pose;
+                *est = if exact {
+                    p
+                } else {
+                    let mut g = Rng::stream(seed ^ 0x9051, (i as u64) << 32 | step);
+                    Pose::new(
+                        p.pos.x + noise.pose_sigma_m * g.normal(),
+                        p.pos.y + noise.pose_sigma_m * g.normal(),
+                        p.theta + noise.heading_sigma_rad * g.normal(),
+                    )
+                };
+                *pos = p.pos;
+                *vel = p.heading() * r.state.cmd.v;
+                *role = r.role;
+            });
+        if !*grid_fresh {
+            grid.rebuild(positions, self.cfg.robot.neighbour_range_m);
+        }
+        *grid_fresh = false;
+    }
+}
