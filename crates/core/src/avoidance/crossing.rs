@@ -22,7 +22,8 @@
 //!   two discs, the exit for a corridor). A crossed gap is not crossed again, and no two switches
 //!   come within `hold_s` of each other: the formation does not flicker.
 
-use super::gap::{gap_point, narrowest, PolarHit};
+use super::gap::gaps_into;
+pub use super::gap::{gaps_in_scan, Gap};
 use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
 use crate::robot::Pose;
 use crate::sensing::Beam;
@@ -59,21 +60,6 @@ impl Default for CrossingParams {
             hold_s: 2.0,
         }
     }
-}
-
-/// A gap between two obstacles, in world coordinates.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Gap {
-    /// The bottleneck's hit on the first obstacle (C_i) and the second (B_j).
-    pub c: Vec2,
-    pub b: Vec2,
-    /// X_1wp of eq 21: the midpoint of C_i and B_j.
-    pub mid: Vec2,
-    /// d_ij, m.
-    pub width: f64,
-    /// Unit normal of the gap, from the leader's side to the far side.
-    pub normal: Vec2,
-    pub obstacles: (ObstacleId, ObstacleId),
 }
 
 /// Where the crossing stands.
@@ -174,90 +160,16 @@ struct Seen {
     in_way: bool,
 }
 
-/// Every gap between two obstacles in the scan, with eqs 16-21.
-pub fn gaps_in_scan(pose: Pose, scan: &[Beam]) -> Vec<Gap> {
-    let mut out = Vec::new();
-    gaps_into(pose, scan, &mut out);
-    out
-}
-
-/// Buffers the gap finder and the detour search reuse from scan to scan
-/// (one set a thread): a plan allocates nothing once warm.
+/// The detour search's buffer, one a thread: a plan allocates nothing
+/// once warm.
 struct Scratch {
-    ids: Vec<ObstacleId>,
-    a: Vec<PolarHit>,
-    b: Vec<PolarHit>,
     hits: Vec<Vec2>,
 }
 
 thread_local! {
     static SCRATCH: std::cell::RefCell<Scratch> = const {
-        std::cell::RefCell::new(Scratch {
-            ids: Vec::new(),
-            a: Vec::new(),
-            b: Vec::new(),
-            hits: Vec::new(),
-        })
+        std::cell::RefCell::new(Scratch { hits: Vec::new() })
     };
-}
-
-/// [`gaps_in_scan`] into `out`: obstacles by id, each pair once.
-fn gaps_into(pose: Pose, scan: &[Beam], out: &mut Vec<Gap>) {
-    out.clear();
-    let hits_of = |id: ObstacleId, into: &mut Vec<PolarHit>| {
-        into.clear();
-        into.extend(
-            scan.iter()
-                .filter(|b| b.obstacle == Some(id))
-                .map(|b| PolarHit {
-                    distance: b.distance,
-                    bearing: b.bearing,
-                }),
-        );
-    };
-    SCRATCH.with_borrow_mut(|s| {
-        let Scratch { ids, a, b, .. } = s;
-        ids.clear();
-        ids.extend(scan.iter().filter_map(|b| b.obstacle));
-        ids.sort();
-        ids.dedup();
-        for (k, &ia) in ids.iter().enumerate() {
-            hits_of(ia, a);
-            for &ib in &ids[k + 1..] {
-                hits_of(ib, b);
-                if let Some(g) = gap_between(pose, a, b, (ia, ib)) {
-                    out.push(g);
-                }
-            }
-        }
-    });
-}
-
-fn gap_between(
-    pose: Pose,
-    cs: &[PolarHit],
-    bs: &[PolarHit],
-    ids: (ObstacleId, ObstacleId),
-) -> Option<Gap> {
-    let (i, j, _) = narrowest(cs, bs)?;
-    let (c, b) = (cs[i], bs[j]);
-    let gp = gap_point(c, b);
-    let to_world = |h: PolarHit| pose.pos + Vec2::from_polar(pose.theta + h.bearing, h.distance);
-    let mid = pose.pos + Vec2::from_polar(pose.theta + gp.bearing, gp.range);
-    let (cw, bw) = (to_world(c), to_world(b));
-    let along = (bw - cw).normalized_or_zero();
-    let mut normal = Vec2::new(-along.y, along.x);
-    if normal.dot(mid - pose.pos) < 0.0 {
-        normal = -normal;
-    }
-    Some(Gap {
-        c: cw,
-        b: bw,
-        mid,
-        width: gp.width,
-        normal,
-        obstacles: ids,
-    })
 }
 
 /// Hit points of the scan in world coordinates.

@@ -23,7 +23,10 @@
 //! (−π, π], so the rule also holds for fields of view wider than 180°. The
 //! point is the midpoint of C_i and B_j, which the tests check.
 
-use crate::geometry::wrap_angle;
+use crate::geometry::{wrap_angle, Vec2};
+use crate::robot::Pose;
+use crate::sensing::Beam;
+use crate::world::ObstacleId;
 
 /// A range-sensor hit in the leader's polar frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -95,6 +98,12 @@ pub fn gap_point(c: PolarHit, b: PolarHit) -> GapPoint {
     }
 }
 
+/// Eq 21: the path point X_1wp = X_1 + r_1wp (cos θ_1, sin θ_1) in world
+/// coordinates, for the leader at `pose` (θ_1 measured from its heading).
+pub fn waypoint(pose: Pose, gp: GapPoint) -> Vec2 {
+    pose.pos + Vec2::from_polar(pose.theta + gp.bearing, gp.range)
+}
+
 /// The paper's search for the bottleneck: over every pair (C_i, B_j), keep
 /// the smallest d_ij/2 in d_m (starting at infinity). Returns the indices
 /// of the pair and d_m, or `None` when either side is empty.
@@ -111,6 +120,108 @@ pub fn narrowest(cs: &[PolarHit], bs: &[PolarHit]) -> Option<(usize, usize, f64)
         }
     }
     best
+}
+
+/// A gap between two obstacles, in world coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gap {
+    /// The bottleneck's hit on the first obstacle (C_i) and the second (B_j).
+    pub c: Vec2,
+    pub b: Vec2,
+    /// X_1wp of eq 21: the midpoint of C_i and B_j.
+    pub mid: Vec2,
+    /// d_ij, m.
+    pub width: f64,
+    /// Unit normal of the gap, from the leader's side to the far side.
+    pub normal: Vec2,
+    pub obstacles: (ObstacleId, ObstacleId),
+}
+
+/// Every gap between two obstacles in the scan, with eqs 16-21.
+pub fn gaps_in_scan(pose: Pose, scan: &[Beam]) -> Vec<Gap> {
+    let mut out = Vec::new();
+    gaps_into(pose, scan, &mut out);
+    out
+}
+
+/// Buffers the gap finder reuses from scan to scan (one set a thread): a
+/// plan allocates nothing once warm.
+struct Scratch {
+    ids: Vec<ObstacleId>,
+    a: Vec<PolarHit>,
+    b: Vec<PolarHit>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = const {
+        std::cell::RefCell::new(Scratch {
+            ids: Vec::new(),
+            a: Vec::new(),
+            b: Vec::new(),
+        })
+    };
+}
+
+/// [`gaps_in_scan`] into `out`: obstacles by id, each pair once.
+pub(crate) fn gaps_into(pose: Pose, scan: &[Beam], out: &mut Vec<Gap>) {
+    out.clear();
+    let hits_of = |id: ObstacleId, into: &mut Vec<PolarHit>| {
+        into.clear();
+        into.extend(
+            scan.iter()
+                .filter(|b| b.obstacle == Some(id))
+                .map(|b| PolarHit {
+                    distance: b.distance,
+                    bearing: b.bearing,
+                }),
+        );
+    };
+    SCRATCH.with_borrow_mut(|s| {
+        let Scratch { ids, a, b } = s;
+        ids.clear();
+        ids.extend(scan.iter().filter_map(|b| b.obstacle));
+        ids.sort();
+        ids.dedup();
+        for (k, &ia) in ids.iter().enumerate() {
+            hits_of(ia, a);
+            for &ib in &ids[k + 1..] {
+                hits_of(ib, b);
+                if let Some(g) = gap_between(pose, a, b, (ia, ib)) {
+                    out.push(g);
+                }
+            }
+        }
+    });
+}
+
+/// The gap between obstacles `ids` whose hits, seen from `pose`, are `cs`
+/// and `bs`: the bottleneck by the d_m search, the path point by eqs
+/// 16-21, in world coordinates.
+fn gap_between(
+    pose: Pose,
+    cs: &[PolarHit],
+    bs: &[PolarHit],
+    ids: (ObstacleId, ObstacleId),
+) -> Option<Gap> {
+    let (i, j, _) = narrowest(cs, bs)?;
+    let (c, b) = (cs[i], bs[j]);
+    let gp = gap_point(c, b);
+    let to_world = |h: PolarHit| pose.pos + Vec2::from_polar(pose.theta + h.bearing, h.distance);
+    let mid = waypoint(pose, gp);
+    let (cw, bw) = (to_world(c), to_world(b));
+    let along = (bw - cw).normalized_or_zero();
+    let mut normal = Vec2::new(-along.y, along.x);
+    if normal.dot(mid - pose.pos) < 0.0 {
+        normal = -normal;
+    }
+    Some(Gap {
+        c: cw,
+        b: bw,
+        mid,
+        width: gp.width,
+        normal,
+        obstacles: ids,
+    })
 }
 
 #[cfg(test)]
@@ -160,6 +271,39 @@ mod tests {
             );
             assert!((g.width - cart(c).distance(cart(b))).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn eq_21_puts_the_point_midway_between_the_hits_in_the_world() {
+        let mut rng = Rng::new(7);
+        for case in 0..2_000 {
+            let pose = Pose::new(
+                rng.uniform(-50.0, 50.0),
+                rng.uniform(-50.0, 50.0),
+                rng.uniform(-PI, PI),
+            );
+            let (c, b) = (
+                random_hit(&mut rng, 0.0, 1.5),
+                random_hit(&mut rng, -1.5, 0.0),
+            );
+            let world =
+                |h: PolarHit| pose.pos + Vec2::from_polar(pose.theta + h.bearing, h.distance);
+            let want = (world(c) + world(b)) * 0.5;
+            let got = waypoint(pose, gap_point(c, b));
+            assert!(
+                got.distance(want) < 1e-9 * (1.0 + want.length()),
+                "case {case}: {got:?} vs {want:?}"
+            );
+        }
+        // Measured from the heading, not from the x axis: a leader facing
+        // +y sees a point dead ahead at +y.
+        let ahead = GapPoint {
+            bearing: 0.0,
+            range: 2.0,
+            width: 1.0,
+        };
+        let got = waypoint(Pose::new(1.0, 1.0, PI / 2.0), ahead);
+        assert!(got.distance(Vec2::new(1.0, 3.0)) < 1e-12, "{got:?}");
     }
 
     #[test]

@@ -57,7 +57,6 @@ impl<T> Chunk<T> {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
