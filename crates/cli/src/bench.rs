@@ -16,15 +16,22 @@
 //! Speeds are medians of repeated timings; the machine is shared and noisy.
 
 use std::io::Write;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
 use formica_core::avoidance::orca;
 use formica_core::avoidance::safety::{self, SafetyParams, Situation};
+use formica_core::columns::{FollowerColumns, KernelParams};
+use formica_core::config::{MethodSpec, SimConfig};
+use formica_core::controller::{
+    FollowerDecision, FollowerMemory, FollowerView, LeaderDecision, LeaderMemory, LeaderView,
+    Limited, Method, Paper, Safe,
+};
 use formica_core::drive::{drive, DriveMode, DriveParams, Surroundings};
 use formica_core::formation::Slot;
 use formica_core::geometry::Vec2;
-use formica_core::kernel::{FollowerColumns, KernelParams};
 use formica_core::robot::{integrate, Command, Limits, Pose, RobotId};
 use formica_core::sensing::{Neighbour, RobotGrid};
 use formica_core::simulation::{Phase, Recorder, Simulation};
@@ -203,9 +210,78 @@ fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
     Ok(())
 }
 
+/// Wall time (ns, every thread together) and calls of a timed method.
+#[derive(Default)]
+struct Tally {
+    ns: AtomicU64,
+    calls: AtomicU64,
+}
+
+impl Tally {
+    fn add(&self, start: Instant) {
+        let ns = start.elapsed().as_nanos() as u64;
+        self.ns.fetch_add(ns, Ordering::Relaxed);
+        self.calls.fetch_add(1, Ordering::Relaxed);
+    }
+
+    fn read(&self) -> (u64, u64) {
+        (
+            self.ns.load(Ordering::Relaxed),
+            self.calls.load(Ordering::Relaxed),
+        )
+    }
+}
+
+/// A method whose every decision is timed into its tally.
+struct Timed<M> {
+    inner: M,
+    tally: Arc<Tally>,
+}
+
+impl<M: Method> Method for Timed<M> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    fn lead(&self, mem: &mut LeaderMemory, view: &LeaderView) -> LeaderDecision {
+        let start = Instant::now();
+        let d = self.inner.lead(mem, view);
+        self.tally.add(start);
+        d
+    }
+
+    fn follow(&self, mem: &mut FollowerMemory, view: &FollowerView) -> FollowerDecision {
+        let start = Instant::now();
+        let d = self.inner.follow(mem, view);
+        self.tally.add(start);
+        d
+    }
+}
+
+/// The paper's method as the simulation runs it (`Safe<Limited<Paper>>`),
+/// timed outside the safety layer (`outer`) and inside it (`inner`).
+fn timed_paper(cfg: &SimConfig, outer: &Arc<Tally>, inner: &Arc<Tally>) -> Result<Box<dyn Method>> {
+    let MethodSpec::Paper(params) = cfg.method else {
+        anyhow::bail!("bench squads: the workload runs the paper's method");
+    };
+    let limited = Timed {
+        inner: Limited(Paper { params }),
+        tally: inner.clone(),
+    };
+    let safe = Safe {
+        inner: limited,
+        params: cfg.safety_params(),
+    };
+    Ok(Box::new(Timed {
+        inner: safe,
+        tally: outer.clone(),
+    }))
+}
+
 /// What the squads' phases hold inside them or leave out, from a few more
-/// steps of `sim` (`robots` robots): `ns_safety`, the safety filter's time
-/// a robot-step (its calls timed, less what an empty timing takes),
+/// steps of `sim` (`robots` robots): `ns_safety`, the safety layer's time
+/// a robot-step (the method timed outside and inside it, less what an
+/// empty timing takes),
 /// and `ns_record_csv`, `ns_record_binary`, a recorder's time a
 /// robot-step to take every row into a trace of that format (the rows
 /// on; the recorder's calls alone, not the rows written in the step).
@@ -217,14 +293,15 @@ fn squads_extra(
     use formica_scenario::output::{RunRecorder, TraceFormat, TraceOptions};
     let extra = (steps / 4).max(2);
     let mut out = serde_json::Map::new();
-    safety::time_filter(true);
+    let (outer, inner) = (Arc::new(Tally::default()), Arc::new(Tally::default()));
+    let untimed = sim.replace_method(timed_paper(sim.config(), &outer, &inner)?);
     for _ in 0..extra {
         sim.step();
     }
-    let (spent, calls) = safety::filter_time_ns();
-    safety::time_filter(false);
-    // Less what an interval round nothing reads (the clock's own part of
-    // each timed call).
+    sim.replace_method(untimed);
+    // The safety layer's part: the safe method's time less the time of
+    // what it wraps, and less the clock's own part of each inner timing
+    // (an interval round nothing).
     let empty = {
         let k = 10_000u32;
         let total: u128 = (0..k)
@@ -232,7 +309,9 @@ fn squads_extra(
             .sum();
         total as f64 / k as f64
     };
-    let spent = (spent as f64 - calls as f64 * empty).max(0.0);
+    let (outer_ns, _) = outer.read();
+    let (inner_ns, calls) = inner.read();
+    let spent = (outer_ns as f64 - inner_ns as f64 - calls as f64 * empty).max(0.0);
     out.insert("ns_safety".into(), json!(spent / (extra as f64 * robots)));
     sim.set_rows(true);
     for (name, format) in [("csv", TraceFormat::Csv), ("binary", TraceFormat::Binary)] {
@@ -549,9 +628,10 @@ fn kernel(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
     };
     let mut in_lanes = 0;
     let formation =
-        time(&mut || in_lanes += formica_core::kernel::step(&mut cols, leader, &params));
+        time(&mut || in_lanes += formica_core::columns::step(&mut cols, leader, &params));
     let mut scalar_cols = cols.clone();
-    let scalar = time(&mut || formica_core::kernel::step_scalar(&mut scalar_cols, leader, &params));
+    let scalar =
+        time(&mut || formica_core::columns::step_scalar(&mut scalar_cols, leader, &params));
     let (mut x, mut y, mut th) = (cols.x.clone(), cols.y.clone(), cols.theta.clone());
     let bare = time(&mut || {
         for i in 0..n {
@@ -580,7 +660,7 @@ fn kernel(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
             "one_robot_at_a_time_robot_steps_per_s": n as f64 / scalar,
             "bare_loop_robot_steps_per_s": n as f64 / bare,
             "bytes_per_robot": FollowerColumns::BYTES_PER_ROBOT,
-            "instructions": formica_core::kernel::instructions(),
+            "instructions": formica_core::columns::instructions(),
             "share_in_lanes": in_lanes as f64 / (n as f64 * steps as f64),
         }),
     );

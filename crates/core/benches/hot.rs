@@ -8,10 +8,10 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use formica_core::avoidance::safety::{filter, SafetyParams, Situation};
+use formica_core::columns::{self, FollowerColumns, KernelParams};
 use formica_core::drive::{drive, DriveMode, DriveParams, Surroundings};
 use formica_core::formation::{gradient, Slot};
 use formica_core::geometry::{Ray, Vec2};
-use formica_core::kernel::{self, FollowerColumns, KernelParams};
 use formica_core::rng::Rng;
 use formica_core::robot::{Command, Limits, Pose, RobotId};
 use formica_core::sensing::{Neighbour, RangeSensor, RobotGrid};
@@ -282,15 +282,15 @@ fn columns(c: &mut Criterion) {
         dt: 0.05,
     };
     let leader = Pose::new(0.0, 0.0, 0.3);
-    let name = format!("column kernel, 1000 followers ({})", kernel::instructions());
+    let name = format!("column kernel, 1000 followers ({})", columns::instructions());
     c.bench_function(&name, |b| {
-        b.iter(|| black_box(kernel::step(&mut cols, leader, &p)))
+        b.iter(|| black_box(columns::step(&mut cols, leader, &p)))
     });
     c.bench_function("column kernel, 1000 followers (baseline, 4 lanes)", |b| {
-        b.iter(|| black_box(kernel::step_lanes::<4>(&mut cols, leader, &p)))
+        b.iter(|| black_box(columns::step_lanes::<4>(&mut cols, leader, &p)))
     });
     c.bench_function("column kernel, 1000 followers (one at a time)", |b| {
-        b.iter(|| kernel::step_scalar(&mut cols, leader, &p))
+        b.iter(|| columns::step_scalar(&mut cols, leader, &p))
     });
 }
 

@@ -139,6 +139,17 @@ pub enum MethodSpec {
     Behaviour(crate::baseline::behaviour::SchemaParams),
 }
 
+impl SimConfig {
+    /// The safety layer's parameters as the robots use them: a robot
+    /// unsure of its own position by σ (`[noise] pose_sigma`) keeps 3σ
+    /// more margin.
+    pub fn safety_params(&self) -> crate::avoidance::safety::SafetyParams {
+        let mut safety = self.safety;
+        safety.margin_m += 3.0 * self.noise.pose_sigma_m;
+        safety
+    }
+}
+
 /// Everything a run needs.
 #[derive(Clone, Debug)]
 pub struct SimConfig {

@@ -16,13 +16,14 @@
 
 pub mod avoidance;
 pub mod baseline;
+#[cfg(feature = "bench")]
+pub mod columns;
 pub mod config;
 pub mod controller;
 pub mod drive;
 pub mod events;
 pub mod formation;
 pub mod geometry;
-pub mod kernel;
 pub mod metrics;
 pub mod rng;
 pub mod robot;

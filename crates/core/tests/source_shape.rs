@@ -46,7 +46,9 @@ fn long_functions(text: &str) -> Vec<(String, usize)> {
         }
         let indent = &l[..l.len() - l.trim_start().len()];
         let close = format!("{indent}}}");
-        let end = (i + 1..lines.len()).find(|&j| lines[j] == close).unwrap_or(i);
+        let end = (i + 1..lines.len())
+            .find(|&j| lines[j] == close)
+            .unwrap_or(i);
         if end + 1 - i > MAX_FN_LINES {
             out.push((name.to_string(), end + 1 - i));
         }
@@ -57,7 +59,10 @@ fn long_functions(text: &str) -> Vec<(String, usize)> {
 #[test]
 fn no_core_file_or_function_outgrows_its_bound() {
     let mut files = Vec::new();
-    sources(&Path::new(env!("CARGO_MANIFEST_DIR")).join("src"), &mut files);
+    sources(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("src"),
+        &mut files,
+    );
     assert!(files.len() > 20, "found {} files", files.len());
     let mut bad = Vec::new();
     for f in &files {
@@ -77,5 +82,8 @@ fn no_core_file_or_function_outgrows_its_bound() {
 fn the_checker_sees_a_long_function() {
     let body = "    let x = 1;\n".repeat(MAX_FN_LINES);
     let text = format!("pub(super) fn long(a: u32) {{\n{body}}}\nfn short() {{\n}}\n");
-    assert_eq!(long_functions(&text), vec![("long".to_string(), MAX_FN_LINES + 2)]);
+    assert_eq!(
+        long_functions(&text),
+        vec![("long".to_string(), MAX_FN_LINES + 2)]
+    );
 }

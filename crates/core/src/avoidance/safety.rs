@@ -210,54 +210,12 @@ pub struct Situation<'a> {
     pub neighbours: &'a [Neighbour],
 }
 
-/// Whether [`filter`] keeps the time it takes, and the time kept (ns, all
-/// threads together): how `formica bench` tells the safety layer's share
-/// of a step. Off unless asked for.
-static TIMED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-static SPENT_NS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-
-/// Starts (`true`) or stops timing [`filter`], process-wide; the time kept
-/// starts from zero. For benchmarks: each call then reads the clock twice.
-pub fn time_filter(on: bool) {
-    use std::sync::atomic::Ordering::Relaxed;
-    SPENT_NS.store(0, Relaxed);
-    CALLS.store(0, Relaxed);
-    TIMED.store(on, Relaxed);
-}
-
-/// The time [`filter`] took since [`time_filter`] turned timing on (ns,
-/// the clock's own reads in it), and how many calls it was.
-pub fn filter_time_ns() -> (u64, u64) {
-    use std::sync::atomic::Ordering::Relaxed;
-    (SPENT_NS.load(Relaxed), CALLS.load(Relaxed))
-}
-
 /// The command nearest to `cmd` (already within the limits) that keeps the
 /// robot clear. With acceleration limits the speed stays reachable from the
 /// last one; if no reachable speed is safe, the reachable one nearest to
 /// the safe interval is taken (the robot cannot brake harder).
 #[inline]
 pub fn filter(params: &SafetyParams, at: &Situation, cmd: Command) -> Filtered {
-    if TIMED.load(std::sync::atomic::Ordering::Relaxed) {
-        return filter_timed(params, at, cmd);
-    }
-    filter_now(params, at, cmd)
-}
-
-#[cold]
-#[inline(never)]
-fn filter_timed(params: &SafetyParams, at: &Situation, cmd: Command) -> Filtered {
-    let start = std::time::Instant::now();
-    let f = filter_now(params, at, cmd);
-    let ns = start.elapsed().as_nanos() as u64;
-    SPENT_NS.fetch_add(ns, std::sync::atomic::Ordering::Relaxed);
-    CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    f
-}
-
-#[inline]
-fn filter_now(params: &SafetyParams, at: &Situation, cmd: Command) -> Filtered {
     let Situation {
         pose,
         radius,

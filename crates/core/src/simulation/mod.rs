@@ -146,14 +146,6 @@ pub struct Simulation {
     rows: bool,
 }
 
-/// The safety layer's parameters for `cfg`: a robot unsure of its own
-/// position by σ keeps 3σ more margin.
-fn safety_params(cfg: &SimConfig) -> SafetyParams {
-    let mut safety = cfg.safety;
-    safety.margin_m += 3.0 * cfg.noise.pose_sigma_m;
-    safety
-}
-
 /// The method a scenario names, inside its limits and the safety layer.
 fn make_method(spec: &MethodSpec, safety: SafetyParams) -> Box<dyn Method> {
     fn wrap<M: Method + 'static>(m: M, params: SafetyParams) -> Box<dyn Method> {
@@ -174,7 +166,7 @@ impl Simulation {
     /// Sets up the run: robots at their starting poses, leaders elected
     /// (step B), followers assigned to slots (step C).
     pub fn new(cfg: SimConfig) -> Simulation {
-        let method = make_method(&cfg.method, safety_params(&cfg));
+        let method = make_method(&cfg.method, cfg.safety_params());
         Simulation::with_method(cfg, method)
     }
 
@@ -184,7 +176,7 @@ impl Simulation {
     /// [`Safe`] to keep the limits and the safety layer.
     pub fn with_method(cfg: SimConfig, method: Box<dyn Method>) -> Simulation {
         let world = World::new(cfg.obstacles.clone());
-        let safety = safety_params(&cfg);
+        let safety = cfg.safety_params();
         let mut sim = Simulation {
             world,
             method,
@@ -222,6 +214,13 @@ impl Simulation {
             sim.elect_and_assign(s);
         }
         sim
+    }
+
+    /// Runs `method` from the next step on instead of the one it ran (the
+    /// robots' memories stay: they are the simulation's), and gives that
+    /// one back: how a benchmark times a method from outside.
+    pub fn replace_method(&mut self, method: Box<dyn Method>) -> Box<dyn Method> {
+        std::mem::replace(&mut self.method, method)
     }
 
     /// Advances the run by one step of `dt`: the paper's loop.
