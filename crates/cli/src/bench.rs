@@ -399,7 +399,7 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
         v_max: SPEED,
         omega_max: 4.0,
         accel_max: None,
-        alpha_max: None,
+        turn_accel_max: None,
     };
     let params = SafetyParams {
         enabled: true,

@@ -173,7 +173,7 @@ fn crowd_control(c: &mut Criterion) {
         v_max: 2.0,
         omega_max: 4.0,
         accel_max: None,
-        alpha_max: None,
+        turn_accel_max: None,
     };
     let params = SafetyParams::default();
     let drive_params = DriveParams {

@@ -161,6 +161,10 @@ pub trait Method: Send + Sync {
     fn follow(&self, mem: &mut FollowerMemory, view: &FollowerView) -> FollowerDecision;
 }
 
+/// The speed a leader travels at unless told otherwise, m/s: the one
+/// default every method shares.
+pub const DEFAULT_CRUISE_SPEED_MPS: f64 = 0.6;
+
 /// Settings of the paper's method.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PaperParams {
@@ -183,7 +187,7 @@ impl Default for PaperParams {
             alpha: 0.05,
             drive: DriveParams::default(),
             crossing: CrossingParams::default(),
-            cruise_speed: 0.6,
+            cruise_speed: crate::controller::DEFAULT_CRUISE_SPEED_MPS,
             wait_error_m: 0.3,
             stop_error_m: 1.2,
             min_speed_factor: 0.1,

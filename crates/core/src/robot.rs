@@ -101,7 +101,7 @@ pub struct Limits {
     /// Largest change of speed, m/s².
     pub accel_max: Option<f64>,
     /// Largest change of turn rate, rad/s².
-    pub alpha_max: Option<f64>,
+    pub turn_accel_max: Option<f64>,
 }
 
 impl Default for Limits {
@@ -110,7 +110,7 @@ impl Default for Limits {
             v_max: 1.0,
             omega_max: 2.0,
             accel_max: None,
-            alpha_max: None,
+            turn_accel_max: None,
         }
     }
 }
@@ -129,7 +129,7 @@ impl Limits {
     }
 
     fn omega_interval(&self, omega_prev: f64, dt: f64) -> (f64, f64) {
-        match self.alpha_max {
+        match self.turn_accel_max {
             Some(a) => (
                 (omega_prev - a * dt).max(-self.omega_max),
                 (omega_prev + a * dt).min(self.omega_max),
@@ -255,7 +255,7 @@ mod tests {
             v_max: 1.0,
             omega_max: 2.0,
             accel_max: Some(0.5),
-            alpha_max: None,
+            turn_accel_max: None,
         };
         let c = lim.clamp(Command::new(5.0, -9.0), Command::new(0.0, 0.0), 0.1);
         assert_eq!(c, Command::new(0.05, -2.0));

@@ -218,12 +218,13 @@ pub struct Robot {
 
 impl Default for Robot {
     fn default() -> Self {
+        let core = formica_core::config::RobotSpec::default();
         Robot {
-            radius: 0.15,
-            max_speed: 1.0,
-            max_turn_rate: 2.0,
-            max_accel: None,
-            max_turn_accel: None,
+            radius: core.radius,
+            max_speed: core.limits.v_max,
+            max_turn_rate: core.limits.omega_max,
+            max_accel: core.limits.accel_max,
+            max_turn_accel: core.limits.turn_accel_max,
             proximity_range: None,
             neighbour_range: None,
             sensor: Sensor::default(),
@@ -241,10 +242,11 @@ pub struct Sensor {
 
 impl Default for Sensor {
     fn default() -> Self {
+        let core = formica_core::sensing::RangeSensor::default();
         Sensor {
-            rays: 91,
-            fov_deg: 180.0,
-            range: 5.0,
+            rays: core.rays as u32,
+            fov_deg: core.fov.to_degrees(),
+            range: core.max_range,
         }
     }
 }
@@ -266,17 +268,18 @@ pub struct Method {
 
 impl Default for Method {
     fn default() -> Self {
+        let core = formica_core::controller::PaperParams::default();
         Method {
             kind: "paper".into(),
-            alpha: 0.05,
-            cruise_speed: 0.6,
+            alpha: core.alpha,
+            cruise_speed: core.cruise_speed,
             gains: Gains::default(),
-            track_radius: 0.3,
-            heading_gain: 3.0,
-            slide_range: 0.5,
-            wait_error: 0.3,
-            stop_error: 1.2,
-            min_speed_factor: 0.1,
+            track_radius: core.drive.track_radius_m,
+            heading_gain: core.drive.heading_gain,
+            slide_range: core.drive.slide_range_m,
+            wait_error: core.wait_error_m,
+            stop_error: core.stop_error_m,
+            min_speed_factor: core.min_speed_factor,
         }
     }
 }
@@ -291,10 +294,11 @@ pub struct Gains {
 
 impl Default for Gains {
     fn default() -> Self {
+        let core = formica_core::tracking::Gains::default();
         Gains {
-            kx: 1.0,
-            ky: 4.0,
-            ktheta: 3.0,
+            kx: core.kx,
+            ky: core.ky,
+            ktheta: core.ktheta,
         }
     }
 }
@@ -313,14 +317,15 @@ pub struct Crossing {
 
 impl Default for Crossing {
     fn default() -> Self {
+        let core = formica_core::avoidance::crossing::CrossingParams::default();
         Crossing {
-            trigger_range: 4.0,
-            margin: 0.1,
-            confirm_scans: 3,
-            exit_clearance: 1.0,
-            max_turn_deg: 80.0,
-            lookahead: 1.0,
-            hold_time: 2.0,
+            trigger_range: core.trigger_range_m,
+            margin: core.margin_m,
+            confirm_scans: core.confirm_scans,
+            exit_clearance: core.exit_clearance_m,
+            max_turn_deg: core.max_turn_rad.to_degrees(),
+            lookahead: core.lookahead_m,
+            hold_time: core.hold_s,
         }
     }
 }
@@ -339,9 +344,10 @@ pub struct Safety {
 
 impl Default for Safety {
     fn default() -> Self {
+        let core = formica_core::avoidance::safety::SafetyParams::default();
         Safety {
-            enabled: true,
-            margin: 0.02,
+            enabled: core.enabled,
+            margin: core.margin_m,
             robots: "filter".into(),
             orca_horizon: 3.0,
             orca_ahead: None,

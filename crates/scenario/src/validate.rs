@@ -414,7 +414,7 @@ fn robot_spec(r: &schema::Robot, dt: f64, margin: f64) -> Check<RobotSpec> {
         .max_accel
         .map(|a| positive("robot.max_accel", a))
         .transpose()?;
-    let alpha_max = r
+    let turn_accel_max = r
         .max_turn_accel
         .map(|a| positive("robot.max_turn_accel", a))
         .transpose()?;
@@ -459,7 +459,7 @@ fn robot_spec(r: &schema::Robot, dt: f64, margin: f64) -> Check<RobotSpec> {
             v_max,
             omega_max,
             accel_max,
-            alpha_max,
+            turn_accel_max,
         },
         sensor: RangeSensor {
             rays: s.rays as usize,

@@ -55,7 +55,7 @@ impl Default for SchemaParams {
             robot_sphere_m: 0.5,
             safety_margin_m: 0.05,
             heading_gain: 3.0,
-            cruise_speed: 0.6,
+            cruise_speed: crate::controller::DEFAULT_CRUISE_SPEED_MPS,
         }
     }
 }

@@ -52,7 +52,7 @@ impl Default for FieldParams {
             influence_m: 1.0,
             robot_influence_m: 0.5,
             heading_gain: 3.0,
-            cruise_speed: 0.6,
+            cruise_speed: crate::controller::DEFAULT_CRUISE_SPEED_MPS,
         }
     }
 }
