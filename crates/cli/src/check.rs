@@ -9,6 +9,7 @@
 //! the end and at given times, the line formation while squeezed between
 //! two obstacles, a least number of crossings.
 
+use formica_core::simulation::Role;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -215,7 +216,7 @@ fn check_contacts(run: &Run, allowed: u64) -> Result<Vec<Verdict>> {
 }
 
 fn leader_of(frame: &[Row]) -> Option<&Row> {
-    frame.iter().find(|r| r.role == "leader")
+    frame.iter().find(|r| r.role == Role::Leader)
 }
 
 /// Largest distance of a follower from its slot of `formation`, matched
@@ -234,7 +235,7 @@ pub fn shape_error(
     let mut worst = 0.0f64;
     for sq in squads {
         let rows: Vec<Row> = frame.iter().filter(|r| r.squad == sq).cloned().collect();
-        let followers: Vec<&Row> = rows.iter().filter(|r| r.role == "follower").collect();
+        let followers: Vec<&Row> = rows.iter().filter(|r| r.role == Role::Follower).collect();
         if followers.is_empty() {
             continue;
         }
@@ -289,7 +290,7 @@ fn catch_times(run: &Run, cr: f64) -> Vec<Option<f64>> {
         targets.insert((s, t.to_bits()), (x, y));
     }
     for frame in &run.frames {
-        for l in frame.iter().filter(|r| r.role == "leader") {
+        for l in frame.iter().filter(|r| r.role == Role::Leader) {
             let s = l.squad as usize;
             if s >= squads || first[s].is_some() {
                 continue;
@@ -345,7 +346,7 @@ fn check_in_gap(run: &Run, formation: &str) -> Result<Verdict> {
     let mut squeezed = 0usize;
     let mut wrong = Vec::new();
     for frame in &run.frames {
-        for r in frame.iter().filter(|r| r.role == "follower") {
+        for r in frame.iter().filter(|r| r.role == Role::Follower) {
             let mut near: Vec<(f64, (f64, f64))> = obstacles
                 .iter()
                 .map(|o| obstacle_distance(o, (r.x, r.y)))
@@ -404,12 +405,12 @@ pub fn judge(dir: &Path) -> Result<Vec<Verdict>> {
         let last = run.frames.last().ok_or_else(|| anyhow!("empty trace"))?;
         let held = last
             .iter()
-            .filter(|r| r.role == "follower")
+            .filter(|r| r.role == Role::Follower)
             .all(|r| r.formation == f);
         let tol = e["final_shape_error"].as_f64().unwrap_or(0.15);
         let (scale, rot) = last
             .iter()
-            .find(|r| r.role == "follower")
+            .find(|r| r.role == Role::Follower)
             .map_or((1.0, 0.0), |r| (r.scale, r.rotation));
         let err = shape_error(&run, last, f, scale, rot)?;
         out.push(verdict(held && err <= tol, format!("at the end the followers hold {f:?} within {err:.3} m of its slots (tolerance {tol} m)")));

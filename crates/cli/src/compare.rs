@@ -38,50 +38,21 @@ pub struct Run {
 }
 
 pub fn read(path: &Path) -> Result<Vec<Run>> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| BadInput(format!("{}: cannot read: {e}", path.display())))?;
-    let mut lines = text.lines();
-    let header = lines.next().unwrap_or("");
-    if header != crate::sweep::HEADER {
-        return Err(BadInput(format!(
-            "{}: not a formica results.csv (its header differs)",
-            path.display()
-        ))
-        .into());
-    }
-    let cols: BTreeMap<&str, usize> = header.split(',').enumerate().map(|(i, c)| (c, i)).collect();
-    let mut out = Vec::new();
-    for (n, l) in lines.enumerate() {
-        let p: Vec<&str> = l.split(',').collect();
-        let bad = || BadInput(format!("{}:{}: malformed row", path.display(), n + 2));
-        let get = |c: &str| p.get(cols[c]).copied().ok_or_else(bad);
-        let num = |c: &str| -> Result<f64> {
-            let s = get(c)?;
-            Ok(if s.is_empty() {
-                f64::NAN
-            } else {
-                s.parse().map_err(|_| bad())?
-            })
-        };
-        out.push(Run {
-            method: get("method")?.to_string(),
-            family: get("family")?.to_string(),
-            key: (
-                get("family")?.to_string(),
-                num("instance")? as u64,
-                num("seed")? as u64,
-            ),
-            caught: get("caught")? == "true",
-            catch_time: Some(num("catch_time")?).filter(|x| x.is_finite()),
-            stalled: get("stalled")? == "true",
-            collisions: num("collisions")? as u64,
-            rms_settled: num("formation_rms_settled")?,
-            min_clearance: num("min_clearance")?,
-            path_length: num("path_length")?,
-            effort: num("control_effort")?,
-        });
-    }
-    Ok(out)
+    let nan = |x: Option<f64>| x.unwrap_or(f64::NAN);
+    let runs = crate::results::read(path)?.into_iter().map(|r| Run {
+        key: (r.family.clone(), u64::from(r.instance), r.seed),
+        method: r.method,
+        family: r.family,
+        caught: r.caught,
+        catch_time: r.catch_time,
+        stalled: r.stalled,
+        collisions: r.collisions,
+        rms_settled: nan(r.formation_rms_settled),
+        min_clearance: nan(r.min_clearance),
+        path_length: nan(r.path_length),
+        effort: nan(r.control_effort),
+    });
+    Ok(runs.collect())
 }
 
 /// Wilson score interval for k successes of n, 95%.
@@ -189,10 +160,7 @@ pub fn report(runs: &[Run]) -> (String, String) {
     let mut md = String::new();
     let _ = writeln!(md, "## All runs\n");
     md_table(&mut md, &COLUMNS, &rows);
-    let mut csv = COLUMNS.join(",") + "\n";
-    for r in &rows {
-        csv += &(r.join(",") + "\n");
-    }
+    let csv = csv_text(&COLUMNS, &rows);
     let mut families: Vec<String> = Vec::new();
     for r in runs {
         if !families.contains(&r.family) {
@@ -343,6 +311,17 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
         out.join("boxplots.png").display()
     );
     Ok(())
+}
+
+/// A CSV table of `header` and `rows`, quoted where a field needs it.
+fn csv_text(header: &[&str], rows: &[Vec<String>]) -> String {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    // Writing to memory cannot fail.
+    let _ = w.write_record(header);
+    for r in rows {
+        let _ = w.write_record(r);
+    }
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
 }
 
 trait WriteStr {

@@ -10,6 +10,7 @@ mod compare;
 #[cfg(feature = "mcap")]
 mod mcap_out;
 mod render;
+mod results;
 mod run;
 mod sweep;
 

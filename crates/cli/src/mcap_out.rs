@@ -10,6 +10,7 @@
 //!
 //! Made from the run's files alone, like the pictures.
 
+use formica_core::simulation::Role;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -111,17 +112,17 @@ fn robots_entity(
     let mut arrows = Vec::new();
     let mut lines = Vec::new();
     for row in &f.robots {
-        let c = match row.role.as_str() {
-            "leader" => color(0.12, 0.31, 0.86, 1.0),
-            "follower" => color(0.08, 0.59, 0.16, 1.0),
-            _ => color(0.0, 0.0, 0.0, 1.0),
+        let c = match row.role {
+            Role::Leader => color(0.12, 0.31, 0.86, 1.0),
+            Role::Follower => color(0.08, 0.59, 0.16, 1.0),
+            Role::Lost => color(0.0, 0.0, 0.0, 1.0),
         };
         spheres.push(json!({"pose": pose(row.x, row.y, r, row.theta), "size": {"x": 2.0 * r, "y": 2.0 * r, "z": 2.0 * r}, "color": c}));
         arrows.push(json!({"pose": pose(row.x, row.y, 2.0 * r, row.theta), "shaft_length": 2.0 * r, "shaft_diameter": r / 3.0, "head_length": r, "head_diameter": r, "color": color(0.0, 0.0, 0.0, 1.0)}));
         if let Some(g) = row.goal {
             spheres.push(json!({"pose": pose(g.0, g.1, 0.02, 0.0), "size": {"x": r, "y": r, "z": 0.04}, "color": color(0.08, 0.59, 0.16, 0.4)}));
         }
-        if row.role == "leader" {
+        if row.role == Role::Leader {
             sensor.scan(world, Pose::new(row.x, row.y, row.theta), beams);
             for b in beams.iter().step_by(3) {
                 let a = row.theta + b.bearing;

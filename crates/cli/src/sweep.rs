@@ -19,6 +19,7 @@ use formica_core::simulation::Simulation;
 use formica_scenario::family::{self, Instance, SweepFile};
 use rayon::prelude::*;
 
+use crate::results::{self, ResultRow};
 use crate::BadInput;
 use formica_scenario::output::AtomicFile;
 
@@ -51,8 +52,6 @@ struct Job<'a> {
     method: &'a str,
 }
 
-pub const HEADER: &str = "job,method,family,instance,seed,params,caught,catch_time,stalled,collisions,formation_rms,formation_rms_settled,min_clearance,min_separation,path_length,control_effort,crossings,steps,sim_time,wall_ms";
-
 fn parse_shard(s: &str) -> Result<(usize, usize)> {
     let bad = || {
         BadInput(format!(
@@ -79,15 +78,7 @@ fn load(file: &Path) -> Result<SweepFile> {
     Ok(sweep)
 }
 
-fn fmt(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x}")
-    } else {
-        String::new()
-    }
-}
-
-fn run_job(job: &Job, traces: Option<&Path>) -> Result<String> {
+fn run_job(job: &Job, traces: Option<&Path>) -> Result<ResultRow> {
     let text = family::with_method_and_seed(&job.inst.toml, job.method, job.seed);
     let name = format!("{}-{}", job.inst.family, job.inst.index);
     let sc = formica_scenario::parse(&text, &name, &name)
@@ -124,28 +115,16 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<String> {
         .iter()
         .map(|(k, v)| format!("{k}={v}"))
         .collect();
-    Ok(format!(
-        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+    let inst = job.inst;
+    Ok(ResultRow::of(
         job.index,
         job.method,
-        job.inst.family,
-        job.inst.index,
+        &inst.family,
+        inst.index,
         job.seed,
         params.join(";"),
-        s.caught,
-        s.catch_time.map_or(String::new(), fmt),
-        s.stalled,
-        s.collisions,
-        fmt(s.formation_rms),
-        fmt(s.formation_rms_settled),
-        fmt(s.min_obstacle_clearance),
-        fmt(s.min_separation),
-        fmt(s.path_length_total),
-        fmt(s.control_effort),
-        s.crossings,
-        s.steps,
-        fmt(s.sim_time),
-        wall
+        &s,
+        wall,
     ))
 }
 
@@ -202,7 +181,7 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let start = Instant::now();
-    let rows: Vec<Result<(usize, String)>> = pool.install(|| {
+    let rows: Vec<Result<ResultRow>> = pool.install(|| {
         jobs.par_iter()
             .map(|j| {
                 let r = run_job(j, traces.as_deref())?;
@@ -210,26 +189,21 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
                     let mut f = partial
                         .lock()
                         .map_err(|_| anyhow::anyhow!("a worker failed"))?;
-                    writeln!(f, "{r}")?;
+                    f.serialize(&r)?;
                     f.flush()?;
                 }
                 bar.inc(1);
-                Ok((j.index, r))
+                Ok(r)
             })
             .collect()
     });
     bar.finish_and_clear();
-    let mut all: Vec<(usize, String)> = done.into_iter().collect();
+    let mut all: Vec<ResultRow> = done.into_values().collect();
     for r in rows {
         all.push(r?);
     }
-    all.sort_by_key(|r| r.0);
-    let mut out = AtomicFile::create(&args.out.join("results.csv"))?;
-    writeln!(out.writer(), "{HEADER}")?;
-    for (_, r) in &all {
-        writeln!(out.writer(), "{r}")?;
-    }
-    out.commit()?;
+    all.sort_by_key(|r| r.job);
+    write_results(&args.out.join("results.csv"), &all)?;
     drop(partial);
     let _ = std::fs::remove_file(&partial_path);
     if resumed > 0 && !args.quiet {
@@ -254,35 +228,39 @@ fn fingerprint(text: &str) -> u64 {
     })
 }
 
-/// The rows of an interrupted run of the same sweep, by job.
-fn resume(path: &Path, stamp: &str) -> std::collections::BTreeMap<usize, String> {
-    let mut done = std::collections::BTreeMap::new();
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return done;
-    };
-    let mut lines = text.lines();
-    if lines.next() != Some(stamp) || lines.next() != Some(HEADER) {
-        return done;
-    }
-    let fields = HEADER.split(',').count();
-    for l in lines {
-        // A row cut short by the interruption is run again.
-        if l.split(',').count() == fields {
-            if let Some(j) = l.split(',').next().and_then(|j| j.parse().ok()) {
-                done.insert(j, l.to_string());
-            }
+/// `rows` as the results table at `path`, written whole or not at all.
+fn write_results(path: &Path, rows: &[ResultRow]) -> Result<()> {
+    let mut out = AtomicFile::create(path)?;
+    {
+        let mut w = results::writer(out.writer());
+        results::header(&mut w)?;
+        for r in rows {
+            w.serialize(r)?;
         }
+        w.flush()?;
     }
-    done
+    out.commit()?;
+    Ok(())
 }
 
-fn open_partial(
-    path: &Path,
-    stamp: &str,
-    append: bool,
-) -> Result<std::io::BufWriter<std::fs::File>> {
+/// The rows of an interrupted run of the same sweep, by job: the
+/// partial table's, if its stamp is this sweep's (a row cut short by the
+/// interruption is run again).
+fn resume(path: &Path, stamp: &str) -> std::collections::BTreeMap<usize, ResultRow> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Default::default();
+    };
+    let Some(table) = text.strip_prefix(stamp).and_then(|t| t.strip_prefix('\n')) else {
+        return Default::default();
+    };
+    let rows = results::parse(table, path, true).unwrap_or_default();
+    rows.into_iter().map(|r| (r.job, r)).collect()
+}
+
+/// The partial table, its stamp and header written if it is new; a torn
+/// last line dropped before appending to an old one.
+fn open_partial(path: &Path, stamp: &str, append: bool) -> Result<csv::Writer<std::fs::File>> {
     if append {
-        // Drop a torn last line before appending.
         let text = std::fs::read_to_string(path)?;
         let keep: String = match text.rfind('\n') {
             Some(i) => text[..=i].to_string(),
@@ -290,55 +268,31 @@ fn open_partial(
         };
         std::fs::write(path, keep)?;
         let f = std::fs::OpenOptions::new().append(true).open(path)?;
-        return Ok(std::io::BufWriter::new(f));
+        return Ok(results::writer(f));
     }
-    let mut f = std::io::BufWriter::new(
-        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?,
-    );
-    writeln!(f, "{stamp}\n{HEADER}")?;
-    f.flush()?;
-    Ok(f)
+    let mut f =
+        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    writeln!(f, "{stamp}")?;
+    let mut w = results::writer(f);
+    results::header(&mut w)?;
+    w.flush()?;
+    Ok(w)
 }
 
 /// `formica merge`: joins shard tables into one, in job order.
 pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<()> {
-    let mut rows: Vec<(usize, String)> = Vec::new();
+    let mut rows: Vec<ResultRow> = Vec::new();
     for f in inputs {
-        let text = std::fs::read_to_string(f)
-            .map_err(|e| BadInput(format!("{}: cannot read: {e}", f.display())))?;
-        let mut lines = text.lines();
-        if lines.next() != Some(HEADER) {
-            return Err(BadInput(format!(
-                "{}: not a formica results.csv (its header differs)",
-                f.display()
-            ))
-            .into());
-        }
-        for l in lines {
-            let job: usize = l
-                .split(',')
-                .next()
-                .and_then(|j| j.parse().ok())
-                .ok_or_else(|| {
-                    BadInput(format!("{}: a row without a job number: {l}", f.display()))
-                })?;
-            rows.push((job, l.to_string()));
-        }
+        rows.extend(results::read(f)?);
     }
-    rows.sort_by_key(|r| r.0);
+    rows.sort_by_key(|r| r.job);
     for w in rows.windows(2) {
-        if w[0].0 == w[1].0 {
-            return Err(
-                BadInput(format!("job {} appears twice: the shards overlap", w[0].0)).into(),
-            );
+        if w[0].job == w[1].job {
+            let why = format!("job {} appears twice: the shards overlap", w[0].job);
+            return Err(BadInput(why).into());
         }
     }
-    let mut f = AtomicFile::create(out)?;
-    writeln!(f.writer(), "{HEADER}")?;
-    for (_, l) in &rows {
-        writeln!(f.writer(), "{l}")?;
-    }
-    f.commit()?;
+    write_results(out, &rows)?;
     println!(
         "{} rows from {} tables -> {}",
         rows.len(),

@@ -2,6 +2,7 @@
 //! packed `trace.bin`; the pictures, `check` and `export` work on all of
 //! them, and the binary trace holds what the CSV holds (to f32).
 
+use formica_core::simulation::Role;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -113,7 +114,7 @@ fn a_subset_of_robots_every_kth_step_keeps_those_robots_and_the_leader() {
         let leaders: Vec<u32> = f
             .robots
             .iter()
-            .filter(|r| r.role == "leader")
+            .filter(|r| r.role == Role::Leader)
             .map(|r| r.id)
             .collect();
         assert_eq!(leaders.len(), 1, "t {}: the leader is always recorded", f.t);

@@ -282,7 +282,10 @@ fn columns(c: &mut Criterion) {
         dt: 0.05,
     };
     let leader = Pose::new(0.0, 0.0, 0.3);
-    let name = format!("column kernel, 1000 followers ({})", columns::instructions());
+    let name = format!(
+        "column kernel, 1000 followers ({})",
+        columns::instructions()
+    );
     c.bench_function(&name, |b| {
         b.iter(|| black_box(columns::step(&mut cols, leader, &p)))
     });

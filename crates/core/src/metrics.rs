@@ -113,7 +113,7 @@ fn rms(sq: f64, n: u64) -> f64 {
 }
 
 /// The outcome of a run.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Summary {
     /// Whether every squad caught its target.
     pub caught: bool,

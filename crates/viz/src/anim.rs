@@ -2,6 +2,7 @@
 //! slots, trails, the leader's sensor rays and the gap point it chose, and
 //! the time.
 
+use formica_core::simulation::Role;
 use std::path::Path;
 
 use formica_core::geometry::Vec2;
@@ -171,7 +172,7 @@ fn draw_frame<DB: DrawingBackend>(
         .draw_series(LineSeries::new(sc.tpath.iter().copied(), TARGET.mix(0.3)))
         .map_err(draw_err)?;
     for row in &f.robots {
-        let color = if row.role == "leader" {
+        let color = if row.role == Role::Leader {
             LEADER
         } else {
             FOLLOWER
@@ -184,7 +185,7 @@ fn draw_frame<DB: DrawingBackend>(
         chart
             .draw_series(LineSeries::new(trail, color.mix(0.5)))
             .map_err(draw_err)?;
-        if row.role == "leader" {
+        if row.role == Role::Leader {
             sc.sensor
                 .scan(&sc.world, Pose::new(row.x, row.y, row.theta), beams);
             let rays = beams.iter().step_by(3).map(|b| {
@@ -218,7 +219,7 @@ fn draw_frame<DB: DrawingBackend>(
         draw_robot(&mut chart, t.x, t.y, t.theta, r, TARGET, 1.0)?;
     }
     for row in &f.robots {
-        let color = if row.role == "leader" {
+        let color = if row.role == Role::Leader {
             LEADER
         } else {
             FOLLOWER

@@ -52,11 +52,7 @@ pub fn viewer_data(data: &RunData) -> Value {
         .collect::<std::collections::BTreeSet<_>>()
         .into_iter()
         .collect();
-    let roles = vec![
-        "leader".to_string(),
-        "follower".to_string(),
-        "lost".to_string(),
-    ];
+    let roles = formica_scenario::output::BIN_ROLES;
     let mut forms: Vec<String> = Vec::new();
     let ids = data.ids();
     let mut robots: BTreeMap<String, BTreeMap<&str, Vec<Value>>> = BTreeMap::new();
@@ -74,7 +70,7 @@ pub fn viewer_data(data: &RunData) -> Value {
         gy.push(qo(gap.map(|g| g.1)));
         for id in &ids {
             let r = f.robots.iter().find(|r| r.id == *id);
-            let role = r.map(|r| index_of(&mut roles.clone(), &r.role));
+            let role = r.map(|r| formica_scenario::output::role_code(r.role) as usize);
             let form = r.map(|r| index_of(&mut forms, &r.formation));
             let e = robots.entry(id.to_string()).or_default();
             e.entry("x").or_default().push(qo(r.map(|r| r.x)));

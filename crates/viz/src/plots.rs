@@ -2,6 +2,7 @@
 //! the three curves (range, target and leader orientation), posture
 //! errors, Lyapunov values, and the formation error.
 
+use formica_core::simulation::Role;
 use std::path::Path;
 
 use plotters::coord::Shift;
@@ -133,7 +134,7 @@ pub fn draw_formation<DB: DrawingBackend>(
     r: f64,
 ) -> Result<(), VizError> {
     let Some(l) = f.leader(0) else { return Ok(()) };
-    for row in f.robots.iter().filter(|x| x.role == "follower") {
+    for row in f.robots.iter().filter(|x| x.role == Role::Follower) {
         if let Some(g) = row.goal {
             chart
                 .draw_series(std::iter::once(PathElement::new(
@@ -186,7 +187,7 @@ fn trajectories_on<DB: DrawingBackend>(
     let n = data.frames.len();
     let every = (n / 60).max(1);
     for f in data.frames.iter().step_by(every) {
-        for row in f.robots.iter().filter(|x| x.role == "follower") {
+        for row in f.robots.iter().filter(|x| x.role == Role::Follower) {
             if let Some(g) = row.goal {
                 chart
                     .draw_series(std::iter::once(PathElement::new(
@@ -211,7 +212,7 @@ fn trajectories_on<DB: DrawingBackend>(
     let mut labelled = (false, false);
     for id in data.ids() {
         let s = data.series(id);
-        let leader = s.first().is_some_and(|r| r.role == "leader");
+        let leader = s.first().is_some_and(|r| r.role == Role::Leader);
         let color = if leader { LEADER } else { FOLLOWER };
         let series = chart
             .draw_series(LineSeries::new(
@@ -238,7 +239,7 @@ fn trajectories_on<DB: DrawingBackend>(
             draw_formation(&mut chart, f, r)?;
         }
         for row in &f.robots {
-            let color = if row.role == "leader" {
+            let color = if row.role == Role::Leader {
                 LEADER
             } else {
                 FOLLOWER
@@ -252,7 +253,7 @@ fn trajectories_on<DB: DrawingBackend>(
     let last = data.frames.last().expect("frames");
     draw_formation(&mut chart, last, r)?;
     for row in &last.robots {
-        let color = if row.role == "leader" {
+        let color = if row.role == Role::Leader {
             LEADER
         } else {
             FOLLOWER
@@ -449,7 +450,7 @@ fn per_robot(data: &RunData, f: impl Fn(&crate::data::Row) -> f64) -> Vec<Line> 
         .enumerate()
         .map(|(i, id)| {
             let s = data.series(id);
-            let role = s.first().map_or("", |r| r.role.as_str());
+            let role = s.first().map_or("", |r| r.role.name());
             (
                 format!("robot {id} ({role})"),
                 palette(i),
@@ -523,7 +524,7 @@ pub fn formation_error_series(data: &RunData) -> Vec<(f64, f64, String)> {
             let errs: Vec<f64> = f
                 .robots
                 .iter()
-                .filter(|r| r.squad == 0 && r.role == "follower")
+                .filter(|r| r.squad == 0 && r.role == Role::Follower)
                 .filter_map(|r| r.goal.map(|g| (r.x - g.0).hypot(r.y - g.1)))
                 .collect();
             if errs.is_empty() {
@@ -533,7 +534,7 @@ pub fn formation_error_series(data: &RunData) -> Vec<(f64, f64, String)> {
             let form = f
                 .robots
                 .iter()
-                .find(|r| r.role == "follower")
+                .find(|r| r.role == Role::Follower)
                 .map_or(String::new(), |r| r.formation.clone());
             Some((f.t, rms, form))
         })

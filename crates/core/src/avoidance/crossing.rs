@@ -64,7 +64,7 @@ impl Default for CrossingParams {
 
 /// Where the crossing stands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Phase {
+pub enum Stage {
     /// Tracking the target (or going around what blocks it).
     Free,
     /// Heading for a gap's bottleneck.
@@ -117,7 +117,7 @@ pub struct PilotInput<'a> {
 /// The leader's crossing memory.
 #[derive(Clone, Debug)]
 pub struct Crossing {
-    pub phase: Phase,
+    pub stage: Stage,
     gap: Option<Gap>,
     switched: bool,
     confirm: u32,
@@ -137,7 +137,7 @@ pub struct Crossing {
 impl Default for Crossing {
     fn default() -> Self {
         Crossing {
-            phase: Phase::Free,
+            stage: Stage::Free,
             gap: None,
             switched: false,
             confirm: 0,
@@ -263,7 +263,7 @@ impl Crossing {
     pub fn plan(&mut self, input: &PilotInput, params: &CrossingParams) -> Plan {
         let mut events = Vec::new();
         // Nothing in sight: nothing to cross, nothing to go round.
-        if self.phase == Phase::Free && input.scan.iter().all(|b| b.obstacle.is_none()) {
+        if self.stage == Stage::Free && input.scan.iter().all(|b| b.obstacle.is_none()) {
             self.confirm = 0;
             self.candidate = None;
             self.detouring = false;
@@ -274,17 +274,17 @@ impl Crossing {
                 events,
             };
         }
-        if self.phase == Phase::Free {
+        if self.stage == Stage::Free {
             self.look_for_gap(input, params, &mut events);
         }
-        let goal = match self.phase {
-            Phase::Free => self.free_goal(input, params, &mut events),
+        let goal = match self.stage {
+            Stage::Free => self.free_goal(input, params, &mut events),
             _ => self.crossing_goal(input, params, &mut events),
         };
         Plan {
             goal,
-            crossing_formation: self.phase != Phase::Free && self.switched,
-            gap: self.gap.filter(|_| self.phase != Phase::Free),
+            crossing_formation: self.stage != Stage::Free && self.switched,
+            gap: self.gap.filter(|_| self.stage != Stage::Free),
             events,
         }
     }
@@ -378,7 +378,7 @@ impl Crossing {
         }
         if self.confirm >= params.confirm_scans && input.t - self.last_switch_t >= params.hold_s {
             let line = 2.0 * input.corridor_half > best.gap.width;
-            self.phase = Phase::Approach;
+            self.stage = Stage::Approach;
             self.gap = Some(best.gap);
             self.depth = 0.0;
             self.switched = line;
@@ -454,14 +454,14 @@ impl Crossing {
         params: &CrossingParams,
         events: &mut Vec<CrossingEvent>,
     ) -> Goal {
-        if self.phase == Phase::Approach {
+        if self.stage == Stage::Approach {
             self.refresh_gap(input);
         }
         let gap = self.gap.expect("crossing without a gap");
         // Rays sample the surfaces, so a far gap looks wider than it is;
         // nearer, the estimate tightens and may turn out too narrow.
-        if self.phase == Phase::Approach && gap.width < 2.0 * (input.radius + params.margin_m) {
-            self.phase = Phase::Free;
+        if self.stage == Stage::Approach && gap.width < 2.0 * (input.radius + params.margin_m) {
+            self.stage = Stage::Free;
             self.refused.push(gap.obstacles);
             if self.switched {
                 self.last_switch_t = input.t;
@@ -475,8 +475,8 @@ impl Crossing {
         }
         let past = |p: Vec2| gap.normal.dot(p - gap.mid);
         let s = past(input.pose.pos);
-        if self.phase == Phase::Approach && s > -input.radius {
-            self.phase = Phase::Through;
+        if self.stage == Stage::Approach && s > -input.radius {
+            self.stage = Stage::Through;
         }
         // The pair may be deep (a corridor): the crossing ends past the far
         // end of what the leader has seen of it, not past the bottleneck.
@@ -486,12 +486,12 @@ impl Crossing {
             }
         }
         let clear = self.depth.max(0.0) + params.exit_clearance_m + input.radius;
-        if self.phase == Phase::Through
+        if self.stage == Stage::Through
             && s > clear
             && input.followers.iter().all(|&f| past(f) > clear)
             && (!self.switched || input.t - self.last_switch_t >= params.hold_s)
         {
-            self.phase = Phase::Free;
+            self.stage = Stage::Free;
             self.crossed.push(gap.mid);
             if self.switched {
                 self.last_switch_t = input.t;
@@ -675,7 +675,7 @@ mod tests {
             plan.events[..],
             [CrossingEvent::Started { line: true, .. }]
         ));
-        assert_eq!(c.phase, Phase::Approach);
+        assert_eq!(c.stage, Stage::Approach);
     }
 
     #[test]
@@ -690,7 +690,7 @@ mod tests {
             matches!(plan.goal, Goal::Waypoint(_)),
             "must look for another way"
         );
-        assert_eq!(c.phase, Phase::Free);
+        assert_eq!(c.stage, Stage::Free);
     }
 
     #[test]
@@ -740,15 +740,15 @@ mod tests {
         for k in 0..3 {
             c.plan(&input(pose, &s, k as f64 * 0.05, &[]), &p);
         }
-        assert_eq!(c.phase, Phase::Approach);
+        assert_eq!(c.stage, Stage::Approach);
         let ahead = Pose::new(8.0, 0.0, 0.0);
         let s2 = scan(&w, ahead);
         let behind = [Vec2::new(4.0, 0.0)];
         c.plan(&input(ahead, &s2, 5.0, &behind), &p);
-        assert_eq!(c.phase, Phase::Through);
+        assert_eq!(c.stage, Stage::Through);
         let through = [Vec2::new(7.0, 0.0)];
         let plan = c.plan(&input(ahead, &s2, 5.1, &through), &p);
-        assert_eq!(c.phase, Phase::Free);
+        assert_eq!(c.stage, Stage::Free);
         assert!(plan.events.contains(&CrossingEvent::Ended));
     }
 }

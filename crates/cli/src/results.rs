@@ -1,0 +1,187 @@
+//! `results.csv`, a sweep's table: one [`ResultRow`] a run, written and
+//! read by the `csv` crate (`sweep`, its resume, `merge`, `compare`).
+
+use std::path::Path;
+
+use anyhow::Result;
+use formica_core::metrics::Summary;
+use serde::{Deserialize, Serialize};
+
+use crate::BadInput;
+
+/// The columns of `results.csv`, in order: [`ResultRow`]'s fields.
+pub const COLUMNS: [&str; 20] = [
+    "job",
+    "method",
+    "family",
+    "instance",
+    "seed",
+    "params",
+    "caught",
+    "catch_time",
+    "stalled",
+    "collisions",
+    "formation_rms",
+    "formation_rms_settled",
+    "min_clearance",
+    "min_separation",
+    "path_length",
+    "control_effort",
+    "crossings",
+    "steps",
+    "sim_time",
+    "wall_ms",
+];
+
+/// One run of a sweep. A value that is not a finite number (no catch, no
+/// obstacle in range) is an empty field.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ResultRow {
+    pub job: usize,
+    pub method: String,
+    pub family: String,
+    pub instance: u32,
+    pub seed: u64,
+    /// The family's drawn parameters, `key=value` joined by `;`.
+    pub params: String,
+    pub caught: bool,
+    pub catch_time: Option<f64>,
+    pub stalled: bool,
+    pub collisions: u64,
+    pub formation_rms: Option<f64>,
+    pub formation_rms_settled: Option<f64>,
+    pub min_clearance: Option<f64>,
+    pub min_separation: Option<f64>,
+    pub path_length: Option<f64>,
+    pub control_effort: Option<f64>,
+    pub crossings: u64,
+    pub steps: u64,
+    pub sim_time: Option<f64>,
+    /// ms, to the microsecond.
+    pub wall_ms: f64,
+}
+
+/// `x` if it is a finite number.
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+impl ResultRow {
+    /// The row of job `job` (`method` on `family`'s instance `instance`,
+    /// drawn with `params`, seed `seed`), whose outcome was `s`, in `wall_ms`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn of(
+        job: usize,
+        method: &str,
+        family: &str,
+        instance: u32,
+        seed: u64,
+        params: String,
+        s: &Summary,
+        wall_ms: f64,
+    ) -> ResultRow {
+        ResultRow {
+            job,
+            method: method.into(),
+            family: family.into(),
+            instance,
+            seed,
+            params,
+            caught: s.caught,
+            catch_time: s.catch_time.and_then(finite),
+            stalled: s.stalled,
+            collisions: s.collisions,
+            formation_rms: finite(s.formation_rms),
+            formation_rms_settled: finite(s.formation_rms_settled),
+            min_clearance: finite(s.min_obstacle_clearance),
+            min_separation: finite(s.min_separation),
+            path_length: finite(s.path_length_total),
+            control_effort: finite(s.control_effort),
+            crossings: s.crossings,
+            steps: s.steps,
+            sim_time: finite(s.sim_time),
+            wall_ms: (wall_ms * 1e3).round() / 1e3,
+        }
+    }
+}
+
+/// A CSV writer for rows, its header to be written by [`header`].
+pub fn writer<W: std::io::Write>(w: W) -> csv::Writer<W> {
+    csv::WriterBuilder::new().has_headers(false).from_writer(w)
+}
+
+/// Writes the header.
+pub fn header<W: std::io::Write>(w: &mut csv::Writer<W>) -> Result<()> {
+    Ok(w.write_record(COLUMNS)?)
+}
+
+/// The rows of a results table `text` (header first) from `file`; with
+/// `lenient`, a row that does not parse (cut short by an interruption)
+/// ends the table instead of failing it.
+pub fn parse(text: &str, file: &Path, lenient: bool) -> Result<Vec<ResultRow>> {
+    let mut r = csv::Reader::from_reader(text.as_bytes());
+    let head = r
+        .headers()
+        .map_err(|e| BadInput(format!("{}: {e}", file.display())))?;
+    if head.iter().ne(COLUMNS) {
+        let why = format!(
+            "{}: not a formica results.csv (its header differs)",
+            file.display()
+        );
+        return Err(BadInput(why).into());
+    }
+    let mut rows = Vec::new();
+    for row in r.deserialize() {
+        match row {
+            Ok(row) => rows.push(row),
+            Err(_) if lenient => break,
+            Err(e) => {
+                let at = e.position().map_or(0, |p| p.line());
+                return Err(
+                    BadInput(format!("{}:{at}: malformed row: {e}", file.display())).into(),
+                );
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// The rows of the results table at `path`.
+pub fn read(path: &Path) -> Result<Vec<ResultRow>> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| BadInput(format!("{}: cannot read: {e}", path.display())))?;
+    parse(&text, path, false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_header_is_the_rows_fields_and_a_row_reads_back() {
+        let s = Summary {
+            caught: true,
+            catch_time: Some(47.3),
+            min_obstacle_clearance: f64::INFINITY,
+            ..Summary::default()
+        };
+        let row = ResultRow::of(3, "paper", "gap", 2, 5, "w=0.5;n=3".into(), &s, 12.34567);
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(&row).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(text.lines().next().unwrap(), COLUMNS.join(","));
+        let back = parse(&text, Path::new("r.csv"), false).unwrap();
+        assert_eq!(
+            back,
+            vec![ResultRow {
+                wall_ms: 12.346,
+                ..row.clone()
+            }]
+        );
+        assert_eq!(back[0].min_clearance, None);
+        // Cut short: lenient stops before it, strict names the line.
+        let torn = &text[..text.len() - 9];
+        assert!(parse(torn, Path::new("r.csv"), true).unwrap().is_empty());
+        assert!(parse(torn, Path::new("r.csv"), false).is_err());
+    }
+}

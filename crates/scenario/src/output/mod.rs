@@ -1,0 +1,252 @@
+//! The output contract: `trace.csv` (or `trace.bin`), `target.csv`,
+//! `events.csv`, `world.json` and `summary.json` in a run folder, written
+//! the same way by the command line and the Python package ([`record`]),
+//! and read back by the pictures, `check`, `export` ([`read`]). One module
+//! writes and reads: the rows are types of [`rows`], the packed trace is
+//! [`binary`], the JSON files are here.
+//!
+//! Nothing half-written ever looks complete: each file is written under a
+//! `.tmp` name and renamed when whole, and `summary.json`, written last, is
+//! removed first when a run starts in an existing folder. A folder without
+//! `summary.json` holds an unfinished run.
+
+pub mod binary;
+pub mod read;
+pub mod record;
+pub mod rows;
+
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use formica_core::metrics::Summary;
+use formica_core::simulation::Simulation;
+use formica_core::world::Obstacle;
+use serde_json::{json, Value};
+
+use crate::Scenario;
+
+pub use binary::{role_code, BIN_F32_COLUMNS, BIN_MAGIC, BIN_ROLES, BIN_ROW_BYTES};
+pub use read::{read, ReadError, RunFiles};
+pub use record::{
+    auto_format, formation_codes, RunRecorder, TraceFormat, TraceOptions, AUTO_BINARY_ROWS,
+};
+pub use rows::{EventRow, Frame, Row, TargetRow};
+
+/// The files of a run folder.
+pub const TRACE_CSV: &str = "trace.csv";
+pub const TRACE_BIN: &str = "trace.bin";
+pub const TARGET_CSV: &str = "target.csv";
+pub const EVENTS_CSV: &str = "events.csv";
+pub const WORLD_JSON: &str = "world.json";
+pub const SUMMARY_JSON: &str = "summary.json";
+
+type Result<T> = std::io::Result<T>;
+
+/// `e` with what was being done to which file in front of its message.
+fn context(e: std::io::Error, what: &str, path: &Path) -> std::io::Error {
+    std::io::Error::new(e.kind(), format!("{what} {}: {e}", path.display()))
+}
+
+/// A file written under a temporary name and renamed into place, through
+/// a writer `W` (buffered, or a CSV writer).
+pub struct AtomicFile<W = BufWriter<File>> {
+    tmp: PathBuf,
+    path: PathBuf,
+    out: W,
+}
+
+/// A writer whose file an [`AtomicFile`] commits: it flushes and hands
+/// the file back.
+pub trait IntoFile {
+    fn into_file(self) -> std::result::Result<File, std::io::Error>;
+}
+
+impl IntoFile for BufWriter<File> {
+    fn into_file(self) -> std::result::Result<File, std::io::Error> {
+        self.into_inner().map_err(|e| e.into_error())
+    }
+}
+
+impl IntoFile for csv::Writer<File> {
+    fn into_file(self) -> std::result::Result<File, std::io::Error> {
+        self.into_inner().map_err(|e| e.into_error())
+    }
+}
+
+/// `path`'s temporary name, and the file opened under it.
+fn temporary(path: &Path) -> Result<(PathBuf, File)> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let tmp = path.with_extension(format!("{ext}.tmp"));
+    let f = File::create(&tmp).map_err(|e| context(e, "cannot create", &tmp))?;
+    Ok((tmp, f))
+}
+
+impl AtomicFile {
+    pub fn create(path: &Path) -> Result<AtomicFile> {
+        let (tmp, f) = temporary(path)?;
+        let path = path.to_path_buf();
+        Ok(AtomicFile {
+            tmp,
+            path,
+            out: BufWriter::new(f),
+        })
+    }
+}
+
+impl AtomicFile<csv::Writer<File>> {
+    /// A CSV file; the caller writes its header (the rows' own fields).
+    pub fn csv(path: &Path) -> Result<Self> {
+        let (tmp, f) = temporary(path)?;
+        let out = csv::WriterBuilder::new().has_headers(false).from_writer(f);
+        Ok(AtomicFile {
+            tmp,
+            path: path.to_path_buf(),
+            out,
+        })
+    }
+}
+
+impl<W: IntoFile> AtomicFile<W> {
+    pub fn writer(&mut self) -> &mut W {
+        &mut self.out
+    }
+
+    /// Flushes, syncs and renames the file into place.
+    pub fn commit(self) -> Result<()> {
+        let tmp = self.tmp;
+        let f = self
+            .out
+            .into_file()
+            .map_err(|e| context(e, "cannot write", &tmp))?;
+        f.sync_all().ok();
+        fs::rename(&tmp, &self.path).map_err(|e| {
+            let to = format!("cannot rename {} to", tmp.display());
+            context(e, &to, &self.path)
+        })
+    }
+}
+
+/// Writes `value` as pretty JSON to `path`, atomically.
+pub fn write_json(path: &Path, value: &Value) -> Result<()> {
+    let mut f = AtomicFile::create(path)?;
+    serde_json::to_writer_pretty(f.writer(), value).map_err(std::io::Error::other)?;
+    writeln!(f.writer())?;
+    f.commit()
+}
+
+fn obstacle_json(o: &Obstacle) -> Value {
+    match o {
+        Obstacle::Circle { center, radius } => {
+            json!({"kind": "circle", "center": [center.x, center.y], "radius": radius})
+        }
+        Obstacle::Polygon { points } => {
+            json!({"kind": "polygon", "points": points.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()})
+        }
+        Obstacle::Segment { a, b } => {
+            json!({"kind": "segment", "from": [a.x, a.y], "to": [b.x, b.y]})
+        }
+    }
+}
+
+/// `world.json`: what a reader of the trace needs to judge it.
+pub fn world_json(sim: &Simulation, scenario: &Scenario) -> Value {
+    let cfg = sim.config();
+    let mut top = serde_json::Map::new();
+    let squads: Vec<Value> = sim
+        .squads()
+        .iter()
+        .zip(&cfg.squads)
+        .map(|(sq, spec)| {
+            let mut forms = serde_json::Map::new();
+            for f in sq.formations.iter() {
+                let slots: Vec<[f64; 2]> = f.slots.iter().map(|s| [s.range, s.bearing]).collect();
+                top.entry(f.name.clone()).or_insert_with(|| json!(slots));
+                forms.insert(f.name.clone(), json!(slots));
+            }
+            let schedule: Vec<Value> = spec
+                .schedule
+                .iter()
+                .map(|k| {
+                    json!({"t": k.t, "scale": k.scale, "rotation": k.rotation,
+                           "formation": k.formation.map(|i| sq.formations[i].name.clone())})
+                })
+                .collect();
+            json!({
+                "name": sq.name,
+                "robots": sq.members.iter().map(|r| r.0).collect::<Vec<_>>(),
+                "formation": sq.formations[spec.cruise].name,
+                "crossing_formation": sq.formations[spec.crossing].name,
+                "formations": forms,
+                "schedule": schedule,
+                "target_path": format!("{:?}", sq.target.path),
+            })
+        })
+        .collect();
+    json!({
+        "scenario": scenario.name,
+        "expect": serde_json::to_value(&scenario.expect).unwrap_or(Value::Null),
+        "method": sim.method_name(),
+        "robot_radius": cfg.robot.radius,
+        "catch_radius": cfg.catch_radius,
+        "dt": cfg.dt,
+        "v_max": cfg.robot.limits.v_max,
+        "omega_max": cfg.robot.limits.omega_max,
+        "accel_max": cfg.robot.limits.accel_max,
+        "seed": cfg.seed,
+        "sensor": {"rays": cfg.robot.sensor.rays, "fov": cfg.robot.sensor.fov, "range": cfg.robot.sensor.max_range},
+        "obstacles": cfg.obstacles.iter().map(obstacle_json).collect::<Vec<_>>(),
+        "formations": Value::Object(top),
+        "squads": squads,
+    })
+}
+
+/// FNV-1a, 64 bits: a stable fingerprint of the scenario text.
+pub fn scenario_hash(text: &str) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// `summary.json`: the outcome, with what it came from.
+pub fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall_s: f64) -> Value {
+    let finite = |x: f64| if x.is_finite() { json!(x) } else { json!(null) };
+    json!({
+        "scenario": sc.name,
+        "caught": s.caught,
+        "catch_time": s.catch_time,
+        "squad_catch_times": s.squad_catch_times,
+        "collisions": s.collisions,
+        "min_obstacle_clearance": finite(s.min_obstacle_clearance),
+        "min_robot_separation": finite(s.min_separation),
+        "formation_rms_error": s.formation_rms,
+        "formation_rms_error_settled": s.formation_rms_settled,
+        "formation_max_error_settled": s.max_settled_rms,
+        "path_length_total": s.path_length_total,
+        "path_lengths": s.path_length,
+        "control_effort": s.control_effort,
+        "stalled": s.stalled,
+        "crossings": s.crossings,
+        "formation_switches": s.formation_switches,
+        "steps": s.steps,
+        "sim_time": s.sim_time,
+        "wall_time_s": wall_s,
+        "seed": sc.config.seed,
+        "scenario_hash": hash,
+    })
+}
+
+/// Prepares run folder `dir` for a new run: creates it, removes an
+/// earlier `summary.json` (which must not vouch for this run's files) and
+/// writes `world.json`.
+pub fn begin(dir: &Path, sim: &Simulation, scenario: &Scenario) -> Result<()> {
+    fs::create_dir_all(dir).map_err(|e| context(e, "cannot create", dir))?;
+    let summary = dir.join(SUMMARY_JSON);
+    if summary.exists() {
+        fs::remove_file(&summary).map_err(|e| context(e, "cannot remove", &summary))?;
+    }
+    write_json(&dir.join(WORLD_JSON), &world_json(sim, scenario))
+}

@@ -1,0 +1,241 @@
+//! The recorder both front ends write a run folder with: the trace
+//! (`trace.csv`, or `trace.bin`), `target.csv` and `events.csv`, streamed
+//! as the run goes, each under a temporary name until it is whole.
+
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use formica_core::events::Event;
+use formica_core::simulation::{Recorder, RobotSample, Role, Simulation};
+use formica_core::target::TargetState;
+
+use super::rows::{EventRow, TargetRow, TraceLine, EVENT_COLUMNS, TARGET_COLUMNS, TRACE_COLUMNS};
+use super::{binary, context, AtomicFile, Result, EVENTS_CSV, TARGET_CSV, TRACE_BIN, TRACE_CSV};
+
+/// How the trace is written: every robot or a subset, as CSV or packed
+/// binary.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TraceOptions {
+    /// Only these robot ids (and every squad's leader of the moment);
+    /// `None`: every robot.
+    pub robots: Option<Vec<u32>>,
+    pub format: TraceFormat,
+}
+
+/// The trace file's format.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TraceFormat {
+    /// `trace.csv`: full precision, any tool reads it.
+    #[default]
+    Csv,
+    /// `trace.bin`: packed rows of [`binary::BIN_ROW_BYTES`] bytes
+    /// (positions and the rest as f32, time as f64), about a third of the
+    /// CSV; the viewer, the plots, `check` and `export` read it as they
+    /// read CSV.
+    Binary,
+}
+
+/// Above this many trace rows, `--trace auto` writes binary: the CSV
+/// would pass about 1 GB.
+pub const AUTO_BINARY_ROWS: u64 = 4_000_000;
+
+/// The format `auto` chooses for a run of `robots` recorded `frames` times.
+pub fn auto_format(robots: u64, frames: u64) -> TraceFormat {
+    if robots.saturating_mul(frames) > AUTO_BINARY_ROWS {
+        TraceFormat::Binary
+    } else {
+        TraceFormat::Csv
+    }
+}
+
+/// Every formation name of the run once, and for each squad the index in
+/// that table of each of its formations: how `trace.bin` and the Python
+/// package code the `formation` column.
+pub fn formation_codes(sim: &Simulation) -> (Vec<String>, Vec<Vec<u16>>) {
+    let mut table: Vec<String> = Vec::new();
+    let mut code = |name: &String| match table.iter().position(|m| m == name) {
+        Some(k) => k as u16,
+        None => {
+            table.push(name.clone());
+            (table.len() - 1) as u16
+        }
+    };
+    let codes = (sim.squads().iter())
+        .map(|sq| sq.formations.iter().map(|f| code(&f.name)).collect())
+        .collect();
+    (table, codes)
+}
+
+/// A CSV file written under a temporary name.
+type CsvFile = AtomicFile<csv::Writer<File>>;
+
+/// The trace, in its format.
+enum Trace {
+    Csv(Box<CsvFile>),
+    Binary(AtomicFile<BufWriter<File>>),
+}
+
+/// Streams a run into the files of the output contract.
+pub struct RunRecorder {
+    trace: Trace,
+    /// Which robots to record, by id (`None`: all).
+    keep: Option<Vec<bool>>,
+    target: CsvFile,
+    events: CsvFile,
+    /// Formation names of each squad, by index.
+    names: Vec<Vec<String>>,
+    /// Binary formation code of each squad's formations.
+    codes: Vec<Vec<u16>>,
+    error: Option<std::io::Error>,
+}
+
+impl RunRecorder {
+    /// Every robot, as CSV.
+    pub fn create(dir: &Path, sim: &Simulation) -> Result<RunRecorder> {
+        RunRecorder::with_options(dir, sim, &TraceOptions::default())
+    }
+
+    pub fn with_options(dir: &Path, sim: &Simulation, opts: &TraceOptions) -> Result<RunRecorder> {
+        let names: Vec<Vec<String>> = (sim.squads().iter())
+            .map(|s| s.formations.iter().map(|f| f.name.clone()).collect())
+            .collect();
+        let (table, codes) = formation_codes(sim);
+        let (trace, other) = match opts.format {
+            TraceFormat::Csv => (
+                Trace::Csv(Box::new(AtomicFile::csv(&dir.join(TRACE_CSV))?)),
+                TRACE_BIN,
+            ),
+            TraceFormat::Binary => {
+                let mut f = AtomicFile::create(&dir.join(TRACE_BIN))?;
+                f.writer().write_all(&binary::header(&table))?;
+                (Trace::Binary(f), TRACE_CSV)
+            }
+        };
+        // The other format's file, from an earlier run, must not be read
+        // as this run's.
+        let other = dir.join(other);
+        if other.exists() {
+            fs::remove_file(&other).map_err(|e| context(e, "cannot remove", &other))?;
+        }
+        let keep = opts.robots.as_ref().map(|ids| {
+            let mut keep = vec![false; sim.robot_count()];
+            for &id in ids {
+                if let Some(k) = keep.get_mut(id as usize) {
+                    *k = true;
+                }
+            }
+            keep
+        });
+        let mut rec = RunRecorder {
+            trace,
+            keep,
+            target: AtomicFile::csv(&dir.join(TARGET_CSV))?,
+            events: AtomicFile::csv(&dir.join(EVENTS_CSV))?,
+            names,
+            codes,
+            error: None,
+        };
+        rec.headers()?;
+        Ok(rec)
+    }
+
+    /// The CSV files' headers, written even if no row follows.
+    fn headers(&mut self) -> Result<()> {
+        if let Trace::Csv(f) = &mut self.trace {
+            f.writer().write_record(TRACE_COLUMNS).map_err(csv_io)?;
+        }
+        (self.target.writer())
+            .write_record(TARGET_COLUMNS)
+            .map_err(csv_io)?;
+        (self.events.writer())
+            .write_record(EVENT_COLUMNS)
+            .map_err(csv_io)
+    }
+
+    fn kept(&self, s: &RobotSample) -> bool {
+        self.keep
+            .as_ref()
+            .is_none_or(|k| s.role == Role::Leader || k.get(s.id.index()).copied().unwrap_or(false))
+    }
+
+    fn rows(&mut self, robots: &[RobotSample], targets: &[TargetState]) -> Result<()> {
+        for s in robots {
+            if !self.kept(s) {
+                continue;
+            }
+            let (squad, formation) = (s.squad.index(), s.formation);
+            match &mut self.trace {
+                Trace::Csv(f) => {
+                    let line = TraceLine::of(s, &self.names[squad][formation]);
+                    f.writer().serialize(line).map_err(csv_io)?;
+                }
+                Trace::Binary(f) => {
+                    let code = self.codes[squad][formation];
+                    f.writer().write_all(&binary::row(s, code))?;
+                }
+            }
+        }
+        let t = robots.first().map_or(0.0, |s| s.t);
+        for (k, ts) in targets.iter().enumerate() {
+            let row = TargetRow::of(t, k as u32, ts);
+            self.target.writer().serialize(row).map_err(csv_io)?;
+        }
+        Ok(())
+    }
+
+    /// Commits the three files; the caller writes `summary.json` after.
+    pub fn finish(self) -> Result<()> {
+        if let Some(e) = self.error {
+            let message = format!("cannot write the trace: {e}");
+            return Err(std::io::Error::new(e.kind(), message));
+        }
+        match self.trace {
+            Trace::Csv(f) => f.commit()?,
+            Trace::Binary(f) => f.commit()?,
+        }
+        self.target.commit()?;
+        self.events.commit()
+    }
+}
+
+/// A CSV write's error as the I/O error it is.
+fn csv_io(e: csv::Error) -> std::io::Error {
+    match e.into_kind() {
+        csv::ErrorKind::Io(e) => e,
+        other => std::io::Error::other(format!("{other:?}")),
+    }
+}
+
+impl Recorder for RunRecorder {
+    fn frame(&mut self, robots: &[RobotSample], targets: &[TargetState]) {
+        if self.error.is_none() {
+            if let Err(e) = self.rows(robots, targets) {
+                self.error = Some(e);
+            }
+        }
+    }
+
+    fn event(&mut self, e: &Event) {
+        if self.error.is_some() {
+            return;
+        }
+        if let Err(e) = self.events.writer().serialize(EventRow::of(e)) {
+            self.error = Some(csv_io(e));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_writes_binary_only_when_the_csv_would_be_huge() {
+        assert_eq!(auto_format(6, 1000), TraceFormat::Csv);
+        assert_eq!(auto_format(1000, 4000), TraceFormat::Csv);
+        assert_eq!(auto_format(1000, 4001), TraceFormat::Binary);
+        assert_eq!(auto_format(100_000, 100), TraceFormat::Binary);
+        assert_eq!(auto_format(u64::MAX, u64::MAX), TraceFormat::Binary);
+    }
+}
