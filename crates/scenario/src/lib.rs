@@ -7,6 +7,7 @@
 //! `docs/scenario.md`.
 
 pub mod family;
+mod invalid;
 pub mod output;
 pub mod schema;
 pub mod swarm;

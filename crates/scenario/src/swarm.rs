@@ -19,8 +19,8 @@ use formica_core::robot::Pose;
 use formica_core::target::{Path, Target};
 use formica_core::world::Obstacle;
 
+use crate::invalid::{ensure, invalid, non_negative, positive, Check};
 use crate::schema::Swarm;
-use crate::validate::{ensure, non_negative, positive, Check};
 
 const NAMES: [&str; 6] = ["triangle", "line", "wedge", "columns", "ring", "grid"];
 
@@ -78,7 +78,7 @@ pub fn generate(
         "[least, largest] radius",
     )?;
     let Some(cruise) = NAMES.iter().position(|n| *n == sw.formation) else {
-        return crate::validate::invalid(
+        return invalid(
             "swarm.formation",
             format!("{:?}", sw.formation),
             format!("a built-in formation: {}", NAMES.join(", ")),
