@@ -250,6 +250,29 @@ mod tests {
     }
 
     #[test]
+    fn wheel_speeds_give_the_unicycle_command_of_eqs_8_9() {
+        // v = r(ω_R + ω_L)/2, ω = r(ω_R − ω_L)/L: r = 0.5 m, L = 0.4 m.
+        let c = Command::from_wheels(2.0, 1.0, 0.5, 0.4);
+        assert_eq!(c, Command::new(0.75, 1.25));
+        // Turning left, the right wheel runs faster.
+        let (right, left) = Command::new(0.0, 1.0).to_wheels(0.5, 0.4);
+        assert!(right > 0.0 && left < 0.0 && (right + left).abs() < 1e-15);
+    }
+
+    #[test]
+    fn saturation_bounds_each_input_and_keeps_what_is_within() {
+        let c = Command::new(3.0, -7.0).saturated(1.0, 2.0);
+        assert_eq!(c, Command::new(1.0, -2.0));
+        let inside = Command::new(-0.4, 1.5);
+        assert_eq!(inside.saturated(1.0, 2.0), inside);
+        let lim = Limits::default();
+        assert_eq!(
+            lim.saturate(Command::new(-9.0, 9.0)),
+            Command::new(-lim.v_max, lim.omega_max)
+        );
+    }
+
+    #[test]
     fn clamp_respects_speed_and_acceleration() {
         let lim = Limits {
             v_max: 1.0,

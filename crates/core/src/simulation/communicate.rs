@@ -17,9 +17,14 @@ impl Simulation {
     /// parallel).
     pub(super) fn communicate(&mut self) {
         let delay = self.cfg.noise.comm_delay_steps as usize;
-        (self.squads.par_iter_mut())
-            .with_min_len(64)
-            .for_each(|sq| send(sq, delay));
+        if self.squads.len() < 256 {
+            // Too little work to wake a thread for.
+            self.squads.iter_mut().for_each(|sq| send(sq, delay));
+        } else {
+            (self.squads.par_iter_mut())
+                .with_min_len(256)
+                .for_each(|sq| send(sq, delay));
+        }
     }
 }
 

@@ -140,6 +140,8 @@ pub struct Simulation {
     crossings: u64,
     switches: u64,
     phase_ns: [u64; Phase::ALL.len()],
+    /// When the last timed phase ended.
+    lap: std::time::Instant,
     /// Whether [`Simulation::bare_rows`] ran this step.
     bare_rows_written: bool,
     /// Whether steps write their trace rows (see [`Simulation::set_rows`]).
@@ -201,6 +203,7 @@ impl Simulation {
             crossings: 0,
             switches: 0,
             phase_ns: [0; Phase::ALL.len()],
+            lap: std::time::Instant::now(),
             bare_rows_written: false,
             rows: true,
             cfg,
@@ -225,6 +228,7 @@ impl Simulation {
 
     /// Advances the run by one step of `dt`: the paper's loop.
     pub fn step(&mut self) {
+        self.lap = std::time::Instant::now();
         self.timed(Phase::Rows, Self::begin_rows);
         self.timed(Phase::Schedule, Self::apply_schedule);
         self.timed(Phase::Faults, Self::apply_faults);
@@ -239,12 +243,14 @@ impl Simulation {
         self.timed(Phase::Measure, Self::measure);
     }
 
-    /// Runs `phase` and adds its wall time to its tally.
+    /// Runs `phase` and adds its wall time to its tally: the time since
+    /// the last phase ended (one clock read a phase).
     #[inline]
     fn timed(&mut self, phase: Phase, run: fn(&mut Self)) {
-        let start = std::time::Instant::now();
         run(self);
-        self.phase_ns[phase as usize] += start.elapsed().as_nanos() as u64;
+        let now = std::time::Instant::now();
+        self.phase_ns[phase as usize] += (now - self.lap).as_nanos() as u64;
+        self.lap = now;
     }
 
     /// The clock moves on one step, from the step count, so that time does
