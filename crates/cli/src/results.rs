@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::BadInput;
 
 /// The columns of `results.csv`, in order: [`ResultRow`]'s fields.
-pub const COLUMNS: [&str; 20] = [
+pub const COLUMNS: [&str; 23] = [
     "job",
     "method",
     "family",
@@ -31,6 +31,9 @@ pub const COLUMNS: [&str; 20] = [
     "steps",
     "sim_time",
     "wall_ms",
+    "restored",
+    "flicker",
+    "success",
 ];
 
 /// One run of a sweep. A value that is not a finite number (no catch, no
@@ -59,6 +62,15 @@ pub struct ResultRow {
     pub sim_time: Option<f64>,
     /// ms, to the microsecond.
     pub wall_ms: f64,
+    /// Whether every squad ended in its travel formation, settled
+    /// (within `settle_tolerance` of its slots).
+    pub restored: bool,
+    /// Formation switches that came sooner than the hold time after the
+    /// squad's last one.
+    pub flicker: u64,
+    /// Caught, not stalled, no contact, the formation restored, no
+    /// flicker: what the battery counts (issue #15).
+    pub success: bool,
 }
 
 /// `x` if it is a finite number.
@@ -101,6 +113,21 @@ impl ResultRow {
             steps: s.steps,
             sim_time: finite(s.sim_time),
             wall_ms: (wall_ms * 1e3).round() / 1e3,
+            restored: false,
+            flicker: 0,
+            success: false,
+        }
+    }
+
+    /// This row with the judge's findings, and whether the run succeeded.
+    pub fn judged(self, restored: bool, flicker: u64) -> ResultRow {
+        let success =
+            self.caught && !self.stalled && self.collisions == 0 && restored && flicker == 0;
+        ResultRow {
+            restored,
+            flicker,
+            success,
+            ..self
         }
     }
 }
@@ -183,5 +210,27 @@ mod tests {
         let torn = &text[..text.len() - 9];
         assert!(parse(torn, Path::new("r.csv"), true).unwrap().is_empty());
         assert!(parse(torn, Path::new("r.csv"), false).is_err());
+    }
+
+    #[test]
+    fn success_needs_every_part() {
+        let s = Summary {
+            caught: true,
+            ..Summary::default()
+        };
+        let row = || ResultRow::of(0, "paper", "gap", 0, 1, String::new(), &s, 1.0);
+        assert!(row().judged(true, 0).success);
+        assert!(!row().judged(false, 0).success, "not restored");
+        assert!(!row().judged(true, 1).success, "a flicker");
+        let touched = ResultRow {
+            collisions: 1,
+            ..row()
+        };
+        assert!(!touched.judged(true, 0).success, "a contact");
+        let missed = ResultRow {
+            caught: false,
+            ..row()
+        };
+        assert!(!missed.judged(true, 0).success, "not caught");
     }
 }

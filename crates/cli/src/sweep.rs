@@ -15,7 +15,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use formica_core::simulation::Simulation;
+use formica_core::avoidance::crossing::CrossingParams;
+use formica_core::config::MethodSpec;
+use formica_core::events::{Event, EventKind};
+use formica_core::simulation::{Recorder, RobotSample, Simulation};
+use formica_core::target::TargetState;
 use formica_scenario::family::{self, Instance, SweepFile};
 use rayon::prelude::*;
 
@@ -85,7 +89,11 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<ResultRow> {
         .map_err(|e| anyhow::anyhow!("instance {name}: {e}"))?;
     let start = Instant::now();
     let mut sim = Simulation::new(sc.config.clone());
-    let s = match traces {
+    let hold = match sc.config.method {
+        MethodSpec::Paper(p) => p.crossing.hold_s,
+        _ => CrossingParams::default().hold_s,
+    };
+    let (s, flicker) = match traces {
         Some(dir) => {
             let d = dir.join(format!("{name}-s{}-{}", job.seed, job.method));
             std::fs::create_dir_all(&d)?;
@@ -95,19 +103,23 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<ResultRow> {
                 &formica_scenario::output::world_json(&sim, &sc),
             )?;
             let mut rec = formica_scenario::output::RunRecorder::create(&d, &sim)?;
-            let s = formica_core::simulation::run(&mut sim, &mut rec, 1, |_| {});
+            let mut judge = Judge::new(hold, Some(&mut rec));
+            let s = formica_core::simulation::run(&mut sim, &mut judge, 1, |_| {});
+            let flicker = judge.flicker;
             rec.finish()?;
-            s
+            (s, flicker)
         }
         None => {
             // Only the summary is kept: no trace rows.
             sim.set_rows(false);
-            while !sim.done() {
-                sim.step();
-            }
-            sim.summary()
+            let mut judge = Judge::new(hold, None);
+            let s = formica_core::simulation::run(&mut sim, &mut judge, 1, |_| {});
+            (s, judge.flicker)
         }
     };
+    let tolerance = sc.config.settle_tolerance_m;
+    let restored =
+        (sim.squads().iter()).all(|q| q.active == q.cruise && q.max_slot_error <= tolerance);
     let wall = start.elapsed().as_secs_f64() * 1e3;
     let params: Vec<String> = job
         .inst
@@ -125,7 +137,49 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<ResultRow> {
         params.join(";"),
         &s,
         wall,
-    ))
+    )
+    .judged(restored, flicker))
+}
+
+/// What a run's events say beyond its summary, passed on to a recorder
+/// if there is one: formation switches sooner than `hold` s after the
+/// squad's last.
+struct Judge<'a> {
+    hold: f64,
+    inner: Option<&'a mut dyn Recorder>,
+    last_switch: std::collections::BTreeMap<u32, f64>,
+    flicker: u64,
+}
+
+impl<'a> Judge<'a> {
+    fn new(hold: f64, inner: Option<&'a mut dyn Recorder>) -> Judge<'a> {
+        Judge {
+            hold,
+            inner,
+            last_switch: Default::default(),
+            flicker: 0,
+        }
+    }
+}
+
+impl Recorder for Judge<'_> {
+    fn frame(&mut self, robots: &[RobotSample], targets: &[TargetState]) {
+        if let Some(r) = self.inner.as_deref_mut() {
+            r.frame(robots, targets);
+        }
+    }
+
+    fn event(&mut self, e: &Event) {
+        if e.kind == EventKind::FormationSwitched {
+            let last = self.last_switch.insert(e.squad.0, e.t);
+            if last.is_some_and(|t| e.t - t < self.hold - 1e-9) {
+                self.flicker += 1;
+            }
+        }
+        if let Some(r) = self.inner.as_deref_mut() {
+            r.event(e);
+        }
+    }
 }
 
 pub fn sweep(args: &SweepArgs) -> Result<()> {

@@ -165,6 +165,13 @@ pub trait Method: Send + Sync {
 /// default every method shares.
 pub const DEFAULT_CRUISE_SPEED_MPS: f64 = 0.6;
 
+/// The share of its top speed a leader goes up to, unless told, after a
+/// target that would otherwise get away.
+pub const CATCH_UP_SHARE: f64 = 0.9;
+
+/// How much faster than the target a leader that catches up goes, m/s.
+pub const CATCH_UP_MARGIN_MPS: f64 = 0.1;
+
 /// Settings of the paper's method.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PaperParams {
@@ -174,6 +181,10 @@ pub struct PaperParams {
     pub crossing: CrossingParams,
     /// The leader's speed when the formation is held, m/s.
     pub cruise_speed: f64,
+    /// The fastest a leader goes after a target faster than its cruise
+    /// speed, m/s; `None`: [`CATCH_UP_SHARE`] of the robot's top speed
+    /// (a margin the followers need to close on their slots).
+    pub catch_up_speed: Option<f64>,
     /// Slot error (m) up to which the leader keeps its cruise speed.
     pub wait_error_m: f64,
     /// Slot error (m) at which the leader slows to `min_speed_factor`.
@@ -188,6 +199,7 @@ impl Default for PaperParams {
             drive: DriveParams::default(),
             crossing: CrossingParams::default(),
             cruise_speed: crate::controller::DEFAULT_CRUISE_SPEED_MPS,
+            catch_up_speed: None,
             wait_error_m: 0.3,
             stop_error_m: 1.2,
             min_speed_factor: 0.1,
@@ -209,6 +221,20 @@ impl Paper {
         let worst = reports.iter().map(|r| r.slot_error).fold(0.0, f64::max);
         let f = 1.0 - (worst - p.wait_error_m) / (p.stop_error_m - p.wait_error_m);
         f.clamp(p.min_speed_factor, 1.0)
+    }
+
+    /// The leader's speed before the governor: its cruise speed, or, after
+    /// a target that cruise speed would never catch (`chasing`), a little
+    /// faster than the target, up to the catch-up speed.
+    fn travel_speed(&self, view: &LeaderView, chasing: bool) -> f64 {
+        let cruise = self.params.cruise_speed;
+        if !chasing || view.target.v <= cruise {
+            return cruise;
+        }
+        let top = (self.params.catch_up_speed)
+            .unwrap_or(CATCH_UP_SHARE * view.body.limits.v_max)
+            .max(cruise);
+        (view.target.v + CATCH_UP_MARGIN_MPS).min(top)
     }
 
     fn corridor_half(&self, view: &LeaderView) -> f64 {
@@ -239,7 +265,7 @@ impl Method for Paper {
         let plan = mem.crossing.plan(&input, &self.params.crossing);
         mem.followers = followers;
         let slow = self.governor(view.reports);
-        let speed = self.params.cruise_speed * slow;
+        let speed = self.travel_speed(view, matches!(plan.goal, Goal::Target)) * slow;
         let reference = match plan.goal {
             Goal::Target => Reference {
                 pose: view.target.pose,

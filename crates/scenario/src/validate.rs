@@ -136,6 +136,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
     }
     let robots_total: usize = squads.iter().map(|s| s.start.len()).sum();
     let orca_params = orca(&file.safety, robot.radius)?;
+    let v_max = robot.limits.v_max;
     let config = SimConfig {
         dt,
         duration,
@@ -143,7 +144,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         robot,
         obstacles,
         squads,
-        method: method(&file.method, &file.crossing)?,
+        method: method(&file.method, &file.crossing, v_max)?,
         safety: SafetyParams {
             enabled: file.safety.enabled,
             margin_m: non_negative("safety.margin", file.safety.margin)?,
@@ -430,7 +431,7 @@ fn robot_spec(r: &schema::Robot, dt: f64, margin: f64) -> Check<RobotSpec> {
     })
 }
 
-fn method(m: &schema::Method, c: &schema::Crossing) -> Check<MethodSpec> {
+fn method(m: &schema::Method, c: &schema::Crossing, v_max: f64) -> Check<MethodSpec> {
     const KINDS: [&str; 3] = ["paper", "potential_field", "behavioural"];
     ensure(
         KINDS.contains(&m.kind.as_str()),
@@ -511,6 +512,18 @@ fn method(m: &schema::Method, c: &schema::Crossing) -> Check<MethodSpec> {
         },
         crossing,
         cruise_speed: positive("method.cruise_speed", m.cruise_speed)?,
+        catch_up_speed: match m.catch_up_speed {
+            Some(v) => {
+                let ok = v.is_finite() && v >= m.cruise_speed && v <= v_max;
+                let expected = format!(
+                    "a speed from cruise_speed ({}) to robot.max_speed ({v_max}) m/s",
+                    m.cruise_speed
+                );
+                ensure(ok, "method.catch_up_speed", v, &expected)?;
+                Some(v)
+            }
+            None => None,
+        },
         wait_error_m: wait,
         stop_error_m: stop,
         min_speed_factor: m.min_speed_factor,

@@ -51,6 +51,16 @@ fn each_mistake_names_its_key_and_the_problem() {
             &["invalid type", "dt"],
         ),
         (
+            "catch-up speed above the top speed",
+            "[method]\ncatch_up_speed = 3.0\n",
+            &["method.catch_up_speed", "3", "robot.max_speed"],
+        ),
+        (
+            "catch-up speed below cruise",
+            "[method]\ncruise_speed = 0.5\ncatch_up_speed = 0.2\n",
+            &["method.catch_up_speed", "0.2", "cruise_speed (0.5)"],
+        ),
+        (
             "negative step",
             "[sim]\ndt = -0.1\n",
             &["sim.dt", "-0.1", "> 0"],

@@ -2,21 +2,24 @@
 
 use crate::metrics::Summary;
 
+use super::state::Squad;
 use super::Simulation;
 
 impl Simulation {
-    /// Whether the run is over: out of time, or (with `stop_on_catch`)
+    /// Whether the run is over: out of time, or (with `stop_on_stall`) a
+    /// squad stalled and every other caught, or (with `stop_on_catch`)
     /// every target caught and every formation settled, or `after_catch_s`
     /// since the last catch.
     pub fn done(&self) -> bool {
         if self.t >= self.cfg.duration - 1e-9 {
             return true;
         }
+        // Stalled squads end the run once the others have caught; if none
+        // stalled, the catch rule below decides (the formation settles).
+        let over = |s: &Squad| s.caught_at.is_some() || s.stalled_at.is_some();
         if self.cfg.stop_on_stall
-            && self
-                .squads
-                .iter()
-                .all(|s| s.caught_at.is_some() || s.stalled_at.is_some())
+            && self.squads.iter().all(over)
+            && self.squads.iter().any(|s| s.stalled_at.is_some())
         {
             return true;
         }

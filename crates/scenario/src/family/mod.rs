@@ -13,6 +13,8 @@
 //! Every instance is written as scenario TOML and validated like any
 //! scenario file.
 
+mod worlds;
+
 use std::collections::BTreeMap;
 
 use formica_core::rng::Rng;
@@ -76,35 +78,6 @@ pub struct Instance {
     pub toml: String,
 }
 
-/// The parameters each kind knows, with their defaults.
-fn known(kind: &str) -> Option<&'static [(&'static str, &'static str)]> {
-    Some(match kind {
-        "gap" => &[
-            ("gap_width", "{ range = [0.55, 2.5] }"),
-            ("obstacle_radius", "1.0"),
-            ("robots", "[6]"),
-            ("path", "[\"paper\", \"line\"]"),
-        ],
-        "field" => &[
-            ("density", "{ range = [0.02, 0.05] }"),
-            ("size", "{ range = [0.3, 0.8] }"),
-            ("robots", "[6]"),
-            ("path", "[\"line\", \"waypoints\"]"),
-        ],
-        "corridor" => &[
-            ("width", "{ range = [0.6, 1.5] }"),
-            ("length", "{ range = [1.0, 4.0] }"),
-            ("robots", "[6]"),
-            ("path", "[\"line\"]"),
-        ],
-        "open" => &[
-            ("robots", "[3, 6, 10]"),
-            ("path", "[\"line\", \"circle\", \"waypoints\", \"paper\"]"),
-        ],
-        _ => return None,
-    })
-}
-
 fn fnv(s: &str) -> u64 {
     s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
         (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
@@ -123,7 +96,7 @@ impl Draw<'_> {
         if let Some(p) = self.def.params.get(key) {
             return p.clone();
         }
-        let text = known(&self.def.kind)
+        let text = worlds::known(&self.def.kind)
             .and_then(|k| k.iter().find(|(n, _)| *n == key))
             .map(|(_, v)| *v)
             .unwrap_or("0");
@@ -184,10 +157,11 @@ pub fn check(sweep: &SweepFile) -> Result<(), String> {
         return Err("seeds: expected at least one seed".into());
     }
     for (i, f) in sweep.families.iter().enumerate() {
-        let Some(k) = known(&f.kind) else {
+        let Some(k) = worlds::known(&f.kind) else {
             return Err(format!(
-                "families[{i}].kind = {:?}: expected \"gap\", \"field\", \"corridor\" or \"open\"",
-                f.kind
+                "families[{i}].kind = {:?}: expected one of {}",
+                f.kind,
+                worlds::KINDS.join(", ")
             ));
         };
         for key in f.params.keys() {
@@ -207,73 +181,6 @@ pub fn check(sweep: &SweepFile) -> Result<(), String> {
     Ok(())
 }
 
-fn target_line(path: &str, rng: &mut Rng) -> String {
-    match path {
-        "paper" => "target = { path = \"paper\", x_range = [0.05, 15.70796], speed = 0.5 }".into(),
-        "circle" => "target = { path = \"circle\", center = [8.0, 0.0], radius = 5.0, start_deg = 180.0, clockwise = true, speed = 0.4 }".into(),
-        "waypoints" => {
-            let mut pts = vec!["[2.0, 0.0]".to_string()];
-            for k in 1..4 {
-                pts.push(format!("[{:.3}, {:.3}]", 2.0 + 4.0 * k as f64, rng.uniform(-2.5, 2.5)));
-            }
-            format!("target = {{ path = \"polyline\", points = [{}], speed = 0.4 }}", pts.join(", "))
-        }
-        _ => "target = { path = \"line\", from = [2.0, 0.0], to = [18.0, 0.0], speed = 0.4 }".into(),
-    }
-}
-
-fn circle(x: f64, y: f64, r: f64) -> String {
-    format!("[[obstacles]]\nkind = \"circle\"\ncenter = [{x:.4}, {y:.4}]\nradius = {r:.4}\n")
-}
-
-fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> String {
-    format!("[[obstacles]]\nkind = \"polygon\"\npoints = [[{x0:.4}, {y0:.4}], [{x1:.4}, {y0:.4}], [{x1:.4}, {y1:.4}], [{x0:.4}, {y1:.4}]]\n")
-}
-
-fn obstacles(kind: &str, d: &mut Draw, path: &str) -> String {
-    match kind {
-        "gap" => {
-            let w = d.num("gap_width");
-            let r = d.num("obstacle_radius");
-            // On the paper's curve the gap sits where it crosses x = 6.
-            let yc = if path == "paper" { -0.196 } else { 0.0 };
-            circle(6.0, yc + w / 2.0 + r, r) + &circle(6.0, yc - w / 2.0 - r, r)
-        }
-        "corridor" => {
-            let w = d.num("width");
-            let l = d.num("length");
-            rect(6.0, w / 2.0, 6.0 + l, 3.0) + &rect(6.0, -3.0, 6.0 + l, -w / 2.0)
-        }
-        "field" => {
-            let density = d.num("density");
-            let (lo, hi) = match d.param("size") {
-                Param::Range { range } => (range[0], range[1]),
-                Param::Number(x) => (x, x),
-                _ => (0.3, 0.8),
-            };
-            let n = (density * 12.0 * 8.0).round() as usize;
-            let mut placed: Vec<(f64, f64, f64)> = Vec::new();
-            let mut tries = 0;
-            while placed.len() < n && tries < 2000 {
-                tries += 1;
-                let r = d.rng.uniform(lo, hi);
-                let (x, y) = (d.rng.uniform(3.0, 15.0), d.rng.uniform(-4.0, 4.0));
-                // Keep clear of other obstacles and of the target's line.
-                let clear = placed
-                    .iter()
-                    .all(|&(a, b, s)| (a - x).hypot(b - y) > r + s + 0.6)
-                    && y.abs() > r + 0.3;
-                if clear {
-                    placed.push((x, y, r));
-                }
-            }
-            d.drawn.push(("obstacles".into(), placed.len().to_string()));
-            placed.iter().map(|&(x, y, r)| circle(x, y, r)).collect()
-        }
-        _ => String::new(),
-    }
-}
-
 /// The `index`-th instance of family `def`.
 pub fn instance(def: &FamilyDef, index: u32, duration: f64) -> Instance {
     let mut d = Draw {
@@ -282,10 +189,23 @@ pub fn instance(def: &FamilyDef, index: u32, duration: f64) -> Instance {
         drawn: Vec::new(),
     };
     let robots = d.num("robots").round().max(1.0) as u32;
-    let path = d.text("path");
-    let obs = obstacles(&def.kind.clone(), &mut d, &path);
+    let has_path = worlds::known(&def.kind).is_some_and(|k| k.iter().any(|(n, _)| *n == "path"));
+    let path = if has_path {
+        d.text("path")
+    } else {
+        "line".into()
+    };
+    let world = worlds::world(&def.kind.clone(), &mut d, &path);
+    let obs = world.obstacles;
     let spread = 2.0 + 0.25 * robots as f64;
-    let target = target_line(&path, &mut d.rng);
+    let target = match world.target {
+        Some(t) => t,
+        None => worlds::target_line(&path, &mut d.rng),
+    };
+    let target = match world.squad.is_empty() {
+        true => target,
+        false => target + "\n" + world.squad.trim_end(),
+    };
     let toml = format!(
         "name = \"{}-{index}\"\nseed = 1\n[sim]\nduration = {duration}\nstop_on_stall = true\n[method]\nkind = \"paper\"\ncruise_speed = 0.5\n{obs}[[squads]]\nrobots = {robots}\nspawn = {{ kind = \"random\", min = [{:.3}, {:.3}], max = [-1.0, {:.3}] }}\n{target}\n",
         def.name,
@@ -347,6 +267,59 @@ mod tests {
                 let sc =
                     crate::parse(&text, "instance", "i").unwrap_or_else(|e| panic!("{e}\n{text}"));
                 assert_eq!(sc.config.seed, 3);
+            }
+        }
+    }
+
+    #[test]
+    fn every_kind_draws_worlds_that_validate() {
+        for kind in worlds::KINDS {
+            let s = sweep(&format!(
+                "methods = [\"paper\"]\ninstances = 6\n[[families]]\nname = \"{kind}\"\nkind = \"{kind}\"\n"
+            ));
+            check(&s).unwrap();
+            for i in instances(&s) {
+                let sc = crate::parse(&i.toml, "instance", "i")
+                    .unwrap_or_else(|e| panic!("{kind}: {e}\n{}", i.toml));
+                assert_eq!(sc.config.squads.len(), 1, "{kind}");
+                // A kind without a path parameter draws none.
+                let has = worlds::known(kind)
+                    .unwrap()
+                    .iter()
+                    .any(|(n, _)| *n == "path");
+                assert_eq!(i.params.iter().any(|(k, _)| k == "path"), has, "{kind}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_gaps_of_the_new_kinds_are_as_wide_as_drawn() {
+        // The surface-to-surface distance of the first two discs is the
+        // drawn gap width, whatever the angle of the gap.
+        for kind in ["gaps", "gap_disc", "schedule_gap", "oblique_gap"] {
+            let s = sweep(&format!(
+                "methods = [\"paper\"]\ninstances = 5\n[[families]]\nname = \"k\"\nkind = \"{kind}\"\n"
+            ));
+            for i in instances(&s) {
+                let w: f64 = i
+                    .params
+                    .iter()
+                    .find(|p| p.0 == "gap_width")
+                    .unwrap()
+                    .1
+                    .parse()
+                    .unwrap();
+                let sc = crate::parse(&i.toml, "instance", "i").unwrap();
+                let discs: Vec<(formica_core::geometry::Vec2, f64)> = (sc.config.obstacles.iter())
+                    .filter_map(|o| match o {
+                        formica_core::world::Obstacle::Circle { center, radius } => {
+                            Some((*center, *radius))
+                        }
+                        _ => None,
+                    })
+                    .collect();
+                let gap = discs[0].0.distance(discs[1].0) - discs[0].1 - discs[1].1;
+                assert!((gap - w).abs() < 1e-3, "{kind}: gap {gap} drawn {w}");
             }
         }
     }
