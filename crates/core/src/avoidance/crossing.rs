@@ -125,6 +125,9 @@ pub struct Crossing {
     crossed: Vec<Vec2>,
     refused: Vec<(ObstacleId, ObstacleId)>,
     last_switch_t: f64,
+    /// A line refused on approach is held until then (s): no two
+    /// formation switches come within `hold_s` of each other.
+    line_until: f64,
     detouring: bool,
     /// How far past the bottleneck the pair's surfaces reach, m.
     depth: f64,
@@ -145,6 +148,7 @@ impl Default for Crossing {
             crossed: Vec::new(),
             refused: Vec::new(),
             last_switch_t: f64::NEG_INFINITY,
+            line_until: f64::NEG_INFINITY,
             detouring: false,
             depth: 0.0,
             gaps: Vec::new(),
@@ -283,7 +287,8 @@ impl Crossing {
         };
         Plan {
             goal,
-            crossing_formation: self.stage != Stage::Free && self.switched,
+            crossing_formation: (self.stage != Stage::Free && self.switched)
+                || input.t < self.line_until,
             gap: self.gap.filter(|_| self.stage != Stage::Free),
             events,
         }
@@ -464,7 +469,11 @@ impl Crossing {
             self.stage = Stage::Free;
             self.refused.push(gap.obstacles);
             if self.switched {
-                self.last_switch_t = input.t;
+                // The line stays until the hold is over: the switch back
+                // comes no sooner than `hold_s` after the switch to it.
+                let back = (self.last_switch_t + params.hold_s).max(input.t);
+                self.line_until = back;
+                self.last_switch_t = back;
             }
             self.switched = false;
             events.push(CrossingEvent::Refused {
@@ -656,6 +665,45 @@ mod tests {
             corridor_half: 1.3,
             followers,
         }
+    }
+
+    #[test]
+    fn a_line_refused_on_approach_is_held_for_the_hold_time() {
+        // 0.45 m between two discs reads wider from off the gap's axis;
+        // on the axis, close, it is too narrow (0.5 m needed).
+        let w = two_circles(0.45);
+        let p = CrossingParams::default();
+        let mut c = Crossing::default();
+        let far = Pose::new(1.3, -0.8, 0.2);
+        let s = scan(&w, far);
+        let mut started = None;
+        for k in 0..3 {
+            let t = k as f64 * 0.05;
+            let plan = c.plan(&input(far, &s, t, &[]), &p);
+            if plan
+                .events
+                .iter()
+                .any(|e| matches!(e, CrossingEvent::Started { line: true, .. }))
+            {
+                started = Some(t);
+            }
+        }
+        let t0 = started.expect("the gap reads passable from afar: a line crossing starts");
+        let near = Pose::new(3.6, 0.0, 0.0);
+        let s = scan(&w, near);
+        let plan = c.plan(&input(near, &s, t0 + 0.05, &[]), &p);
+        assert!(plan
+            .events
+            .iter()
+            .any(|e| matches!(e, CrossingEvent::Refused { .. })));
+        assert!(plan.crossing_formation, "the line is held past the refusal");
+        let later =
+            |t: f64, c: &mut Crossing| c.plan(&input(near, &s, t, &[]), &p).crossing_formation;
+        assert!(later(t0 + p.hold_s - 0.05, &mut c), "still within the hold");
+        assert!(
+            !later(t0 + p.hold_s, &mut c),
+            "back to cruise once the hold is over"
+        );
     }
 
     #[test]
