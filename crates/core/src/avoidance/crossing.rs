@@ -508,11 +508,39 @@ impl Crossing {
             events.push(CrossingEvent::Ended);
             return self.free_goal(input, params, events);
         }
+        if self.stage == Stage::Through && s > input.radius {
+            if let Some(goal) = Self::around(input, params, gap.normal) {
+                return goal;
+            }
+        }
         let carrot = gap.mid + gap.normal * (s + params.lookahead_m);
         Goal::Waypoint(Pose {
             pos: carrot,
             theta: gap.normal.angle(),
         })
+    }
+
+    /// Past the bottleneck, the way on along the gap's axis (`axis`) may
+    /// be blocked: a disc after the gap, the outer wall of a bend. Then
+    /// the leader heads for the free direction nearest the target's, a
+    /// corridor one robot wide (its line follows it), while the crossing
+    /// goes on; `None` while the axis is clear.
+    fn around(input: &PilotInput, params: &CrossingParams, axis: Vec2) -> Option<Goal> {
+        let pose = input.pose;
+        let half = input.radius + params.margin_m;
+        let ahead = pose.pos + axis * (2.0 * params.lookahead_m);
+        let blocked = hit_points(pose, input.scan)
+            .any(|(p, _)| p.distance(nearest_on_segment(p, pose.pos, ahead)) < half);
+        if !blocked {
+            return None;
+        }
+        let reach = 2.0 * params.lookahead_m;
+        let b = detour_bearing(pose, input.scan, input.target, half, reach)?;
+        let heading = pose.theta + b;
+        Some(Goal::Waypoint(Pose {
+            pos: pose.pos + Vec2::from_angle(heading) * (2.0 * params.lookahead_m),
+            theta: wrap_angle(heading),
+        }))
     }
 }
 
