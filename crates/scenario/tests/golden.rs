@@ -192,11 +192,13 @@ fn traces_events_and_summaries_are_bit_for_bit_as_recorded() {
         return;
     }
     let recorded = std::fs::read_to_string(&file).expect("golden/hashes.txt (FORMICA_BLESS=1)");
-    let diff: Vec<String> = recorded
+    let was: std::collections::BTreeMap<&str, &str> =
+        recorded.lines().filter_map(|l| l.split_once(' ')).collect();
+    let diff: Vec<String> = now
         .lines()
-        .zip(now.lines())
-        .filter(|(a, b)| a != b)
-        .map(|(a, b)| format!("recorded {a}\n     now {b}"))
+        .filter_map(|l| l.split_once(' '))
+        .filter(|(name, h)| was.get(name) != Some(h))
+        .map(|(name, h)| format!("{name}: recorded {:?}, now {h}", was.get(name)))
         .collect();
     assert!(
         diff.is_empty() && recorded.lines().count() == now.lines().count(),

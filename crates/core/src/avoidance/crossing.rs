@@ -131,6 +131,8 @@ pub struct Crossing {
     detouring: bool,
     /// How far past the bottleneck the pair's surfaces reach, m.
     depth: f64,
+    /// The next gap of a chain, seen while crossing this one.
+    ahead: Option<Gap>,
     /// This scan's gaps and what was concluded of them: buffers, kept
     /// from step to step so that planning allocates nothing once warm.
     gaps: Vec<Gap>,
@@ -151,6 +153,7 @@ impl Default for Crossing {
             line_until: f64::NEG_INFINITY,
             detouring: false,
             depth: 0.0,
+            ahead: None,
             gaps: Vec::new(),
             seen: Vec::new(),
         }
@@ -174,6 +177,14 @@ thread_local! {
     static SCRATCH: std::cell::RefCell<Scratch> = const {
         std::cell::RefCell::new(Scratch { hits: Vec::new() })
     };
+}
+
+/// Whether gaps `a` and `b` have an obstacle in common.
+fn shares_an_obstacle(a: &Gap, b: &Gap) -> bool {
+    let (x, y) = a.obstacles;
+    [b.obstacles.0, b.obstacles.1]
+        .iter()
+        .any(|&o| o == x || o == y)
 }
 
 /// Hit points of the scan in world coordinates.
@@ -386,6 +397,7 @@ impl Crossing {
             self.stage = Stage::Approach;
             self.gap = Some(best.gap);
             self.depth = 0.0;
+            self.ahead = None;
             self.switched = line;
             if line {
                 self.last_switch_t = input.t;
@@ -495,17 +507,29 @@ impl Crossing {
             }
         }
         let clear = self.depth.max(0.0) + params.exit_clearance_m + input.radius;
+        if self.stage == Stage::Through {
+            if let Some(next) = self.next_in_chain(input, params, gap) {
+                self.ahead = Some(next);
+            }
+        }
         if self.stage == Stage::Through
             && s > clear
             && input.followers.iter().all(|&f| past(f) > clear)
             && (!self.switched || input.t - self.last_switch_t >= params.hold_s)
         {
-            self.stage = Stage::Free;
             self.crossed.push(gap.mid);
+            events.push(CrossingEvent::Ended);
+            if let Some(next) = self
+                .ahead
+                .take()
+                .filter(|g| Self::uncleared(input, params, g))
+            {
+                return self.chain_to(next, input, params, events);
+            }
+            self.stage = Stage::Free;
             if self.switched {
                 self.last_switch_t = input.t;
             }
-            events.push(CrossingEvent::Ended);
             return self.free_goal(input, params, events);
         }
         if self.stage == Stage::Through && s > input.radius {
@@ -518,6 +542,81 @@ impl Crossing {
             pos: carrot,
             theta: gap.normal.angle(),
         })
+    }
+
+    /// The next gap of a chain, once the crossing of `done` is over: one
+    /// further along the way than `done` between two other obstacles (a
+    /// gap between one of `done`'s and a disc beyond is no passage of
+    /// the way), that needs the line and fits
+    /// it, and that the leader or a follower has not yet cleared (its
+    /// normal turned the way `done`'s points). Gaps closer together than
+    /// the line is long are crossed as one passage: the line is held.
+    fn next_in_chain(
+        &mut self,
+        input: &PilotInput,
+        params: &CrossingParams,
+        done: Gap,
+    ) -> Option<Gap> {
+        let passable = 2.0 * (input.radius + params.margin_m);
+        gaps_into(input.pose, input.scan, &mut self.gaps);
+        let crossed = &self.crossed;
+        (self.gaps.iter())
+            .filter(|g| {
+                !shares_an_obstacle(g, &done) && !crossed.iter().any(|m| m.distance(g.mid) < 1.0)
+            })
+            .filter(|g| g.width >= passable && 2.0 * input.corridor_half > g.width)
+            .filter(|g| done.normal.dot(g.mid - done.mid) > 0.0)
+            .filter(|g| g.mid.distance(input.pose.pos) <= params.trigger_range_m)
+            .map(|&g| {
+                let normal = if g.normal.dot(done.normal) < 0.0 {
+                    -g.normal
+                } else {
+                    g.normal
+                };
+                Gap { normal, ..g }
+            })
+            .filter(|g| Self::uncleared(input, params, g))
+            .min_by(|a, b| {
+                a.mid
+                    .distance(done.mid)
+                    .total_cmp(&b.mid.distance(done.mid))
+            })
+    }
+
+    /// Whether the leader or a follower has not yet cleared gap `g`.
+    fn uncleared(input: &PilotInput, params: &CrossingParams, g: &Gap) -> bool {
+        let clear = params.exit_clearance_m + input.radius;
+        let mut members = std::iter::once(input.pose.pos).chain(input.followers.iter().copied());
+        members.any(|p| g.normal.dot(p - g.mid) < clear)
+    }
+
+    /// The crossing goes on through `next`, the line held.
+    fn chain_to(
+        &mut self,
+        next: Gap,
+        input: &PilotInput,
+        params: &CrossingParams,
+        events: &mut Vec<CrossingEvent>,
+    ) -> Goal {
+        let s = next.normal.dot(input.pose.pos - next.mid);
+        self.stage = if s > -input.radius {
+            Stage::Through
+        } else {
+            Stage::Approach
+        };
+        self.gap = Some(next);
+        self.depth = 0.0;
+        self.ahead = None;
+        if !self.switched {
+            self.switched = true;
+            self.last_switch_t = input.t;
+        }
+        events.push(CrossingEvent::Started {
+            width: next.width,
+            mid: next.mid,
+            line: true,
+        });
+        self.crossing_goal(input, params, events)
     }
 
     /// Past the bottleneck, the way on along the gap's axis (`axis`) may
