@@ -126,11 +126,17 @@ fn an_interrupted_run_leaves_nothing_that_looks_complete() {
     killed_run(libc::SIGINT, "int", "csv");
 }
 
+/// The table without its wall-time column.
 fn table(path: &Path) -> Vec<String> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |x| x.0).to_string())
+    let text = std::fs::read_to_string(path).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let wall = header.iter().position(|c| *c == "wall_ms").unwrap();
+    text.lines()
+        .map(|l| {
+            let mut p: Vec<&str> = l.split(',').collect();
+            p.remove(wall);
+            p.join(",")
+        })
         .collect()
 }
 

@@ -1,10 +1,12 @@
 //! Obstacle avoidance: the leader's gap-crossing rule (section 4.2.1,
 //! [`gap`]), the crossing state machine around it that also covers the
-//! cases the paper leaves open ([`crossing`]), and the safety layer every
+//! cases the paper leaves open ([`crossing`], going round with
+//! [`detour`]), and the safety layer every
 //! robot wears ([`safety`]); [`orca`], reciprocal velocity obstacles for
 //! crowds, through a point ahead of the axle.
 
 pub mod crossing;
+pub mod detour;
 pub mod gap;
 pub mod orca;
 pub mod safety;
