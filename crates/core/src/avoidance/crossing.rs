@@ -466,7 +466,7 @@ impl Crossing {
             return self.free_goal(input, params, events);
         }
         if self.stage == Stage::Through && s > input.radius {
-            if let Some(goal) = Self::around(input, params, gap.normal) {
+            if let Some(goal) = Self::around(input, params, &gap) {
                 return goal;
             }
         }
@@ -552,16 +552,20 @@ impl Crossing {
         self.crossing_goal(input, params, events)
     }
 
-    /// Past the bottleneck, the way on along the gap's axis (`axis`) may
-    /// be blocked: a disc after the gap, the outer wall of a bend. Then
+    /// Past the bottleneck of `gap`, the way on along its axis may be
+    /// blocked: a disc after the gap, the outer wall of a bend. Then
     /// the leader heads for the free direction nearest the target's, a
     /// corridor one robot wide (its line follows it), while the crossing
     /// goes on; `None` while the axis is clear.
-    fn around(input: &PilotInput, params: &CrossingParams, axis: Vec2) -> Option<Goal> {
+    fn around(input: &PilotInput, params: &CrossingParams, gap: &Gap) -> Option<Goal> {
         let pose = input.pose;
         let half = input.radius + params.margin_m;
-        let ahead = pose.pos + axis * (2.0 * params.lookahead_m);
+        // As far ahead as the carrot it would steer for.
+        let ahead = pose.pos + gap.normal * params.lookahead_m;
+        // The pair's own walls run alongside; what blocks is another.
+        let (a, b) = gap.obstacles;
         let blocked = hit_points(pose, input.scan)
+            .filter(|&(_, id)| id != a && id != b)
             .any(|(p, _)| p.distance(nearest_on_segment(p, pose.pos, ahead)) < half);
         if !blocked {
             return None;
