@@ -1,6 +1,7 @@
 //! Criterion benches for the hot functions: a ray cast among 2,000
 //! obstacles, a range scan, the safety filter, the gradient step with
-//! tracking, the neighbour grid, the column kernel, and one step of a 1,000-robot swarm.
+//! tracking, the neighbour grid, the column kernel, one step of a 1,000-robot
+//! swarm, and a route across a 100 m world of 2,000 obstacles.
 //! Run with `cargo bench -p formica-core`; recorded figures are in
 //! docs/performance.md.
 
@@ -11,7 +12,8 @@ use formica_core::avoidance::safety::{filter, SafetyParams, Situation};
 use formica_core::columns::{self, FollowerColumns, KernelParams};
 use formica_core::drive::{drive, DriveMode, DriveParams, Surroundings};
 use formica_core::formation::{gradient, Slot};
-use formica_core::geometry::{Ray, Vec2};
+use formica_core::geometry::{Aabb, Ray, Vec2};
+use formica_core::navigation::{ClearanceMap, Planner, RouteParams};
 use formica_core::rng::Rng;
 use formica_core::robot::{Command, Limits, Pose, RobotId};
 use formica_core::sensing::{Neighbour, RangeSensor, RobotGrid};
@@ -297,12 +299,46 @@ fn columns(c: &mut Criterion) {
     });
 }
 
+/// A route across a 100 m x 100 m world of 2,000 discs (radius 0.2-0.8
+/// m, about a sixth of the ground), on the clearance map `of` draws for
+/// it (0.2 m cells), from one corner to the other (issue #15 asks for
+/// under 10 ms); and the map itself.
+fn route(c: &mut Criterion) {
+    let mut rng = Rng::new(15);
+    let obstacles: Vec<Obstacle> = (0..2000)
+        .map(|_| Obstacle::Circle {
+            center: Vec2::new(rng.uniform(2.0, 98.0), rng.uniform(2.0, 98.0)),
+            radius: rng.uniform(0.2, 0.8),
+        })
+        .collect();
+    let world = World::new(obstacles);
+    let region = Aabb::around([Vec2::ZERO, Vec2::new(100.0, 100.0)]);
+    let map = ClearanceMap::of(&world, region, 2.0);
+    let p = RouteParams::new(0.25, 1.3);
+    let (from, to) = (Vec2::new(1.0, 1.0), Vec2::new(99.0, 99.0));
+    let mut planner = Planner::default();
+    assert!(
+        planner.plan(&map, from, to, &p).is_some(),
+        "the bench world has a route"
+    );
+    c.bench_function("route across 100 m x 100 m, 2000 discs, 0.2 m cells", |b| {
+        b.iter(|| black_box(planner.plan(&map, from, to, &p)))
+    });
+    let mut g = c.benchmark_group("clearance map");
+    g.sample_size(10);
+    g.bench_function("100 m x 100 m, 2000 discs, 0.2 m cells", |b| {
+        b.iter(|| black_box(ClearanceMap::of(&world, region, 2.0)))
+    });
+    g.finish();
+}
+
 criterion_group!(
     benches,
     sensing,
     crowd_neighbours,
     crowd_control,
     control,
-    columns
+    columns,
+    route
 );
 criterion_main!(benches);

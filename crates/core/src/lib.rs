@@ -25,6 +25,7 @@ pub mod events;
 pub mod formation;
 pub mod geometry;
 pub mod metrics;
+pub mod navigation;
 pub mod rng;
 pub mod robot;
 pub mod sensing;

@@ -1,0 +1,155 @@
+//! The map a leader plans on: the clearance (distance to the nearest
+//! obstacle surface) on a grid of square cells over the region that
+//! matters, from the world's obstacles (`map = "known"`).
+//!
+//! A cell holds the clearance at its centre, capped at `cap` m (the most
+//! any formation needs): beyond the cap the place is simply open. Inside
+//! an obstacle the clearance is 0.
+
+use crate::geometry::{Aabb, Vec2};
+use crate::world::World;
+
+/// Clearance on a grid of cells.
+#[derive(Clone, Debug)]
+pub struct ClearanceMap {
+    /// The lower-left corner of cell (0, 0), m.
+    pub origin: Vec2,
+    /// Side of a cell, m.
+    pub cell: f64,
+    pub nx: usize,
+    pub ny: usize,
+    /// The largest clearance kept, m.
+    pub cap: f64,
+    /// Clearance at each cell's centre, row by row (m, 0 inside).
+    clear: Vec<f32>,
+}
+
+/// The most cells a map holds (2048 × 2048, 16 MB of f32): a larger
+/// region is mapped coarser.
+pub const MAX_CELLS: usize = 1 << 22;
+
+/// The finest cell a map is drawn in, m.
+pub const FINEST_CELL_M: f64 = 0.1;
+/// About how many cells [`ClearanceMap::of`] draws a region in: coarser
+/// cells for a larger region, so that a route is planned within a few
+/// milliseconds (0.2 m cells for 100 m x 100 m).
+pub const TARGET_CELLS: f64 = 250_000.0;
+
+impl ClearanceMap {
+    /// The map of `world` over `region`, in the finest cells that keep it
+    /// to about [`TARGET_CELLS`] (never finer than [`FINEST_CELL_M`]).
+    pub fn of(world: &World, region: Aabb, cap: f64) -> ClearanceMap {
+        let size = region.max - region.min;
+        let cell = (size.x * size.y / TARGET_CELLS).sqrt().max(FINEST_CELL_M);
+        ClearanceMap::build(world, region, cell, cap)
+    }
+
+    /// The map of `world` over `region`, in cells of `cell` m (coarser if
+    /// the region would need more than [`MAX_CELLS`]), clearance capped
+    /// at `cap` m.
+    pub fn build(world: &World, region: Aabb, cell: f64, cap: f64) -> ClearanceMap {
+        let size = region.max - region.min;
+        let need = (size.x / cell).ceil().max(1.0) * (size.y / cell).ceil().max(1.0);
+        let cell = if need > MAX_CELLS as f64 {
+            cell * (need / MAX_CELLS as f64).sqrt() * 1.001
+        } else {
+            cell
+        };
+        let nx = ((size.x / cell).ceil() as usize).max(1);
+        let ny = ((size.y / cell).ceil() as usize).max(1);
+        let mut map = ClearanceMap {
+            origin: region.min,
+            cell,
+            nx,
+            ny,
+            cap,
+            clear: vec![0.0; nx * ny],
+        };
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = world.clearance_within(map.center(i, j), cap);
+                map.clear[j * nx + i] = c.clamp(0.0, cap) as f32;
+            }
+        }
+        map
+    }
+
+    /// The centre of cell (i, j).
+    pub fn center(&self, i: usize, j: usize) -> Vec2 {
+        self.origin + Vec2::new((i as f64 + 0.5) * self.cell, (j as f64 + 0.5) * self.cell)
+    }
+
+    /// The cell holding `p`, if it lies on the map.
+    pub fn cell_of(&self, p: Vec2) -> Option<(usize, usize)> {
+        let q = (p - self.origin) * (1.0 / self.cell);
+        let ok = q.x >= 0.0 && q.y >= 0.0 && q.x < self.nx as f64 && q.y < self.ny as f64;
+        ok.then_some((q.x as usize, q.y as usize))
+    }
+
+    /// The clearance of cell (i, j), m.
+    #[inline]
+    pub fn at(&self, i: usize, j: usize) -> f64 {
+        f64::from(self.clear[j * self.nx + i])
+    }
+
+    /// The clearance at `p` (its cell's), 0 off the map.
+    pub fn clearance(&self, p: Vec2) -> f64 {
+        self.cell_of(p).map_or(0.0, |(i, j)| self.at(i, j))
+    }
+
+    /// The least clearance along the segment from `a` to `b`, sampled
+    /// every half cell, m.
+    pub fn least_along(&self, a: Vec2, b: Vec2) -> f64 {
+        let n = (a.distance(b) / (0.5 * self.cell)).ceil().max(1.0) as usize;
+        (0..=n)
+            .map(|k| self.clearance(a + (b - a) * (k as f64 / n as f64)))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::Obstacle;
+
+    #[test]
+    fn a_cells_clearance_is_the_distance_to_the_nearest_surface() {
+        let world = World::new(vec![Obstacle::Circle {
+            center: Vec2::new(5.0, 5.0),
+            radius: 1.0,
+        }]);
+        let region = Aabb::around([Vec2::ZERO, Vec2::new(10.0, 10.0)]);
+        let map = ClearanceMap::build(&world, region, 0.25, 3.0);
+        assert_eq!((map.nx, map.ny), (40, 40));
+        for (p, want) in [
+            (Vec2::new(5.125, 7.125), 1.125),
+            (Vec2::new(5.125, 5.125), 0.0),
+        ] {
+            let (i, j) = map.cell_of(p).unwrap();
+            let exact = (map.center(i, j).distance(Vec2::new(5.0, 5.0)) - 1.0).clamp(0.0, 3.0);
+            assert!((map.at(i, j) - exact).abs() < 1e-6, "{p:?}");
+            assert!(
+                (map.clearance(p) - want).abs() < 0.02,
+                "{p:?}: {}",
+                map.clearance(p)
+            );
+        }
+        // Far from the disc, the cap.
+        assert_eq!(map.clearance(Vec2::new(0.1, 0.1)), 3.0);
+        assert_eq!(map.clearance(Vec2::new(-1.0, 0.0)), 0.0, "off the map");
+        assert!(map.least_along(Vec2::new(1.0, 5.0), Vec2::new(9.0, 5.0)) == 0.0);
+    }
+
+    #[test]
+    fn a_region_too_big_for_the_cell_is_mapped_coarser() {
+        let world = World::new(Vec::new());
+        let region = Aabb::around([Vec2::ZERO, Vec2::new(1e3, 1e3)]);
+        let map = ClearanceMap::build(&world, region, 0.1, 1.0);
+        assert!(map.nx * map.ny <= MAX_CELLS);
+        assert!(map.cell * map.nx as f64 >= 1e3 && map.cell * map.ny as f64 >= 1e3);
+        let big = Aabb::around([Vec2::ZERO, Vec2::new(100.0, 100.0)]);
+        assert!((ClearanceMap::of(&world, big, 1.0).cell - 0.2).abs() < 1e-12);
+        let small = Aabb::around([Vec2::ZERO, Vec2::new(30.0, 15.0)]);
+        assert_eq!(ClearanceMap::of(&world, small, 1.0).cell, FINEST_CELL_M);
+    }
+}

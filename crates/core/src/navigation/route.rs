@@ -1,0 +1,377 @@
+//! A route to the target on the clearance map: A* over the map's cells
+//! (8-connected), a cell passable when one robot fits with its margins,
+//! the cost of a stretch its length grown where the clearance is short
+//! of what the travel formation wants, so that the route keeps to open
+//! ground and enters a narrow place only to get through it. The route
+//! knows its clearance at every point: where it is short of the travel
+//! formation's, it is a passage ([`Route::passages`]).
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use super::map::ClearanceMap;
+use crate::geometry::Vec2;
+
+/// What a route is planned for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RouteParams {
+    /// The least clearance a robot's centre needs: its radius and margin, m.
+    pub min_clearance_m: f64,
+    /// The clearance the travel formation wants (its half-width, a robot
+    /// radius and margin), m: narrower ground costs more.
+    pub want_clearance_m: f64,
+    /// How much more a metre costs where the clearance is nil (beside
+    /// the least a robot needs) than in the open.
+    pub narrow_weight: f64,
+    /// The weight of the search's heuristic (weighted A*, 1 or more): a
+    /// route costs at most this many times the cheapest, for a search
+    /// that looks at far fewer cells. 1 gives the cheapest.
+    pub greed: f64,
+}
+
+impl RouteParams {
+    /// The defaults for robots of clearance need `min` and a travel
+    /// formation that wants `want` (m): narrow ground costs up to three
+    /// times the open, and a route at most 1.5 times the cheapest.
+    pub fn new(min: f64, want: f64) -> RouteParams {
+        RouteParams {
+            min_clearance_m: min,
+            want_clearance_m: want.max(min),
+            narrow_weight: 2.0,
+            greed: 1.5,
+        }
+    }
+}
+
+/// A planned route: its points from the start to the goal, and the least
+/// clearance of the stretch that ends at each (the first point's own).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Route {
+    pub points: Vec<Vec2>,
+    pub clearance: Vec<f64>,
+    /// What the search's cells cost, m (lengths grown on narrow ground).
+    pub cost: f64,
+}
+
+impl Route {
+    /// Its length, m.
+    pub fn length(&self) -> f64 {
+        self.points.windows(2).map(|w| w[0].distance(w[1])).sum()
+    }
+
+    /// The stretches narrower than `need` m of clearance, as ranges of
+    /// point indices (a stretch ends at point k when its clearance is
+    /// the k-th's): consecutive narrow stretches make one passage.
+    pub fn passages(&self, need: f64) -> Vec<std::ops::Range<usize>> {
+        let mut out: Vec<std::ops::Range<usize>> = Vec::new();
+        for (k, &c) in self.clearance.iter().enumerate().skip(1) {
+            if c >= need {
+                continue;
+            }
+            match out.last_mut() {
+                Some(r) if r.end == k - 1 || r.end == k => r.end = k,
+                _ => out.push(k - 1..k),
+            }
+        }
+        out
+    }
+}
+
+/// The search's buffers, kept from plan to plan: a plan allocates nothing
+/// once warm (a stamp per cell tells this search's cells from older ones).
+#[derive(Default)]
+pub struct Planner {
+    stamp: Vec<u32>,
+    /// This search's stamp where a cell has been expanded.
+    closed: Vec<u32>,
+    now: u32,
+    cost: Vec<f32>,
+    parent: Vec<u32>,
+    open: BinaryHeap<Reverse<(u32, u32)>>,
+}
+
+/// An f32 of 0 or more as a key that sorts as the number does.
+fn key(x: f32) -> u32 {
+    x.to_bits()
+}
+
+const STEPS: [(i32, i32, f32); 8] = [
+    (1, 0, 1.0),
+    (-1, 0, 1.0),
+    (0, 1, 1.0),
+    (0, -1, 1.0),
+    (1, 1, std::f32::consts::SQRT_2),
+    (1, -1, std::f32::consts::SQRT_2),
+    (-1, 1, std::f32::consts::SQRT_2),
+    (-1, -1, std::f32::consts::SQRT_2),
+];
+
+impl Planner {
+    /// The route on `map` from `from` to `to` for `p`, if one exists: the
+    /// start may lie in a narrow place (a robot is where it is); the goal
+    /// must have room for a robot.
+    pub fn plan(
+        &mut self,
+        map: &ClearanceMap,
+        from: Vec2,
+        to: Vec2,
+        p: &RouteParams,
+    ) -> Option<Route> {
+        let (start, goal) = (map.cell_of(from)?, map.cell_of(to)?);
+        if map.at(goal.0, goal.1) < p.min_clearance_m {
+            return None;
+        }
+        let cells = self.search(map, start, goal, p)?;
+        let cost = f64::from(self.cost[goal.1 * map.nx + goal.0]) * map.cell;
+        let mut points: Vec<Vec2> = cells.iter().map(|&(i, j)| map.center(i, j)).collect();
+        points[0] = from;
+        *points.last_mut().expect("a route has its goal") = to;
+        Some(Route {
+            cost,
+            ..pull_strings(map, &points)
+        })
+    }
+
+    fn reset(&mut self, n: usize) {
+        if self.stamp.len() != n {
+            self.stamp = vec![0; n];
+            self.closed = vec![0; n];
+            self.cost = vec![0.0; n];
+            self.parent = vec![0; n];
+            self.now = 0;
+        }
+        self.now = self.now.wrapping_add(1);
+        if self.now == 0 {
+            self.stamp.fill(0);
+            self.closed.fill(0);
+            self.now = 1;
+        }
+        self.open.clear();
+    }
+
+    /// A* from cell `start` to `goal`: the cells of the cheapest route.
+    fn search(
+        &mut self,
+        map: &ClearanceMap,
+        start: (usize, usize),
+        goal: (usize, usize),
+        p: &RouteParams,
+    ) -> Option<Vec<(usize, usize)>> {
+        let nx = map.nx;
+        self.reset(nx * map.ny);
+        let index = |(i, j): (usize, usize)| (j * nx + i) as u32;
+        let greed = p.greed.max(1.0) as f32;
+        let h = |i: usize, j: usize| {
+            let (dx, dy) = (i.abs_diff(goal.0) as f32, j.abs_diff(goal.1) as f32);
+            greed * (dx.max(dy) + (std::f32::consts::SQRT_2 - 1.0) * dx.min(dy))
+        };
+        let (s, g) = (index(start), index(goal));
+        self.visit(s, 0.0, s);
+        self.open.push(Reverse((key(h(start.0, start.1)), s)));
+        while let Some(Reverse((f, at))) = self.open.pop() {
+            if at == g {
+                return Some(self.cells_to(g, nx));
+            }
+            let (i, j) = (at as usize % nx, at as usize / nx);
+            let here = self.cost[at as usize];
+            if self.closed[at as usize] == self.now || f != key(here + h(i, j)) {
+                // Expanded already, or a stale entry (reached more
+                // cheaply since): weighted A* reopens nothing.
+                continue;
+            }
+            self.closed[at as usize] = self.now;
+            for &(di, dj, len) in &STEPS {
+                let (Some(ni), Some(nj)) = (
+                    i.checked_add_signed(di as isize),
+                    j.checked_add_signed(dj as isize),
+                ) else {
+                    continue;
+                };
+                if ni >= nx || nj >= map.ny {
+                    continue;
+                }
+                let c = map.at(ni, nj);
+                if c < p.min_clearance_m {
+                    continue;
+                }
+                let next = (nj * nx + ni) as u32;
+                if self.closed[next as usize] == self.now {
+                    continue;
+                }
+                let step = len * narrow_factor(c, p);
+                let cost = here + step;
+                if self.stamp[next as usize] != self.now || cost < self.cost[next as usize] {
+                    self.visit(next, cost, at);
+                    self.open.push(Reverse((key(cost + h(ni, nj)), next)));
+                }
+            }
+        }
+        None
+    }
+
+    fn visit(&mut self, cell: u32, cost: f32, parent: u32) {
+        let k = cell as usize;
+        self.stamp[k] = self.now;
+        self.cost[k] = cost;
+        self.parent[k] = parent;
+    }
+
+    fn cells_to(&self, goal: u32, nx: usize) -> Vec<(usize, usize)> {
+        let mut out = vec![goal];
+        let mut at = goal;
+        while self.parent[at as usize] != at {
+            at = self.parent[at as usize];
+            out.push(at);
+        }
+        out.reverse();
+        out.iter()
+            .map(|&c| (c as usize % nx, c as usize / nx))
+            .collect()
+    }
+}
+
+/// How much a step costs per cell where the clearance is `c`: 1 in the
+/// open, up to 1 + `narrow_weight` at the least a robot needs.
+#[inline]
+fn narrow_factor(c: f64, p: &RouteParams) -> f32 {
+    let span = (p.want_clearance_m - p.min_clearance_m).max(1e-9);
+    let short = ((p.want_clearance_m - c) / span).clamp(0.0, 1.0);
+    (1.0 + p.narrow_weight * short) as f32
+}
+
+/// The route through `points` with its corners cut where a straight
+/// stretch is as clear as the cells it replaces (it never makes a
+/// passage narrower), each point with its stretch's clearance.
+fn pull_strings(map: &ClearanceMap, points: &[Vec2]) -> Route {
+    let mut out = vec![points[0]];
+    let mut clearance = vec![map.clearance(points[0])];
+    let mut from = 0;
+    while from + 1 < points.len() {
+        // The farthest point reachable straight without losing clearance.
+        let mut best = from + 1;
+        let mut least_kept = f64::INFINITY;
+        for to in from + 1..points.len() {
+            least_kept = least_kept.min(map.clearance(points[to]));
+            let straight = map.least_along(points[from], points[to]);
+            if straight + 1e-9 >= least_kept.min(map.cap) {
+                best = to;
+            } else if to > best + 8 {
+                break;
+            }
+        }
+        out.push(points[best]);
+        clearance.push(map.least_along(points[from], points[best]));
+        from = best;
+    }
+    Route {
+        points: out,
+        clearance,
+        cost: 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Aabb;
+    use crate::world::{Obstacle, World};
+
+    fn params() -> RouteParams {
+        RouteParams::new(0.25, 1.2)
+    }
+
+    fn map_of(obstacles: Vec<Obstacle>, w: f64, h: f64) -> ClearanceMap {
+        let region = Aabb::around([Vec2::new(0.0, -h / 2.0), Vec2::new(w, h / 2.0)]);
+        ClearanceMap::build(&World::new(obstacles), region, 0.1, 2.0)
+    }
+
+    fn wall(x0: f64, y0: f64, x1: f64, y1: f64) -> Obstacle {
+        Obstacle::Polygon {
+            points: vec![
+                Vec2::new(x0, y0),
+                Vec2::new(x1, y0),
+                Vec2::new(x1, y1),
+                Vec2::new(x0, y1),
+            ],
+        }
+    }
+
+    #[test]
+    fn in_the_open_the_route_is_the_straight_line() {
+        let map = map_of(Vec::new(), 20.0, 10.0);
+        let r = Planner::default()
+            .plan(&map, Vec2::new(1.0, 0.0), Vec2::new(19.0, 3.0), &params())
+            .unwrap();
+        assert_eq!(r.points.len(), 2, "{:?}", r.points);
+        assert!((r.length() - Vec2::new(18.0, 3.0).length()).abs() < 1e-9);
+        assert!(r.passages(1.2).is_empty());
+    }
+
+    #[test]
+    fn a_wall_with_one_slot_is_crossed_through_the_slot_and_that_is_a_passage() {
+        // A wall across x = 10 with a 0.8 m slot at y = 3.
+        let obstacles = vec![wall(9.8, -5.0, 10.2, 2.6), wall(9.8, 3.4, 10.2, 5.0)];
+        let map = map_of(obstacles, 20.0, 10.0);
+        let r = Planner::default()
+            .plan(&map, Vec2::new(2.0, 0.0), Vec2::new(18.0, 0.0), &params())
+            .unwrap();
+        let through = r.points.windows(2).any(|w| {
+            let (a, b) = (w[0], w[1]);
+            a.x <= 10.0 && b.x >= 10.0 && {
+                let y = a.y + (b.y - a.y) * (10.0 - a.x) / (b.x - a.x);
+                (2.6..=3.4).contains(&y)
+            }
+        });
+        assert!(through, "{:?}", r.points);
+        let passages = r.passages(1.2);
+        assert_eq!(passages.len(), 1, "{passages:?} {:?}", r.clearance);
+        let least = r.clearance.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!((0.25..=0.45).contains(&least), "least clearance {least}");
+    }
+
+    #[test]
+    fn no_route_when_every_passage_is_too_narrow_or_the_goal_is_inside() {
+        // The slot is 0.4 m: narrower than a robot and its margins (0.5).
+        let obstacles = vec![wall(9.8, -5.0, 10.2, 2.8), wall(9.8, 3.2, 10.2, 5.0)];
+        let map = map_of(obstacles.clone(), 20.0, 10.0);
+        let mut planner = Planner::default();
+        assert!(planner
+            .plan(&map, Vec2::new(2.0, 0.0), Vec2::new(18.0, 0.0), &params())
+            .is_none());
+        assert!(planner
+            .plan(&map, Vec2::new(2.0, 0.0), Vec2::new(10.0, -2.0), &params())
+            .is_none());
+        // The same planner, warm, still finds what there is.
+        assert!(planner
+            .plan(&map, Vec2::new(2.0, 0.0), Vec2::new(8.0, 4.0), &params())
+            .is_some());
+    }
+
+    #[test]
+    fn the_route_prefers_open_ground_to_a_shorter_squeeze() {
+        // A 0.7 m slot straight ahead, open ground 2 m round the wall's end.
+        let obstacles = vec![wall(9.8, -3.0, 10.2, -0.35), wall(9.8, 0.35, 10.2, 2.0)];
+        let map = map_of(obstacles, 20.0, 10.0);
+        let (from, to) = (Vec2::new(2.0, 0.0), Vec2::new(18.0, 0.0));
+        let cheapest = RouteParams {
+            greed: 1.0,
+            ..params()
+        };
+        let best = Planner::default().plan(&map, from, to, &cheapest).unwrap();
+        assert!(
+            best.passages(0.5).is_empty(),
+            "it went through the slot: {:?}",
+            best.points
+        );
+        assert!(best.length() < 16.0 + 8.0);
+        // The greedier search is within its bound of the cheapest.
+        let quick = Planner::default().plan(&map, from, to, &params()).unwrap();
+        assert!(
+            quick.cost <= params().greed * best.cost + 1e-9,
+            "{} vs {}",
+            quick.cost,
+            best.cost
+        );
+        assert!(best.cost <= quick.cost + 1e-9);
+    }
+}
