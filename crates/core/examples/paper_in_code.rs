@@ -103,6 +103,7 @@ fn main() {
         on_loss: LossPolicy::Shrink,
         leader_timeout_s: 1.0,
         settle_s: 5.0,
+        navigation: Default::default(),
     };
     let mut sim = formica_core::simulation::Simulation::new(cfg);
     let s = run(&mut sim, &mut Print(0.0), 1, |_| {});

@@ -190,4 +190,39 @@ pub struct SimConfig {
     /// Time after the start and after each formation change that the
     /// "settled" formation error leaves out, s.
     pub settle_s: f64,
+    /// The leaders' map and route (`[navigation]`).
+    pub navigation: Navigation,
+}
+
+/// What map a leader plans its route on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MapKind {
+    /// No map: the paper's purely reactive leader.
+    #[default]
+    None,
+    /// The world's obstacles, known from the start.
+    Known,
+}
+
+/// The leaders' navigation: a map and a route to the target on it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Navigation {
+    pub map: MapKind,
+    /// How often a leader plans its route again, s (sooner if the target
+    /// has moved from the route's end by `replan_distance_m`).
+    pub replan_s: f64,
+    pub replan_distance_m: f64,
+    /// How far ahead along its route a leader steers, m.
+    pub lookahead_m: f64,
+}
+
+impl Default for Navigation {
+    fn default() -> Self {
+        Navigation {
+            map: MapKind::None,
+            replan_s: 1.0,
+            replan_distance_m: 0.5,
+            lookahead_m: 1.5,
+        }
+    }
 }

@@ -17,7 +17,7 @@ use crate::avoidance::safety::{self, SafetyParams};
 use crate::drive::{drive, DriveMode, DriveParams, Surroundings};
 use crate::formation::gradient;
 use crate::formation::{Formation, Slot};
-use crate::geometry::{wrap_angle, Vec2};
+use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
 use crate::robot::{Command, Limits, Pose};
 use crate::sensing::{Beam, Neighbour};
 use crate::target::TargetState;
@@ -47,6 +47,38 @@ pub struct Body {
     pub limits: Limits,
     /// s
     pub dt: f64,
+}
+
+/// A leader's route, as its controller follows it.
+#[derive(Clone, Copy, Debug)]
+pub struct RouteAhead<'a> {
+    /// From where the leader was when it was planned to the target.
+    pub points: &'a [Vec2],
+    /// How far ahead along it the leader steers, m.
+    pub lookahead_m: f64,
+}
+
+impl RouteAhead<'_> {
+    /// The point `lookahead_m` on along the route from its point nearest
+    /// `at`; `None` when the route's end (the target) is within reach.
+    pub fn carrot(&self, at: Vec2) -> Option<Vec2> {
+        let pts = self.points;
+        let nearest = (0..pts.len().saturating_sub(1))
+            .map(|k| (k, nearest_on_segment(at, pts[k], pts[k + 1])))
+            .min_by(|a, b| a.1.distance(at).total_cmp(&b.1.distance(at)))?;
+        let (mut k, mut from) = nearest;
+        let mut left = self.lookahead_m;
+        while k + 1 < pts.len() {
+            let step = from.distance(pts[k + 1]);
+            if step >= left {
+                return Some(from + (pts[k + 1] - from) * (left / step));
+            }
+            left -= step;
+            from = pts[k + 1];
+            k += 1;
+        }
+        None
+    }
 }
 
 /// The leader's broadcast to its followers.
@@ -92,6 +124,9 @@ pub struct LeaderView<'a> {
     pub body: Body,
     pub readings: Readings<'a>,
     pub target: TargetState,
+    /// The route to the target on the leader's map (`[navigation]`), if
+    /// it has one.
+    pub route: Option<RouteAhead<'a>>,
     pub reports: &'a [Report],
     pub plan: FormationPlan<'a>,
 }
@@ -253,12 +288,14 @@ impl Method for Paper {
         let mut followers = std::mem::take(&mut mem.followers);
         followers.clear();
         followers.extend(view.reports.iter().map(|r| r.pos));
+        // Along its route, the leader steers for a point ahead on it.
+        let aim = view.route.and_then(|r| r.carrot(pose.pos));
         let input = PilotInput {
             t: view.t,
             pose,
             radius: view.body.radius,
             scan: view.readings.scan,
-            target: view.target.pose.pos,
+            target: aim.unwrap_or(view.target.pose.pos),
             corridor_half: self.corridor_half(view),
             followers: &followers,
         };
@@ -266,13 +303,18 @@ impl Method for Paper {
         mem.followers = followers;
         let slow = self.governor(view.reports);
         let speed = self.travel_speed(view, matches!(plan.goal, Goal::Target)) * slow;
-        let reference = match plan.goal {
-            Goal::Target => Reference {
+        let reference = match (plan.goal, aim) {
+            (Goal::Target, None) => Reference {
                 pose: view.target.pose,
                 v: view.target.v.min(speed),
                 omega: view.target.omega,
             },
-            Goal::Waypoint(p) => Reference {
+            (Goal::Target, Some(p)) => Reference {
+                pose: Pose::new(p.x, p.y, (p - pose.pos).angle()),
+                v: speed,
+                omega: 0.0,
+            },
+            (Goal::Waypoint(p), _) => Reference {
                 pose: p,
                 v: speed,
                 omega: 0.0,

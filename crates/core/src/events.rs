@@ -20,6 +20,8 @@ pub enum EventKind {
     SlotsReassigned,
     Quarantined,
     Collision,
+    /// No route reaches the squad's target (a leader with a map).
+    Unreachable,
 }
 
 impl EventKind {
@@ -40,6 +42,7 @@ impl EventKind {
             EventKind::SlotsReassigned => "slots_reassigned",
             EventKind::Quarantined => "quarantined",
             EventKind::Collision => "collision",
+            EventKind::Unreachable => "unreachable",
         }
     }
 }

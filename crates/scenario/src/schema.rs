@@ -34,7 +34,32 @@ pub struct File {
     #[serde(default)]
     pub noise: NoiseDef,
     #[serde(default)]
+    pub navigation: Navigation,
+    #[serde(default)]
     pub expect: Expect,
+}
+
+/// `[navigation]`: the leaders' map and route.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Navigation {
+    /// "none" or "known".
+    pub map: String,
+    pub replan_time: f64,
+    pub replan_distance: f64,
+    pub lookahead: f64,
+}
+
+impl Default for Navigation {
+    fn default() -> Self {
+        let core = formica_core::config::Navigation::default();
+        Navigation {
+            map: "none".into(),
+            replan_time: core.replan_s,
+            replan_distance: core.replan_distance_m,
+            lookahead: core.lookahead_m,
+        }
+    }
 }
 
 /// A fault: at time `t` a robot (by id, or "leader" of `squad`) fails;

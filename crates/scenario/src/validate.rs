@@ -27,6 +27,28 @@ use crate::schema;
 pub use crate::invalid::Invalid;
 use crate::invalid::{ensure, invalid, non_negative, positive, Check};
 
+/// `[navigation]`: which map, and how the route is kept.
+fn navigation(n: &schema::Navigation) -> Check<formica_core::config::Navigation> {
+    use formica_core::config::MapKind;
+    let map = match n.map.as_str() {
+        "none" => MapKind::None,
+        "known" => MapKind::Known,
+        other => {
+            return invalid(
+                "navigation.map",
+                format!("{other:?}"),
+                "\"none\" or \"known\"",
+            )
+        }
+    };
+    Ok(formica_core::config::Navigation {
+        map,
+        replan_s: positive("navigation.replan_time", n.replan_time)?,
+        replan_distance_m: positive("navigation.replan_distance", n.replan_distance)?,
+        lookahead_m: positive("navigation.lookahead", n.lookahead)?,
+    })
+}
+
 /// `[safety] robots`: the filter alone, or ORCA in front of it.
 fn orca(
     s: &crate::schema::Safety,
@@ -166,6 +188,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         },
         leader_timeout_s: non_negative("recovery.leader_timeout", file.recovery.leader_timeout)?,
         settle_s: non_negative("sim.settle_time", file.sim.settle_time)?,
+        navigation: navigation(&file.navigation)?,
     };
     expect(&file.expect, &config)?;
     let warnings = path_warnings(&config);
@@ -328,7 +351,8 @@ fn expect(e: &schema::Expect, cfg: &SimConfig) -> Check<()> {
     if let Some(t) = e.final_shape_error {
         positive("expect.final_shape_error", t)?;
     }
-    const KINDS: [&str; 15] = [
+    const KINDS: [&str; 16] = [
+        "unreachable",
         "stalled",
         "robot_lost",
         "leader_lost",

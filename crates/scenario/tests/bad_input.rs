@@ -51,6 +51,11 @@ fn each_mistake_names_its_key_and_the_problem() {
             &["invalid type", "dt"],
         ),
         (
+            "unknown map",
+            "[navigation]\nmap = \"sensed\"\n",
+            &["navigation.map", "sensed", "\"none\" or \"known\""],
+        ),
+        (
             "catch-up speed above the top speed",
             "[method]\ncatch_up_speed = 3.0\n",
             &["method.catch_up_speed", "3", "robot.max_speed"],

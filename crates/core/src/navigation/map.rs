@@ -4,7 +4,8 @@
 //!
 //! A cell holds the clearance at its centre, capped at `cap` m (the most
 //! any formation needs): beyond the cap the place is simply open. Inside
-//! an obstacle the clearance is 0.
+//! an obstacle the clearance is 0. The map covers the obstacles with room
+//! round them; beyond its edge the ground is open.
 
 use crate::geometry::{Aabb, Vec2};
 use crate::world::World;
@@ -92,9 +93,10 @@ impl ClearanceMap {
         f64::from(self.clear[j * self.nx + i])
     }
 
-    /// The clearance at `p` (its cell's), 0 off the map.
+    /// The clearance at `p` (its cell's); off the map, which covers
+    /// every obstacle, the cap: open ground.
     pub fn clearance(&self, p: Vec2) -> f64 {
-        self.cell_of(p).map_or(0.0, |(i, j)| self.at(i, j))
+        self.cell_of(p).map_or(self.cap, |(i, j)| self.at(i, j))
     }
 
     /// The least clearance along the segment from `a` to `b`, sampled
@@ -136,7 +138,11 @@ mod tests {
         }
         // Far from the disc, the cap.
         assert_eq!(map.clearance(Vec2::new(0.1, 0.1)), 3.0);
-        assert_eq!(map.clearance(Vec2::new(-1.0, 0.0)), 0.0, "off the map");
+        assert_eq!(
+            map.clearance(Vec2::new(-1.0, 0.0)),
+            3.0,
+            "off the map: open"
+        );
         assert!(map.least_along(Vec2::new(1.0, 5.0), Vec2::new(9.0, 5.0)) == 0.0);
     }
 

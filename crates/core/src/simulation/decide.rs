@@ -9,20 +9,29 @@ use rayon::prelude::*;
 use crate::avoidance::crossing::CrossingEvent;
 use crate::avoidance::safety::SafetyParams;
 use crate::config::SimConfig;
-use crate::controller::{Body, FormationPlan, LeaderDecision, LeaderMsg, LeaderView, Method};
+use crate::controller::{
+    Body, FormationPlan, LeaderDecision, LeaderMsg, LeaderView, Method, RouteAhead,
+};
 use crate::events::EventKind;
 use crate::robot::{Pose, RobotId};
 use crate::world::World;
 
 use super::manual::{manual_command, Manual};
+use super::navigate::Navigator;
 use super::record::RobotSample;
 use super::sense::{self, Perception};
 use super::state::{Robot, Squad};
 use super::Simulation;
 
-/// What a leader leaves for the log: its crossing events and the
-/// formation it switched from, if any.
-type LeadEffects = (Vec<CrossingEvent>, Option<usize>);
+/// What a leader leaves for the log: its crossing events, the formation
+/// it switched from, if any, and whether its target was just found
+/// unreachable.
+#[derive(Default)]
+struct LeadEffects {
+    events: Vec<CrossingEvent>,
+    left: Option<usize>,
+    unreachable: bool,
+}
 
 /// The decide phase's buffers, kept from step to step.
 #[derive(Default)]
@@ -44,6 +53,7 @@ struct Context<'a> {
     robots: &'a [Robot],
     /// The commands from outside, if there are any.
     manual: Option<&'a [Option<Manual>]>,
+    navigator: Option<&'a Navigator>,
 }
 
 impl Simulation {
@@ -63,6 +73,7 @@ impl Simulation {
             perception: &self.perception,
             robots: &self.robots,
             manual: self.manual_pending.then_some(&self.manual[..]),
+            navigator: self.navigator.as_ref(),
         };
         self.squads
             .par_iter_mut()
@@ -74,8 +85,8 @@ impl Simulation {
             })
             .collect_into_vec(&mut effects);
         for (s, e) in effects.drain(..).enumerate() {
-            if let (Some((events, left)), Some(leader)) = (e, self.squads[s].leader) {
-                self.log_lead(s, leader, &events, left);
+            if let (Some(e), Some(leader)) = (e, self.squads[s].leader) {
+                self.log_lead(s, leader, &e);
             }
         }
         self.decide_scratch.effects = effects;
@@ -83,22 +94,20 @@ impl Simulation {
 
     /// A leader's events in the log, and the tallies: its crossing events,
     /// and its formation switch (from `left`), if any.
-    fn log_lead(
-        &mut self,
-        s: usize,
-        leader: RobotId,
-        events: &[CrossingEvent],
-        left: Option<usize>,
-    ) {
+    fn log_lead(&mut self, s: usize, leader: RobotId, effects: &LeadEffects) {
         let sid = self.squads[s].id;
-        for e in events {
+        if effects.unreachable {
+            let detail = "no route on the map reaches the target".to_string();
+            self.event(sid, Some(leader), EventKind::Unreachable, detail);
+        }
+        for e in &effects.events {
             if matches!(e, CrossingEvent::Started { .. }) {
                 self.crossings += 1;
             }
             let (kind, detail) = crossing_event(e);
             self.event(sid, Some(leader), kind, detail);
         }
-        if let Some(left) = left {
+        if let Some(left) = effects.left {
             let sq = &self.squads[s];
             let detail = format!(
                 "{} -> {}",
@@ -116,6 +125,11 @@ impl Simulation {
 fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
     let i = leader.index();
     let state = &cx.robots[i].state;
+    let unreachable = cx.navigator.is_some_and(|nav| {
+        let f = &sq.formations[sq.cruise];
+        let want = f.half_width() * sq.scale + nav.min_clearance_m;
+        nav.keep(cx.cfg, sq, state.pose.pos, cx.t, want)
+    });
     sense::with_senses(|senses| {
         sense::scan(cx.cfg, cx.world, i, state.pose, cx.step, &mut senses.scan);
         cx.perception
@@ -127,6 +141,10 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
             body: cx.body,
             readings: cx.perception.readings(i, state, senses),
             target: sq.target_now,
+            route: sq.route.route.as_ref().map(|r| RouteAhead {
+                points: &r.points,
+                lookahead_m: cx.cfg.navigation.lookahead_m,
+            }),
             reports: &sq.reports,
             plan: FormationPlan {
                 table: &sq.formations,
@@ -139,7 +157,14 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
         let mut d = cx.method.lead(&mut sq.memory, &view);
         let manual = cx.manual.and_then(|m| m[i]);
         d.cmd = manual_command(manual, d.cmd, &view.readings, cx.cfg, cx.safety);
-        take_effect(sq, leader, &mut d, state.pose, cx.t)
+        let effects = take_effect(sq, leader, &mut d, state.pose, cx.t);
+        match (effects, unreachable) {
+            (e, false) => e,
+            (e, true) => Some(LeadEffects {
+                unreachable: true,
+                ..e.unwrap_or_default()
+            }),
+        }
     })
 }
 
@@ -169,7 +194,11 @@ fn take_effect(
     });
     let row = RobotSample::leader(t, leader, sq, pose, d);
     sq.lead = Some((d.cmd, row));
-    (left.is_some() || !d.events.is_empty()).then(|| (std::mem::take(&mut d.events), left))
+    (left.is_some() || !d.events.is_empty()).then(|| LeadEffects {
+        events: std::mem::take(&mut d.events),
+        left,
+        unreachable: false,
+    })
 }
 
 /// A crossing event as the log says it.

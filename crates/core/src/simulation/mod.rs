@@ -31,6 +31,7 @@ mod faults;
 mod integrate;
 mod manual;
 mod measure;
+mod navigate;
 mod outcome;
 mod record;
 mod schedule;
@@ -128,6 +129,8 @@ pub struct Simulation {
     /// A lost robot's uncontrolled command (a drifting fault), by id.
     drift: Vec<Option<Command>>,
     squads: Vec<Squad>,
+    /// The leaders' map, if they navigate (`[navigation]`).
+    navigator: Option<navigate::Navigator>,
     perception: sense::Perception,
     decide_scratch: decide::DecideScratch,
     control_scratch: control::ControlScratch,
@@ -191,6 +194,7 @@ impl Simulation {
             manual_pending: false,
             drift: Vec::new(),
             squads: Vec::new(),
+            navigator: None,
             perception: Default::default(),
             decide_scratch: Default::default(),
             control_scratch: Default::default(),
@@ -208,6 +212,11 @@ impl Simulation {
             rows: true,
             cfg,
         };
+        let margin = match &sim.cfg.method {
+            MethodSpec::Paper(p) => p.crossing.margin_m,
+            _ => crate::avoidance::crossing::CrossingParams::default().margin_m,
+        };
+        sim.navigator = navigate::Navigator::new(&sim.cfg, &sim.world, margin);
         let specs = sim.cfg.squads.clone();
         for spec in &specs {
             sim.add_squad(spec);

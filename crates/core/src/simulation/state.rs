@@ -103,6 +103,8 @@ pub struct Squad {
     pub(super) lead: Option<(Command, RobotSample)>,
     /// Its leader's neighbours' ids this step, likewise.
     pub(super) lead_ids: Vec<u32>,
+    /// Its route on the map, if the leaders navigate.
+    pub(super) route: super::navigate::RouteState,
 }
 
 impl Squad {
@@ -144,6 +146,7 @@ impl Squad {
             last_change_t: 0.0,
             lead: None,
             lead_ids: Vec::new(),
+            route: Default::default(),
         }
     }
 }

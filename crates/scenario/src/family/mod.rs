@@ -44,6 +44,10 @@ pub struct SweepFile {
     /// Simulated time limit of every run, s.
     #[serde(default = "default_duration")]
     pub duration: f64,
+    /// The leaders' map in every run (`[navigation] map`): `"none"` (the
+    /// default, the paper's reactive leader) or `"known"`.
+    #[serde(default)]
+    pub map: Option<String>,
     pub families: Vec<FamilyDef>,
 }
 
@@ -153,6 +157,11 @@ pub fn check(sweep: &SweepFile) -> Result<(), String> {
             ));
         }
     }
+    if let Some(m) = &sweep.map {
+        if !["none", "known"].contains(&m.as_str()) {
+            return Err(format!("map = {m:?}: expected \"none\" or \"known\""));
+        }
+    }
     if sweep.seeds.is_empty() {
         return Err("seeds: expected at least one seed".into());
     }
@@ -227,7 +236,13 @@ pub fn instances(sweep: &SweepFile) -> Vec<Instance> {
         .families
         .iter()
         .flat_map(|f| {
-            (0..f.instances.unwrap_or(sweep.instances)).map(move |i| instance(f, i, sweep.duration))
+            (0..f.instances.unwrap_or(sweep.instances)).map(move |i| {
+                let mut inst = instance(f, i, sweep.duration);
+                if let Some(map) = &sweep.map {
+                    inst.toml += &format!("[navigation]\nmap = \"{map}\"\n");
+                }
+                inst
+            })
         })
         .collect()
 }

@@ -1,0 +1,76 @@
+//! Navigation on the known map: a target no route reaches is said, once,
+//! as `unreachable` (not left to a silent stall); a target behind a wall
+//! with a way round is reached by the route round it.
+
+use formica_core::events::EventKind;
+use formica_core::simulation::Simulation;
+
+fn run(text: &str) -> (formica_core::metrics::Summary, Vec<EventKind>) {
+    let sc = formica_scenario::parse(text, "nav.toml", "nav").unwrap_or_else(|e| panic!("{e}"));
+    let mut sim = Simulation::new(sc.config);
+    let mut kinds = Vec::new();
+    while !sim.done() {
+        sim.step();
+        kinds.extend(sim.drain_events().into_iter().map(|e| e.kind));
+    }
+    (sim.summary(), kinds)
+}
+
+const BOXED: &str = r#"
+[sim]
+duration = 20.0
+[navigation]
+map = "known"
+[[obstacles]]
+kind = "polygon"
+points = [[8.0, -2.0], [12.0, -2.0], [12.0, -1.6], [8.0, -1.6]]
+[[obstacles]]
+kind = "polygon"
+points = [[8.0, 1.6], [12.0, 1.6], [12.0, 2.0], [8.0, 2.0]]
+[[obstacles]]
+kind = "polygon"
+points = [[8.0, -1.6], [8.4, -1.6], [8.4, 1.6], [8.0, 1.6]]
+[[obstacles]]
+kind = "polygon"
+points = [[11.6, -1.6], [12.0, -1.6], [12.0, 1.6], [11.6, 1.6]]
+[[squads]]
+robots = 3
+spawn = { kind = "random", min = [-2.0, -1.0], max = [0.0, 1.0] }
+target = { path = "fixed", point = [10.0, 0.0] }
+"#;
+
+#[test]
+fn a_target_inside_a_closed_box_is_unreachable_and_said_once() {
+    let (s, kinds) = run(BOXED);
+    assert!(!s.caught);
+    let n = kinds
+        .iter()
+        .filter(|k| **k == EventKind::Unreachable)
+        .count();
+    assert_eq!(n, 1, "{kinds:?}");
+    // Without a map nothing is said.
+    let (_, kinds) = run(&BOXED.replace("map = \"known\"", "map = \"none\""));
+    assert!(!kinds.contains(&EventKind::Unreachable));
+}
+
+#[test]
+fn a_target_behind_a_long_wall_is_reached_round_its_end() {
+    // A wall across the way, 12 m long, open at its upper end only.
+    let text = r#"
+[sim]
+duration = 150.0
+[navigation]
+map = "known"
+[[obstacles]]
+kind = "polygon"
+points = [[6.0, -8.0], [6.4, -8.0], [6.4, 4.0], [6.0, 4.0]]
+[[squads]]
+robots = 3
+spawn = { kind = "random", min = [-2.0, -1.0], max = [0.0, 1.0] }
+target = { path = "fixed", point = [10.0, 0.0] }
+"#;
+    let (s, kinds) = run(text);
+    assert!(s.caught, "{kinds:?}");
+    assert_eq!(s.collisions, 0);
+    assert!(!kinds.contains(&EventKind::Unreachable));
+}
