@@ -337,29 +337,59 @@ fn check_catch(run: &Run, want: bool, before: Option<f64>) -> Result<Verdict> {
     Ok(verdict(ok, what))
 }
 
-/// Followers squeezed between two obstacles hold `formation`.
+/// The width each squad's travel formation needs, by squad: its
+/// half-width (slots as `world.json` lists them, scale 1) and a robot
+/// radius on each side, twice over, m.
+fn travel_widths(run: &Run) -> Vec<f64> {
+    let r = run.world["robot_radius"].as_f64().unwrap_or(0.15);
+    let squads = run.world["squads"].as_array().cloned().unwrap_or_default();
+    squads
+        .iter()
+        .map(|sq| {
+            let name = sq["formation"].as_str().unwrap_or("");
+            let slots = sq["formations"][name]
+                .as_array()
+                .cloned()
+                .unwrap_or_default();
+            let half = (slots.iter())
+                .filter_map(|s| Some(s[0].as_f64()? * s[1].as_f64()?.sin().abs()))
+                .fold(0.0, f64::max);
+            2.0 * (half + r)
+        })
+        .collect()
+}
+
+/// Whether a robot at `p` is in a passage narrower than `need` m: the
+/// nearest points of two obstacles lie on opposite sides of it, each
+/// within `need`, less than `need` apart.
+fn in_passage(obstacles: &[Value], p: (f64, f64), need: f64) -> bool {
+    let mut near: Vec<(f64, (f64, f64))> = (obstacles.iter())
+        .map(|o| obstacle_distance(o, p))
+        .filter(|d| d.0 < need)
+        .collect();
+    near.sort_by(|a, b| a.0.total_cmp(&b.0));
+    near.len() >= 2 && {
+        let (a, b) = (near[0].1, near[1].1);
+        let (ua, ub) = ((a.0 - p.0, a.1 - p.1), (b.0 - p.0, b.1 - p.1));
+        let cos = (ua.0 * ub.0 + ua.1 * ub.1) / (ua.0.hypot(ua.1) * ub.0.hypot(ub.1));
+        cos < -0.5 && (a.0 - b.0).hypot(a.1 - b.1) < need
+    }
+}
+
+/// Followers in a passage narrower than their squad's travel formation
+/// needs (of any width) hold `formation`.
 fn check_in_gap(run: &Run, formation: &str) -> Result<Verdict> {
     let obstacles = run.world["obstacles"]
         .as_array()
         .cloned()
         .unwrap_or_default();
+    let widths = travel_widths(run);
     let mut squeezed = 0usize;
     let mut wrong = Vec::new();
     for frame in &run.frames {
         for r in frame.iter().filter(|r| r.role == Role::Follower) {
-            let mut near: Vec<(f64, (f64, f64))> = obstacles
-                .iter()
-                .map(|o| obstacle_distance(o, (r.x, r.y)))
-                .filter(|d| d.0 < 1.0)
-                .collect();
-            near.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let between = near.len() >= 2 && {
-                let (a, b) = (near[0].1, near[1].1);
-                let (ua, ub) = ((a.0 - r.x, a.1 - r.y), (b.0 - r.x, b.1 - r.y));
-                let cos = (ua.0 * ub.0 + ua.1 * ub.1) / (ua.0.hypot(ua.1) * ub.0.hypot(ub.1));
-                cos < -0.5
-            };
-            if between {
+            let need = widths.get(r.squad as usize).copied().unwrap_or(1.0) * r.scale.max(0.0);
+            if in_passage(&obstacles, (r.x, r.y), need) {
                 squeezed += 1;
                 if r.formation != formation {
                     wrong.push(format!(
@@ -373,7 +403,7 @@ fn check_in_gap(run: &Run, formation: &str) -> Result<Verdict> {
     Ok(verdict(
         squeezed > 0 && wrong.is_empty(),
         format!(
-            "{squeezed} follower samples between two obstacles, all in {formation:?}{}",
+            "{squeezed} follower samples in passages narrower than the travel formation, all in {formation:?}{}",
             wrong.first().map_or(String::new(), |w| format!(
                 " (not so: {w}, {} more)",
                 wrong.len() - 1
@@ -458,4 +488,26 @@ pub fn judge(dir: &Path) -> Result<Vec<Verdict>> {
         ));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod passage_tests {
+    use super::*;
+
+    fn disc(x: f64, y: f64, r: f64) -> Value {
+        serde_json::json!({"kind": "circle", "center": [x, y], "radius": r})
+    }
+
+    #[test]
+    fn a_passage_is_judged_against_the_formation_it_is_narrower_than() {
+        // Two discs of radius 1 with a 3 m gap between them at x = 0.
+        let obs = [disc(0.0, 2.5, 1.0), disc(0.0, -2.5, 1.0)];
+        // Narrower than a big triangle needs (7 m): a passage, for any width.
+        assert!(in_passage(&obs, (0.0, 0.3), 7.0));
+        // Wider than a small one needs (2 m): no passage.
+        assert!(!in_passage(&obs, (0.0, 0.3), 2.0));
+        // Beside one disc only, or before the pair: none.
+        assert!(!in_passage(&obs, (0.0, 4.0), 7.0));
+        assert!(!in_passage(&obs, (-5.0, 0.0), 7.0));
+    }
 }
