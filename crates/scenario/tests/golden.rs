@@ -1,7 +1,7 @@
 //! Traces kept bit for bit: every scenario in `scenarios/`, the paper run
 //! with each method, instances of the sweep families, and a faulty, noisy
-//! swarm, each hashed (every row, target state, event and the summary)
-//! on one thread and on two, against `golden/hashes.txt`.
+//! swarm, each hashed twice (every row, target state and event; and the
+//! summary) on one thread and on two, against `golden/hashes.txt`.
 //!
 //! A refactor must leave every hash as it was. A change of behaviour
 //! rewrites the file (`FORMICA_BLESS=1 cargo test -p formica-scenario
@@ -86,7 +86,9 @@ impl Recorder for Fnv {
     }
 }
 
-/// The run's hash on a pool of `threads`.
+/// The run's hashes on a pool of `threads`: of its trace and events, and
+/// of its summary (apart, so that a new summary field shows the trace
+/// did not move).
 fn hash(text: &str, name: &str, threads: usize) -> String {
     let sc = formica_scenario::parse(text, name, name).unwrap_or_else(|e| panic!("{e}"));
     let pool = rayon::ThreadPoolBuilder::new()
@@ -97,8 +99,9 @@ fn hash(text: &str, name: &str, threads: usize) -> String {
         let mut sim = Simulation::new(sc.config.clone());
         let mut h = Fnv::new();
         let summary = run(&mut sim, &mut h, 1, |_| {});
-        h.bytes(format!("{summary:?}").as_bytes());
-        format!("{:016x}", h.0)
+        let mut sh = Fnv::new();
+        sh.bytes(format!("{summary:?}").as_bytes());
+        format!("{:016x} {:016x}", h.0, sh.0)
     })
 }
 
