@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::BadInput;
 
 /// The columns of `results.csv`, in order: [`ResultRow`]'s fields.
-pub const COLUMNS: [&str; 23] = [
+pub const COLUMNS: [&str; 24] = [
     "job",
     "method",
     "family",
@@ -34,6 +34,7 @@ pub const COLUMNS: [&str; 23] = [
     "restored",
     "flicker",
     "success",
+    "unreachable",
 ];
 
 /// One run of a sweep. A value that is not a finite number (no catch, no
@@ -71,6 +72,8 @@ pub struct ResultRow {
     /// Caught, not stalled, no contact, the formation restored, no
     /// flicker: what the battery counts (issue #15).
     pub success: bool,
+    /// No route on the map reached a target that was never caught.
+    pub unreachable: bool,
 }
 
 /// `x` if it is a finite number.
@@ -116,6 +119,7 @@ impl ResultRow {
             restored: false,
             flicker: 0,
             success: false,
+            unreachable: s.unreachable,
         }
     }
 

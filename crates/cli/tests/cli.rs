@@ -148,6 +148,7 @@ fn run_without_a_file_runs_the_paper_scenario_and_writes_the_contract() {
         "wall_time_s",
         "seed",
         "scenario_hash",
+        "unreachable",
     ] {
         assert!(summary.get(k).is_some(), "summary.json lacks {k}");
     }

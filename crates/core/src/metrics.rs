@@ -139,4 +139,7 @@ pub struct Summary {
     pub stalled: bool,
     /// Squads that stalled at some time, caught or not.
     pub stall_events: u64,
+    /// Whether some squad never caught a target that no route on its map
+    /// reached (`[navigation] map = "known"`: an `unreachable` event).
+    pub unreachable: bool,
 }

@@ -43,6 +43,7 @@ target = { path = "fixed", point = [10.0, 0.0] }
 fn a_target_inside_a_closed_box_is_unreachable_and_said_once() {
     let (s, kinds) = run(BOXED);
     assert!(!s.caught);
+    assert!(s.unreachable, "the summary says so too");
     let n = kinds
         .iter()
         .filter(|k| **k == EventKind::Unreachable)
@@ -71,6 +72,7 @@ target = { path = "fixed", point = [10.0, 0.0] }
 "#;
     let (s, kinds) = run(text);
     assert!(s.caught, "{kinds:?}");
+    assert!(!s.unreachable);
     assert_eq!(s.collisions, 0);
     assert!(!kinds.contains(&EventKind::Unreachable));
 }

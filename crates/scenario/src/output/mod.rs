@@ -229,6 +229,7 @@ pub fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall_s: f64) -> Valu
         "path_lengths": s.path_length,
         "control_effort": s.control_effort,
         "stalled": s.stalled,
+        "unreachable": s.unreachable,
         "crossings": s.crossings,
         "formation_switches": s.formation_switches,
         "steps": s.steps,
