@@ -48,6 +48,10 @@ pub struct SweepFile {
     /// default, the paper's reactive leader) or `"known"`.
     #[serde(default)]
     pub map: Option<String>,
+    /// How long after the catch every run goes on for its formation to
+    /// settle, s (`[sim] after_catch`, 60 unless set).
+    #[serde(default)]
+    pub after_catch: Option<f64>,
     pub families: Vec<FamilyDef>,
 }
 
@@ -162,6 +166,11 @@ pub fn check(sweep: &SweepFile) -> Result<(), String> {
             return Err(format!("map = {m:?}: expected \"none\" or \"known\""));
         }
     }
+    if let Some(a) = sweep.after_catch {
+        if !(a.is_finite() && a >= 0.0) {
+            return Err(format!("after_catch = {a}: expected a finite number >= 0"));
+        }
+    }
     if sweep.seeds.is_empty() {
         return Err("seeds: expected at least one seed".into());
     }
@@ -238,6 +247,10 @@ pub fn instances(sweep: &SweepFile) -> Vec<Instance> {
         .flat_map(|f| {
             (0..f.instances.unwrap_or(sweep.instances)).map(move |i| {
                 let mut inst = instance(f, i, sweep.duration);
+                if let Some(a) = sweep.after_catch {
+                    let with = format!("stop_on_stall = true\nafter_catch = {a}\n");
+                    inst.toml = inst.toml.replacen("stop_on_stall = true\n", &with, 1);
+                }
                 if let Some(map) = &sweep.map {
                     inst.toml += &format!("[navigation]\nmap = \"{map}\"\n");
                 }

@@ -22,6 +22,8 @@
 //!   two discs, the exit for a corridor). A crossed gap is not crossed again, and no two switches
 //!   come within `hold_s` of each other: the formation does not flicker.
 
+mod chain;
+
 pub use super::detour::detour_bearing;
 use super::gap::gaps_into;
 pub use super::gap::{gaps_in_scan, Gap};
@@ -166,14 +168,8 @@ impl Default for Crossing {
 struct Seen {
     gap: Gap,
     in_way: bool,
-}
-
-/// Whether gaps `a` and `b` have an obstacle in common.
-fn shares_an_obstacle(a: &Gap, b: &Gap) -> bool {
-    let (x, y) = a.obstacles;
-    [b.obstacles.0, b.obstacles.1]
-        .iter()
-        .any(|&o| o == x || o == y)
+    /// In the way but beyond trigger range (a throat deep in a funnel).
+    ahead_far: bool,
 }
 
 /// Hit points of the scan in world coordinates.
@@ -257,8 +253,7 @@ impl Crossing {
                     let turn =
                         wrap_angle((gap.mid - input.pose.pos).angle() - to_target.angle()).abs();
                     let near = gap.mid.distance(input.pose.pos) <= params.trigger_range_m;
-                    let in_way = ahead
-                        && near
+                    let way = ahead
                         && turn <= params.max_turn_rad
                         && corridor_touches(
                             input,
@@ -266,7 +261,11 @@ impl Crossing {
                             input.corridor_half,
                             gap.obstacles,
                         );
-                    Seen { gap, in_way }
+                    Seen {
+                        gap,
+                        in_way: way && near,
+                        ahead_far: way && !near,
+                    }
                 }),
         );
     }
@@ -356,7 +355,12 @@ impl Crossing {
             .distance(pose.pos)
             .min(input.scan.iter().map(|b| b.distance).fold(0.0, f64::max));
         let want = wrap_angle((input.target - pose.pos).angle() - pose.theta);
-        match detour_bearing(pose, input.scan, input.target, input.corridor_half, reach) {
+        // A passable gap in the way beyond trigger range is not gone
+        // round: its pair is left out of the detour until it is in range
+        // (a funnel's walls converge on its throat long before).
+        let scan = self.without_far_pairs(input, params);
+        let scan = scan.as_deref().unwrap_or(input.scan);
+        match detour_bearing(pose, scan, input.target, input.corridor_half, reach) {
             Some(b) if wrap_angle(b - want).abs() < 1e-9 => {
                 self.detouring = false;
                 Goal::Target
@@ -475,108 +479,6 @@ impl Crossing {
             pos: carrot,
             theta: gap.normal.angle(),
         })
-    }
-
-    /// The next gap of a chain, once the crossing of `done` is over: one
-    /// further along the way than `done` between two other obstacles (a
-    /// gap between one of `done`'s and a disc beyond is no passage of
-    /// the way), that needs the line and fits
-    /// it, and that the leader or a follower has not yet cleared (its
-    /// normal turned the way `done`'s points). Gaps closer together than
-    /// the line is long are crossed as one passage: the line is held.
-    fn next_in_chain(
-        &mut self,
-        input: &PilotInput,
-        params: &CrossingParams,
-        done: Gap,
-    ) -> Option<Gap> {
-        let passable = 2.0 * (input.radius + params.margin_m);
-        gaps_into(input.pose, input.scan, &mut self.gaps);
-        let crossed = &self.crossed;
-        (self.gaps.iter())
-            .filter(|g| {
-                !shares_an_obstacle(g, &done) && !crossed.iter().any(|m| m.distance(g.mid) < 1.0)
-            })
-            .filter(|g| g.width >= passable && 2.0 * input.corridor_half > g.width)
-            .filter(|g| done.normal.dot(g.mid - done.mid) > 0.0)
-            .filter(|g| g.mid.distance(input.pose.pos) <= params.trigger_range_m)
-            .map(|&g| {
-                let normal = if g.normal.dot(done.normal) < 0.0 {
-                    -g.normal
-                } else {
-                    g.normal
-                };
-                Gap { normal, ..g }
-            })
-            .filter(|g| Self::uncleared(input, params, g))
-            .min_by(|a, b| {
-                a.mid
-                    .distance(done.mid)
-                    .total_cmp(&b.mid.distance(done.mid))
-            })
-    }
-
-    /// Whether the leader or a follower has not yet cleared gap `g`.
-    fn uncleared(input: &PilotInput, params: &CrossingParams, g: &Gap) -> bool {
-        let clear = params.exit_clearance_m + input.radius;
-        let mut members = std::iter::once(input.pose.pos).chain(input.followers.iter().copied());
-        members.any(|p| g.normal.dot(p - g.mid) < clear)
-    }
-
-    /// The crossing goes on through `next`, the line held.
-    fn chain_to(
-        &mut self,
-        next: Gap,
-        input: &PilotInput,
-        params: &CrossingParams,
-        events: &mut Vec<CrossingEvent>,
-    ) -> Goal {
-        let s = next.normal.dot(input.pose.pos - next.mid);
-        self.stage = if s > -input.radius {
-            Stage::Through
-        } else {
-            Stage::Approach
-        };
-        self.gap = Some(next);
-        self.depth = 0.0;
-        self.ahead = None;
-        if !self.switched {
-            self.switched = true;
-            self.last_switch_t = input.t;
-        }
-        events.push(CrossingEvent::Started {
-            width: next.width,
-            mid: next.mid,
-            line: true,
-        });
-        self.crossing_goal(input, params, events)
-    }
-
-    /// Past the bottleneck of `gap`, the way on along its axis may be
-    /// blocked: a disc after the gap, the outer wall of a bend. Then
-    /// the leader heads for the free direction nearest the target's, a
-    /// corridor one robot wide (its line follows it), while the crossing
-    /// goes on; `None` while the axis is clear.
-    fn around(input: &PilotInput, params: &CrossingParams, gap: &Gap) -> Option<Goal> {
-        let pose = input.pose;
-        let half = input.radius + params.margin_m;
-        // As far ahead as the carrot it would steer for.
-        let ahead = pose.pos + gap.normal * params.lookahead_m;
-        // The pair's own walls run alongside; what blocks is another.
-        let (a, b) = gap.obstacles;
-        let blocked = hit_points(pose, input.scan)
-            .filter(|&(_, id)| id != a && id != b)
-            .any(|(p, _)| p.distance(nearest_on_segment(p, pose.pos, ahead)) < half);
-        if !blocked {
-            return None;
-        }
-        let reach = 2.0 * params.lookahead_m;
-        let b = detour_bearing(pose, input.scan, input.target, half, reach)?;
-        let heading = pose.theta + b;
-        Some(Goal::Waypoint(Pose {
-            pos: pose.pos + Vec2::from_angle(heading) * (2.0 * params.lookahead_m),
-            theta: wrap_angle(heading),
-        }))
     }
 }
 

@@ -1,0 +1,158 @@
+//! Passages beyond one gap: gaps in a chain crossed as one passage (the
+//! line held), the way on past a gap gone round when something else
+//! blocks it, and a passable gap seen beyond trigger range approached
+//! rather than gone round.
+
+use super::{hit_points, Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput, Stage};
+use crate::avoidance::detour::detour_bearing;
+use crate::avoidance::gap::gaps_into;
+use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
+use crate::robot::Pose;
+use crate::sensing::Beam;
+use crate::world::ObstacleId;
+
+/// Whether gaps `a` and `b` have an obstacle in common.
+fn shares_an_obstacle(a: &Gap, b: &Gap) -> bool {
+    let (x, y) = a.obstacles;
+    [b.obstacles.0, b.obstacles.1]
+        .iter()
+        .any(|&o| o == x || o == y)
+}
+
+impl Crossing {
+    /// The next gap of a chain, once the crossing of `done` is over: one
+    /// further along the way than `done` between two other obstacles (a
+    /// gap between one of `done`'s and a disc beyond is no passage of
+    /// the way), that needs the line and fits
+    /// it, and that the leader or a follower has not yet cleared (its
+    /// normal turned the way `done`'s points). Gaps closer together than
+    /// the line is long are crossed as one passage: the line is held.
+    pub(super) fn next_in_chain(
+        &mut self,
+        input: &PilotInput,
+        params: &CrossingParams,
+        done: Gap,
+    ) -> Option<Gap> {
+        let passable = 2.0 * (input.radius + params.margin_m);
+        gaps_into(input.pose, input.scan, &mut self.gaps);
+        let crossed = &self.crossed;
+        (self.gaps.iter())
+            .filter(|g| {
+                !shares_an_obstacle(g, &done) && !crossed.iter().any(|m| m.distance(g.mid) < 1.0)
+            })
+            .filter(|g| g.width >= passable && 2.0 * input.corridor_half > g.width)
+            .filter(|g| done.normal.dot(g.mid - done.mid) > 0.0)
+            .filter(|g| g.mid.distance(input.pose.pos) <= params.trigger_range_m)
+            .map(|&g| {
+                let normal = if g.normal.dot(done.normal) < 0.0 {
+                    -g.normal
+                } else {
+                    g.normal
+                };
+                Gap { normal, ..g }
+            })
+            .filter(|g| Self::uncleared(input, params, g))
+            .min_by(|a, b| {
+                a.mid
+                    .distance(done.mid)
+                    .total_cmp(&b.mid.distance(done.mid))
+            })
+    }
+
+    /// Whether the leader or a follower has not yet cleared gap `g`.
+    pub(super) fn uncleared(input: &PilotInput, params: &CrossingParams, g: &Gap) -> bool {
+        let clear = params.exit_clearance_m + input.radius;
+        let mut members = std::iter::once(input.pose.pos).chain(input.followers.iter().copied());
+        members.any(|p| g.normal.dot(p - g.mid) < clear)
+    }
+
+    /// The crossing goes on through `next`, the line held.
+    pub(super) fn chain_to(
+        &mut self,
+        next: Gap,
+        input: &PilotInput,
+        params: &CrossingParams,
+        events: &mut Vec<CrossingEvent>,
+    ) -> Goal {
+        let s = next.normal.dot(input.pose.pos - next.mid);
+        self.stage = if s > -input.radius {
+            Stage::Through
+        } else {
+            Stage::Approach
+        };
+        self.gap = Some(next);
+        self.depth = 0.0;
+        self.ahead = None;
+        if !self.switched {
+            self.switched = true;
+            self.last_switch_t = input.t;
+        }
+        events.push(CrossingEvent::Started {
+            width: next.width,
+            mid: next.mid,
+            line: true,
+        });
+        self.crossing_goal(input, params, events)
+    }
+
+    /// The scan with the hits of every passable pair seen in the way
+    /// beyond trigger range left out, if there is one.
+    pub(super) fn without_far_pairs(
+        &mut self,
+        input: &PilotInput,
+        params: &CrossingParams,
+    ) -> Option<Vec<Beam>> {
+        let passable = 2.0 * (input.radius + params.margin_m);
+        let refused = &self.refused;
+        let far: Vec<(ObstacleId, ObstacleId)> = (self.seen.iter())
+            .filter(|s| {
+                s.ahead_far && s.gap.width >= passable && !refused.contains(&s.gap.obstacles)
+            })
+            .map(|s| s.gap.obstacles)
+            .collect();
+        if far.is_empty() {
+            return None;
+        }
+        let in_far = |id: ObstacleId| far.iter().any(|&(a, b)| a == id || b == id);
+        let max = input.scan.iter().map(|b| b.distance).fold(0.0, f64::max);
+        Some(
+            (input.scan.iter())
+                .map(|b| match b.obstacle {
+                    Some(id) if in_far(id) => Beam {
+                        obstacle: None,
+                        distance: max,
+                        ..*b
+                    },
+                    _ => *b,
+                })
+                .collect(),
+        )
+    }
+
+    /// Past the bottleneck of `gap`, the way on along its axis may be
+    /// blocked: a disc after the gap, the outer wall of a bend. Then
+    /// the leader heads for the free direction nearest the target's, a
+    /// corridor one robot wide (its line follows it), while the crossing
+    /// goes on; `None` while the axis is clear.
+    pub(super) fn around(input: &PilotInput, params: &CrossingParams, gap: &Gap) -> Option<Goal> {
+        let pose = input.pose;
+        let half = input.radius + params.margin_m;
+        // As far ahead as the carrot it would steer for.
+        let ahead = pose.pos + gap.normal * params.lookahead_m;
+        // The pair's own walls run alongside; what blocks is another.
+        let (a, b) = gap.obstacles;
+        let blocked = hit_points(pose, input.scan)
+            .filter(|&(_, id)| id != a && id != b)
+            .any(|(p, _)| p.distance(nearest_on_segment(p, pose.pos, ahead)) < half);
+        if !blocked {
+            return None;
+        }
+        let reach = 2.0 * params.lookahead_m;
+        let b = detour_bearing(pose, input.scan, input.target, half, reach)?;
+        let heading = pose.theta + b;
+        Some(Goal::Waypoint(Pose {
+            pos: pose.pos + Vec2::from_angle(heading) * (2.0 * params.lookahead_m),
+            theta: wrap_angle(heading),
+        }))
+    }
+}
