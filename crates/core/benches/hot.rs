@@ -2,7 +2,7 @@
 //! obstacles, a range scan, the safety filter, the gradient step with
 //! tracking, the neighbour grid, the column kernel, one step of a 1,000-robot
 //! swarm, and a route across a 100 m world of 2,000 obstacles.
-//! Run with `cargo bench -p formica-core`; recorded figures are in
+//! Run with `cargo bench -p formica-core --features bench`; recorded figures are in
 //! docs/performance.md.
 
 use std::hint::black_box;
