@@ -1,0 +1,153 @@
+//! A squad's target: its path (the paper's curve, a formula typed in the
+//! file, a line, circle, polyline or fixed point) and speed.
+
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+use exmex::prelude::*;
+use formica_core::target::{GraphFn, Path, Target};
+
+use super::{finite, point};
+use crate::invalid::{ensure, invalid, non_negative, positive, Check};
+use crate::schema;
+
+fn need<T: Copy>(key: &str, v: Option<T>, path: &str) -> Check<T> {
+    match v {
+        Some(v) => Ok(v),
+        None => invalid(key, "(missing)", format!("a value for path = {path:?}")),
+    }
+}
+
+pub(super) fn target(key: &str, t: &schema::Target) -> Check<Target> {
+    let speed = non_negative(&format!("{key}.speed"), t.speed)?;
+    let delay = non_negative(&format!("{key}.start_delay"), t.start_delay)?;
+    let k = |s: &str| format!("{key}.{s}");
+    let path = match t.path.as_str() {
+        "paper" => {
+            let [x0, x1] = t.x_range.unwrap_or([0.0, 5.0 * PI]);
+            x_range(&k("x_range"), x0, x1)?;
+            Path::paper(x0, x1)
+        }
+        "formula" => {
+            let Some(text) = &t.formula else {
+                return invalid(
+                    k("formula"),
+                    "(missing)",
+                    "an expression in x, e.g. \"4*sin(x)/(0.95*x)\"",
+                );
+            };
+            let [x0, x1] = need(&k("x_range"), t.x_range, "formula")?;
+            x_range(&k("x_range"), x0, x1)?;
+            Path::Graph {
+                f: formula(&k("formula"), text, x0, x1)?,
+                x0,
+                x1,
+                label: text.clone(),
+            }
+        }
+        "line" => {
+            let from = point(&k("from"), need(&k("from"), t.from, "line")?)?;
+            let to = point(&k("to"), need(&k("to"), t.to, "line")?)?;
+            ensure(
+                from != to,
+                &k("to"),
+                format!("{to:?}"),
+                "a point other than `from`",
+            )?;
+            Path::Line { from, to }
+        }
+        "circle" => Path::Circle {
+            center: point(&k("center"), need(&k("center"), t.center, "circle")?)?,
+            radius: positive(&k("radius"), need(&k("radius"), t.radius, "circle")?)?,
+            start: finite(&k("start_deg"), t.start_deg.unwrap_or(0.0))?.to_radians(),
+            ccw: !t.clockwise.unwrap_or(false),
+        },
+        "polyline" => {
+            let Some(points) = &t.points else {
+                return invalid(
+                    k("points"),
+                    "(missing)",
+                    "a list of [x, y] waypoints for path = \"polyline\"",
+                );
+            };
+            ensure(
+                points.len() >= 2,
+                &k("points"),
+                format!("{} points", points.len()),
+                "at least 2 waypoints",
+            )?;
+            let pts = points
+                .iter()
+                .enumerate()
+                .map(|(i, p)| point(&format!("{key}.points[{i}]"), *p))
+                .collect::<Check<Vec<_>>>()?;
+            Path::Polyline {
+                points: pts,
+                looped: t.looped.unwrap_or(false),
+            }
+        }
+        "fixed" => Path::Fixed {
+            point: point(&k("point"), need(&k("point"), t.point, "fixed")?)?,
+            heading: finite(&k("heading_deg"), t.heading_deg.unwrap_or(0.0))?.to_radians(),
+        },
+        other => {
+            return invalid(
+                k("path"),
+                format!("{other:?}"),
+                "one of \"paper\", \"formula\", \"line\", \"circle\", \"polyline\", \"fixed\"",
+            )
+        }
+    };
+    Ok(Target::new(path, speed, delay))
+}
+
+fn x_range(key: &str, x0: f64, x1: f64) -> Check<()> {
+    ensure(
+        x0.is_finite() && x1.is_finite() && x0 != x1,
+        key,
+        format!("[{x0}, {x1}]"),
+        "[x_start, x_end] with two different finite numbers",
+    )
+}
+
+/// Compiles `y = f(x)` and checks it is defined all along [x0, x1].
+fn formula(key: &str, text: &str, x0: f64, x1: f64) -> Check<GraphFn> {
+    let expr = match exmex::parse::<f64>(text) {
+        Ok(e) => e,
+        Err(e) => {
+            return invalid(
+                key,
+                format!("{text:?}"),
+                format!("an expression in x ({e})"),
+            )
+        }
+    };
+    let vars = expr.var_names().to_vec();
+    ensure(
+        vars.iter().all(|v| v == "x"),
+        key,
+        format!("{text:?}"),
+        &format!(
+            "an expression in the one variable x (found {})",
+            vars.join(", ")
+        ),
+    )?;
+    let uses_x = !vars.is_empty();
+    let f = move |x: f64| {
+        let args: &[f64] = if uses_x { &[x] } else { &[] };
+        expr.eval(args).unwrap_or(f64::NAN)
+    };
+    let samples = 1000;
+    for i in 0..=samples {
+        let x = x0 + (x1 - x0) * i as f64 / samples as f64;
+        let y = f(x);
+        if !y.is_finite() {
+            return invalid(
+                key,
+                format!("{text:?}"),
+                format!("an expression defined on all of x_range (it gives {y} at x = {x}; start x_range just after a singular point, or use path = \"paper\" for the paper's curve)"),
+            );
+        }
+    }
+    Ok(Arc::new(f))
+}
