@@ -95,38 +95,35 @@ impl Crossing {
         self.crossing_goal(input, params, events)
     }
 
-    /// The scan with the hits of every passable pair seen in the way
-    /// beyond trigger range left out, if there is one.
-    pub(super) fn without_far_pairs(
-        &mut self,
-        input: &PilotInput,
-        params: &CrossingParams,
-    ) -> Option<Vec<Beam>> {
+    /// Whether a passable pair is seen in the way beyond trigger range;
+    /// if so, `self.masked` holds the scan with its hits left out.
+    pub(super) fn mask_far_pairs(&mut self, input: &PilotInput, params: &CrossingParams) -> bool {
         let passable = 2.0 * (input.radius + params.margin_m);
-        let refused = &self.refused;
-        let far: Vec<(ObstacleId, ObstacleId)> = (self.seen.iter())
-            .filter(|s| {
-                s.ahead_far && s.gap.width >= passable && !refused.contains(&s.gap.obstacles)
+        let (seen, refused) = (&self.seen, &self.refused);
+        let far = |id: ObstacleId| {
+            seen.iter().any(|s| {
+                let (a, b) = s.gap.obstacles;
+                (a == id || b == id)
+                    && s.ahead_far
+                    && s.gap.width >= passable
+                    && !refused.contains(&s.gap.obstacles)
             })
-            .map(|s| s.gap.obstacles)
-            .collect();
-        if far.is_empty() {
-            return None;
+        };
+        if !input.scan.iter().any(|b| b.obstacle.is_some_and(far)) {
+            return false;
         }
-        let in_far = |id: ObstacleId| far.iter().any(|&(a, b)| a == id || b == id);
         let max = input.scan.iter().map(|b| b.distance).fold(0.0, f64::max);
-        Some(
-            (input.scan.iter())
-                .map(|b| match b.obstacle {
-                    Some(id) if in_far(id) => Beam {
-                        obstacle: None,
-                        distance: max,
-                        ..*b
-                    },
-                    _ => *b,
-                })
-                .collect(),
-        )
+        self.masked.clear();
+        self.masked
+            .extend(input.scan.iter().map(|b| match b.obstacle {
+                Some(id) if far(id) => Beam {
+                    obstacle: None,
+                    distance: max,
+                    ..*b
+                },
+                _ => *b,
+            }));
+        true
     }
 
     /// Past the bottleneck of `gap`, the way on along its axis may be

@@ -140,6 +140,8 @@ pub struct Crossing {
     /// from step to step so that planning allocates nothing once warm.
     gaps: Vec<Gap>,
     seen: Vec<Seen>,
+    /// The scan without the pairs approached from afar (a buffer).
+    masked: Vec<Beam>,
 }
 
 impl Default for Crossing {
@@ -159,6 +161,7 @@ impl Default for Crossing {
             ahead: None,
             gaps: Vec::new(),
             seen: Vec::new(),
+            masked: Vec::new(),
         }
     }
 }
@@ -358,8 +361,8 @@ impl Crossing {
         // A passable gap in the way beyond trigger range is not gone
         // round: its pair is left out of the detour until it is in range
         // (a funnel's walls converge on its throat long before).
-        let scan = self.without_far_pairs(input, params);
-        let scan = scan.as_deref().unwrap_or(input.scan);
+        let masked = self.mask_far_pairs(input, params);
+        let scan = if masked { &self.masked[..] } else { input.scan };
         match detour_bearing(pose, scan, input.target, input.corridor_half, reach) {
             Some(b) if wrap_angle(b - want).abs() < 1e-9 => {
                 self.detouring = false;
