@@ -15,7 +15,9 @@
 use crate::avoidance::crossing::{Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput};
 use crate::avoidance::safety::{self, SafetyParams};
 use crate::drive::{drive, DriveMode, DriveParams, Surroundings};
+use crate::formation::fit::RestFit;
 use crate::formation::gradient;
+use crate::formation::trail::{Trail, TrailMode};
 use crate::formation::{Formation, Slot};
 use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
 use crate::robot::{Command, Limits, Pose};
@@ -95,6 +97,8 @@ pub struct LeaderMsg {
     pub rotation: f64,
     /// Time the message was sent, s.
     pub t: f64,
+    /// What to do with the leader's trail (a passage that bends).
+    pub trail: TrailMode,
 }
 
 /// A follower's report to its leader.
@@ -155,6 +159,10 @@ pub struct LeaderDecision {
     /// Formation it commands (index in the squad's table).
     pub formation: usize,
     pub gap: Option<Gap>,
+    /// What the followers do with its trail.
+    pub trail: TrailMode,
+    /// Whether its followers should take the slots afresh (step C).
+    pub reassign: bool,
     pub events: Vec<CrossingEvent>,
 }
 
@@ -175,18 +183,22 @@ pub struct FollowerDecision {
 pub struct LeaderMemory {
     pub crossing: Crossing,
     pub drive: DriveMode,
+    /// What it saw near the target, and the heading it waits at there.
+    pub fit: RestFit,
     /// The followers' reported positions, a buffer kept from step to step.
     followers: Vec<Vec2>,
 }
 
 /// A follower's memory between steps.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct FollowerMemory {
     /// Its current (η, θ), moved by eqs 11-14.
     pub slot: Option<Slot>,
     /// Its desired pose last step, for the reference velocities.
     pub prev_desired: Option<Pose>,
     pub drive: DriveMode,
+    /// The leader's path as its broadcasts told it, while in a passage.
+    pub trail: Trail,
 }
 
 /// A formation-control method: the paper's, or a baseline.
@@ -206,6 +218,16 @@ pub const CATCH_UP_SHARE: f64 = 0.9;
 
 /// How much faster than the target a leader that catches up goes, m/s.
 pub const CATCH_UP_MARGIN_MPS: f64 = 0.1;
+
+/// Below this speed (m/s) a target counts as still: the squad waits at it.
+const STILL_TARGET_MPS: f64 = 1e-3;
+
+/// Within this distance of a still target (m) the leader waits at it.
+const REST_RANGE_M: f64 = 0.5;
+
+/// Within this angle of the heading it waits at (rad), the leader has
+/// turned to it.
+const REST_TURNED_RAD: f64 = 0.05;
 
 /// Settings of the paper's method.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -272,6 +294,43 @@ impl Paper {
         (view.target.v + CATCH_UP_MARGIN_MPS).min(top)
     }
 
+    /// At a still target it has reached (`resting`: tracking it, in the
+    /// travel formation), the heading at which the travel formation's
+    /// slots are clear of what the leader saw there ([`RestFit`]), if not
+    /// the target's own; chosen once, held while the target stays still.
+    fn rest_heading(&self, fit: &mut RestFit, view: &LeaderView, resting: bool) -> Option<f64> {
+        let pose = view.readings.pose;
+        let target = view.target.pose;
+        let f = &view.plan.table[view.plan.cruise];
+        let reach = f.slots.iter().map(|s| s.range).fold(0.0, f64::max) * view.plan.scale
+            + view.body.radius;
+        let range = view
+            .readings
+            .scan
+            .iter()
+            .map(|b| b.distance)
+            .fold(0.0, f64::max);
+        if pose.pos.distance(target.pos) <= reach + range {
+            fit.note(pose, view.readings.scan, target.pos, reach);
+        }
+        if view.target.v >= STILL_TARGET_MPS {
+            fit.heading = None;
+            fit.reassigned = false;
+            return None;
+        }
+        if !resting || pose.pos.distance(target.pos) > REST_RANGE_M {
+            return fit.heading;
+        }
+        let clear = view.body.radius + self.params.crossing.margin_m;
+        let plan = (view.plan.scale, view.plan.rotation);
+        let chosen = match fit.heading {
+            Some(h) => h,
+            None => fit.heading_for(f, plan, target, clear),
+        };
+        fit.heading = Some(chosen);
+        (chosen != target.theta).then_some(chosen)
+    }
+
     fn corridor_half(&self, view: &LeaderView) -> f64 {
         let f = &view.plan.table[view.plan.cruise];
         f.half_width() * view.plan.scale + view.body.radius + self.params.crossing.margin_m
@@ -303,23 +362,19 @@ impl Method for Paper {
         mem.followers = followers;
         let slow = self.governor(view.reports);
         let speed = self.travel_speed(view, matches!(plan.goal, Goal::Target)) * slow;
-        let reference = match (plan.goal, aim) {
-            (Goal::Target, None) => Reference {
-                pose: view.target.pose,
-                v: view.target.v.min(speed),
-                omega: view.target.omega,
-            },
-            (Goal::Target, Some(p)) => Reference {
-                pose: Pose::new(p.x, p.y, (p - pose.pos).angle()),
-                v: speed,
-                omega: 0.0,
-            },
-            (Goal::Waypoint(p), _) => Reference {
-                pose: p,
-                v: speed,
-                omega: 0.0,
-            },
-        };
+        let mut reference = leader_reference(plan.goal, aim, view, speed);
+        let resting = matches!((plan.goal, aim), (Goal::Target, None)) && !plan.crossing_formation;
+        let rest = self.rest_heading(&mut mem.fit, view, resting);
+        if let Some(theta) = rest {
+            reference.pose.theta = theta;
+        }
+        // Turned to it, the followers take the slots afresh: a slot may
+        // now lie on the far side of the leader from its follower.
+        let reassign = rest.is_some_and(|h| {
+            let turned = !mem.fit.reassigned && wrap_angle(h - pose.theta).abs() < REST_TURNED_RAD;
+            mem.fit.reassigned |= turned;
+            turned
+        });
         let env = Surroundings {
             radius: view.body.radius,
             near: view.readings.near,
@@ -348,6 +403,8 @@ impl Method for Paper {
                 view.plan.cruise
             },
             gap: plan.gap,
+            trail: plan.trail,
+            reassign,
             events: plan.events,
         }
     }
@@ -364,10 +421,23 @@ impl Method for Paper {
             .unwrap_or_else(|| gradient::slot_of(msg.leader, pose.pos));
         let slot = gradient::step(current, goal_slot, self.params.alpha);
         mem.slot = Some(slot);
-        let desired = Pose {
+        match msg.trail {
+            TrailMode::Off => mem.trail.clear(),
+            _ => mem.trail.push(msg.leader.pos),
+        }
+        // Eq 15's point, or in a passage that bends its point along the
+        // leader's trail.
+        let on_trail = (msg.trail == TrailMode::Follow)
+            .then(|| mem.trail.slot_point(msg.leader.pos, slot))
+            .flatten();
+        let desired = on_trail.unwrap_or(Pose {
             pos: gradient::desired_point(msg.leader, slot),
             theta: msg.leader.theta,
-        };
+        });
+        let goal = (on_trail.is_some())
+            .then(|| mem.trail.slot_point(msg.leader.pos, goal_slot))
+            .flatten()
+            .map_or_else(|| gradient::desired_point(msg.leader, goal_slot), |p| p.pos);
         let reference = reference_of(desired, mem.prev_desired, msg.leader_cmd, &view.body);
         let desired = reference.pose;
         mem.prev_desired = Some(desired);
@@ -387,10 +457,33 @@ impl Method for Paper {
         FollowerDecision {
             cmd,
             desired: Some(desired),
-            goal: Some(gradient::desired_point(msg.leader, goal_slot)),
+            goal: Some(goal),
             error,
             lyapunov: lyapunov(error, self.params.drive.gains),
         }
+    }
+}
+
+/// What the leader tracks: the target itself, the carrot on its route,
+/// or the pilot's waypoint, at `speed`.
+fn leader_reference(goal: Goal, aim: Option<Vec2>, view: &LeaderView, speed: f64) -> Reference {
+    let pose = view.readings.pose;
+    match (goal, aim) {
+        (Goal::Target, None) => Reference {
+            pose: view.target.pose,
+            v: view.target.v.min(speed),
+            omega: view.target.omega,
+        },
+        (Goal::Target, Some(p)) => Reference {
+            pose: Pose::new(p.x, p.y, (p - pose.pos).angle()),
+            v: speed,
+            omega: 0.0,
+        },
+        (Goal::Waypoint(p), _) => Reference {
+            pose: p,
+            v: speed,
+            omega: 0.0,
+        },
     }
 }
 

@@ -81,6 +81,8 @@ pub fn lead_decision(
         lyapunov: v,
         formation: view.plan.cruise,
         gap: None,
+        trail: crate::formation::trail::TrailMode::Off,
+        reassign: false,
         events: Vec::new(),
     }
 }

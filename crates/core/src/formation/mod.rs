@@ -7,7 +7,9 @@
 //! [`assignment`].
 
 pub mod assignment;
+pub mod fit;
 pub mod gradient;
 pub mod shapes;
+pub mod trail;
 
 pub use shapes::{Formation, Shape, Slot};

@@ -31,6 +31,8 @@ struct LeadEffects {
     events: Vec<CrossingEvent>,
     left: Option<usize>,
     unreachable: bool,
+    /// The leader asked its followers to take the slots afresh.
+    reassign: bool,
 }
 
 /// The decide phase's buffers, kept from step to step.
@@ -106,6 +108,9 @@ impl Simulation {
             }
             let (kind, detail) = crossing_event(e);
             self.event(sid, Some(leader), kind, detail);
+        }
+        if effects.reassign {
+            self.reassign(s, ", at the heading that fits");
         }
         if let Some(left) = effects.left {
             let sq = &self.squads[s];
@@ -191,13 +196,15 @@ fn take_effect(
         scale: sq.scale,
         rotation: sq.rotation,
         t,
+        trail: d.trail,
     });
     let row = RobotSample::leader(t, leader, sq, pose, d);
     sq.lead = Some((d.cmd, row));
-    (left.is_some() || !d.events.is_empty()).then(|| LeadEffects {
+    (left.is_some() || !d.events.is_empty() || d.reassign).then(|| LeadEffects {
         events: std::mem::take(&mut d.events),
         left,
         unreachable: false,
+        reassign: d.reassign,
     })
 }
 

@@ -78,7 +78,7 @@ impl Simulation {
     /// Step C again after a follower is lost: the living followers of
     /// squad `s` take the first slots of the formation held, by the
     /// squad's rule (the formation shrinks).
-    pub(super) fn reassign(&mut self, s: usize) {
+    pub(super) fn reassign(&mut self, s: usize, why: &str) {
         if self.squads[s].leader.is_none() {
             return;
         }
@@ -93,7 +93,7 @@ impl Simulation {
         for (f, k) in followers.iter().zip(chosen) {
             self.minds[f.index()].slot_index = k;
         }
-        let detail = format!("{n} followers on the first {n} slots");
+        let detail = format!("{n} followers on the first {n} slots{why}");
         self.event(self.squads[s].id, None, EventKind::SlotsReassigned, detail);
     }
 

@@ -85,7 +85,7 @@ impl Simulation {
             let detail = format!("a new leader within {} s", self.cfg.leader_timeout_s);
             self.event(sid, Some(r), EventKind::LeaderLost, detail);
         } else if self.cfg.on_loss == LossPolicy::Shrink {
-            self.reassign(s);
+            self.reassign(s, "");
         }
     }
 

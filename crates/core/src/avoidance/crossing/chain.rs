@@ -1,13 +1,9 @@
 //! Passages beyond one gap: gaps in a chain crossed as one passage (the
-//! line held), the way on past a gap gone round when something else
-//! blocks it, and a passable gap seen beyond trigger range approached
+//! line held), and a passable gap seen beyond trigger range approached
 //! rather than gone round.
 
-use super::{hit_points, Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput, Stage};
-use crate::avoidance::detour::detour_bearing;
+use super::{Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput, Stage};
 use crate::avoidance::gap::gaps_into;
-use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
-use crate::robot::Pose;
 use crate::sensing::Beam;
 use crate::world::ObstacleId;
 
@@ -124,32 +120,5 @@ impl Crossing {
                 _ => *b,
             }));
         true
-    }
-
-    /// Past the bottleneck of `gap`, the way on along its axis may be
-    /// blocked: a disc after the gap, the outer wall of a bend. Then
-    /// the leader heads for the free direction nearest the target's, a
-    /// corridor one robot wide (its line follows it), while the crossing
-    /// goes on; `None` while the axis is clear.
-    pub(super) fn around(input: &PilotInput, params: &CrossingParams, gap: &Gap) -> Option<Goal> {
-        let pose = input.pose;
-        let half = input.radius + params.margin_m;
-        // As far ahead as the carrot it would steer for.
-        let ahead = pose.pos + gap.normal * params.lookahead_m;
-        // The pair's own walls run alongside; what blocks is another.
-        let (a, b) = gap.obstacles;
-        let blocked = hit_points(pose, input.scan)
-            .filter(|&(_, id)| id != a && id != b)
-            .any(|(p, _)| p.distance(nearest_on_segment(p, pose.pos, ahead)) < half);
-        if !blocked {
-            return None;
-        }
-        let reach = 2.0 * params.lookahead_m;
-        let b = detour_bearing(pose, input.scan, input.target, half, reach)?;
-        let heading = pose.theta + b;
-        Some(Goal::Waypoint(Pose {
-            pos: pose.pos + Vec2::from_angle(heading) * (2.0 * params.lookahead_m),
-            theta: wrap_angle(heading),
-        }))
     }
 }

@@ -22,11 +22,13 @@
 //!   two discs, the exit for a corridor). A crossed gap is not crossed again, and no two switches
 //!   come within `hold_s` of each other: the formation does not flicker.
 
+mod bend;
 mod chain;
 
 pub use super::detour::detour_bearing;
 use super::gap::gaps_into;
 pub use super::gap::{gaps_in_scan, Gap};
+use crate::formation::trail::{Trail, TrailMode};
 use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
 use crate::robot::Pose;
 use crate::sensing::Beam;
@@ -100,6 +102,8 @@ pub struct Plan {
     /// Whether the followers should hold the crossing (line) formation.
     pub crossing_formation: bool,
     pub gap: Option<Gap>,
+    /// What the followers do with the leader's trail.
+    pub trail: TrailMode,
     pub events: Vec<CrossingEvent>,
 }
 
@@ -132,6 +136,9 @@ pub struct Crossing {
     /// formation switches come within `hold_s` of each other.
     line_until: f64,
     detouring: bool,
+    /// The way a boxed-in leader turns on the spot (+1 left, -1 right;
+    /// 0 while it is not).
+    spin: f64,
     /// How far past the bottleneck the pair's surfaces reach, m.
     depth: f64,
     /// The next gap of a chain, seen while crossing this one.
@@ -142,6 +149,15 @@ pub struct Crossing {
     seen: Vec<Seen>,
     /// The scan without the pairs approached from afar (a buffer).
     masked: Vec<Beam>,
+    /// The leader's path since the crossing started.
+    trail: Trail,
+    /// The passage has turned off the gap's axis ([`bend`]).
+    bent: bool,
+    /// How far along the trail a surface was last within the travel
+    /// formation's half-width, m (a bent passage's end so far).
+    exit_arc: f64,
+    /// The leader's heading when it came out of a bent passage.
+    exit_heading: Option<f64>,
 }
 
 impl Default for Crossing {
@@ -157,11 +173,16 @@ impl Default for Crossing {
             last_switch_t: f64::NEG_INFINITY,
             line_until: f64::NEG_INFINITY,
             detouring: false,
+            spin: 0.0,
             depth: 0.0,
             ahead: None,
             gaps: Vec::new(),
             seen: Vec::new(),
             masked: Vec::new(),
+            trail: Trail::default(),
+            bent: false,
+            exit_arc: 0.0,
+            exit_heading: None,
         }
     }
 }
@@ -201,6 +222,22 @@ fn corridor_touches(
 }
 
 impl Crossing {
+    /// Boxed in within the field of view: turn on the spot and look
+    /// again, toward the target's side, and on the same way until a free
+    /// direction shows (with the target dead ahead the side would flip
+    /// from step to step, and the leader would never turn).
+    fn turn_on_the_spot(&mut self, input: &PilotInput) -> Goal {
+        let pose = input.pose;
+        if self.spin == 0.0 {
+            let want = wrap_angle((input.target - pose.pos).angle() - pose.theta);
+            self.spin = if want < 0.0 { -1.0 } else { 1.0 };
+        }
+        Goal::Waypoint(Pose {
+            pos: pose.pos,
+            theta: wrap_angle(pose.theta + self.spin * std::f64::consts::FRAC_PI_2),
+        })
+    }
+
     /// The gap being crossed, if any.
     pub fn gap(&self) -> Option<Gap> {
         self.gap
@@ -218,6 +255,7 @@ impl Crossing {
                 goal: Goal::Target,
                 crossing_formation: false,
                 gap: None,
+                trail: TrailMode::Off,
                 events,
             };
         }
@@ -233,6 +271,11 @@ impl Crossing {
             crossing_formation: (self.stage != Stage::Free && self.switched)
                 || input.t < self.line_until,
             gap: self.gap.filter(|_| self.stage != Stage::Free),
+            trail: match (self.stage, self.bent) {
+                (Stage::Free, _) => TrailMode::Off,
+                (_, false) => TrailMode::Record,
+                (_, true) => TrailMode::Follow,
+            },
             events,
         }
     }
@@ -333,6 +376,9 @@ impl Crossing {
             self.gap = Some(best.gap);
             self.depth = 0.0;
             self.ahead = None;
+            self.trail.clear();
+            self.bent = false;
+            self.exit_heading = None;
             self.switched = line;
             if line {
                 self.last_switch_t = input.t;
@@ -363,7 +409,11 @@ impl Crossing {
         // (a funnel's walls converge on its throat long before).
         let masked = self.mask_far_pairs(input, params);
         let scan = if masked { &self.masked[..] } else { input.scan };
-        match detour_bearing(pose, scan, input.target, input.corridor_half, reach) {
+        let bearing = detour_bearing(pose, scan, input.target, input.corridor_half, reach);
+        if bearing.is_some() {
+            self.spin = 0.0;
+        }
+        match bearing {
             Some(b) if wrap_angle(b - want).abs() < 1e-9 => {
                 self.detouring = false;
                 Goal::Target
@@ -380,13 +430,8 @@ impl Crossing {
                 })
             }
             None => {
-                // Boxed in within the field of view: turn toward the target
-                // on the spot and look again.
                 self.detouring = true;
-                Goal::Waypoint(Pose {
-                    pos: pose.pos,
-                    theta: wrap_angle(pose.theta + want.signum() * std::f64::consts::FRAC_PI_2),
-                })
+                self.turn_on_the_spot(input)
             }
         }
     }
@@ -405,12 +450,40 @@ impl Crossing {
         }
     }
 
+    /// The gap approached turns out too narrow: refused, and back to
+    /// tracking; a line commanded stays until the hold is over, so that
+    /// the switch back comes no sooner than `hold_s` after the switch to it.
+    fn refuse_on_approach(
+        &mut self,
+        gap: Gap,
+        input: &PilotInput,
+        params: &CrossingParams,
+        events: &mut Vec<CrossingEvent>,
+    ) {
+        self.stage = Stage::Free;
+        self.refused.push(gap.obstacles);
+        if self.switched {
+            let back = (self.last_switch_t + params.hold_s).max(input.t);
+            self.line_until = back;
+            self.last_switch_t = back;
+        }
+        self.switched = false;
+        events.push(CrossingEvent::Refused {
+            width: gap.width,
+            mid: gap.mid,
+        });
+    }
+
     fn crossing_goal(
         &mut self,
         input: &PilotInput,
         params: &CrossingParams,
         events: &mut Vec<CrossingEvent>,
     ) -> Goal {
+        self.trail.push(input.pose.pos);
+        if self.bent {
+            return self.bent_goal(input, params, events);
+        }
         if self.stage == Stage::Approach {
             self.refresh_gap(input);
         }
@@ -418,20 +491,7 @@ impl Crossing {
         // Rays sample the surfaces, so a far gap looks wider than it is;
         // nearer, the estimate tightens and may turn out too narrow.
         if self.stage == Stage::Approach && gap.width < 2.0 * (input.radius + params.margin_m) {
-            self.stage = Stage::Free;
-            self.refused.push(gap.obstacles);
-            if self.switched {
-                // The line stays until the hold is over: the switch back
-                // comes no sooner than `hold_s` after the switch to it.
-                let back = (self.last_switch_t + params.hold_s).max(input.t);
-                self.line_until = back;
-                self.last_switch_t = back;
-            }
-            self.switched = false;
-            events.push(CrossingEvent::Refused {
-                width: gap.width,
-                mid: gap.mid,
-            });
+            self.refuse_on_approach(gap, input, params, events);
             return self.free_goal(input, params, events);
         }
         let past = |p: Vec2| gap.normal.dot(p - gap.mid);
@@ -472,10 +532,12 @@ impl Crossing {
             }
             return self.free_goal(input, params, events);
         }
-        if self.stage == Stage::Through && s > input.radius {
-            if let Some(goal) = Self::around(input, params, &gap) {
-                return goal;
-            }
+        if self.stage == Stage::Through
+            && s > input.radius
+            && Self::blocked_ahead(input, params, &gap)
+        {
+            self.bend(input, params);
+            return self.bent_goal(input, params, events);
         }
         let carrot = gap.mid + gap.normal * (s + params.lookahead_m);
         Goal::Waypoint(Pose {
