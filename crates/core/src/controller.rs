@@ -304,15 +304,7 @@ impl Paper {
         let f = &view.plan.table[view.plan.cruise];
         let reach = f.slots.iter().map(|s| s.range).fold(0.0, f64::max) * view.plan.scale
             + view.body.radius;
-        let range = view
-            .readings
-            .scan
-            .iter()
-            .map(|b| b.distance)
-            .fold(0.0, f64::max);
-        if pose.pos.distance(target.pos) <= reach + range {
-            fit.note(pose, view.readings.scan, target.pos, reach);
-        }
+        fit.note(pose, view.readings.scan, target.pos, reach);
         if view.target.v >= STILL_TARGET_MPS {
             fit.heading = None;
             fit.reassigned = false;

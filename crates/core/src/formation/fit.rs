@@ -41,7 +41,11 @@ fn cell_of(p: Vec2) -> (i32, i32) {
 impl RestFit {
     /// Notes this scan's hits within `within` m of `centre`.
     pub fn note(&mut self, pose: Pose, scan: &[Beam], centre: Vec2, within: f64) {
-        for b in scan.iter().filter(|b| b.obstacle.is_some()) {
+        // A hit within `within` of the centre is that near its range too:
+        // the others are passed over before any trigonometry.
+        let d = pose.pos.distance(centre);
+        let near = |b: &&Beam| b.obstacle.is_some() && (b.distance - d).abs() <= within;
+        for b in scan.iter().filter(near) {
             let h = pose.pos + Vec2::from_polar(pose.theta + b.bearing, b.distance);
             if h.distance(centre) <= within {
                 self.cells.insert(cell_of(h));
