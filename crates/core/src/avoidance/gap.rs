@@ -137,6 +137,27 @@ pub struct Gap {
     pub obstacles: (ObstacleId, ObstacleId),
 }
 
+impl Gap {
+    /// The least the gap's true width can be, seen from `from` by rays
+    /// `spacing` rad apart. The hits are points of the two surfaces, so
+    /// d_ij is never narrower than the true bottleneck; it is wider by as
+    /// much as the surfaces recede within a ray spacing of it, taken as
+    /// that spacing's arc at each hit's range (a gap read from afar is
+    /// known only loosely; close, tightly).
+    pub fn least_width(&self, from: Vec2, spacing: f64) -> f64 {
+        self.width - (self.c.distance(from) + self.b.distance(from)) * spacing
+    }
+}
+
+/// The angle between neighbouring rays of a scan, rad (0 with fewer than
+/// two).
+pub fn ray_spacing(scan: &[Beam]) -> f64 {
+    match scan {
+        [a, b, ..] => (b.bearing - a.bearing).abs(),
+        _ => 0.0,
+    }
+}
+
 /// Every gap between two obstacles in the scan, with eqs 16-21.
 pub fn gaps_in_scan(pose: Pose, scan: &[Beam]) -> Vec<Gap> {
     let mut out = Vec::new();

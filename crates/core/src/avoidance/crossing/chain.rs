@@ -91,8 +91,9 @@ impl Crossing {
         self.crossing_goal(input, params, events)
     }
 
-    /// Whether a passable pair is seen in the way beyond trigger range;
-    /// if so, `self.masked` holds the scan with its hits left out.
+    /// Whether a passable pair is seen in the way beyond trigger range,
+    /// or within it passable only as read (to be read again, closer); if
+    /// so, `self.masked` holds the scan with its hits left out.
     pub(super) fn mask_far_pairs(&mut self, input: &PilotInput, params: &CrossingParams) -> bool {
         let passable = 2.0 * (input.radius + params.margin_m);
         let (seen, refused) = (&self.seen, &self.refused);
@@ -100,7 +101,7 @@ impl Crossing {
             seen.iter().any(|s| {
                 let (a, b) = s.gap.obstacles;
                 (a == id || b == id)
-                    && s.ahead_far
+                    && (s.ahead_far || (s.in_way && !s.sure))
                     && s.gap.width >= passable
                     && !refused.contains(&s.gap.obstacles)
             })

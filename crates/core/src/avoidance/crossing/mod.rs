@@ -26,7 +26,7 @@ mod bend;
 mod chain;
 
 pub use super::detour::detour_bearing;
-use super::gap::gaps_into;
+use super::gap::{gaps_into, ray_spacing};
 pub use super::gap::{gaps_in_scan, Gap};
 use crate::formation::trail::{Trail, TrailMode};
 use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
@@ -194,6 +194,10 @@ struct Seen {
     in_way: bool,
     /// In the way but beyond trigger range (a throat deep in a funnel).
     ahead_far: bool,
+    /// Passable for certain at the sensor's resolution from here
+    /// ([`Gap::least_width`]); a gap passable only as read is approached
+    /// to be read again, closer, before a crossing starts or it is refused.
+    sure: bool,
 }
 
 /// Hit points of the scan in world coordinates.
@@ -284,6 +288,8 @@ impl Crossing {
     /// whether each is in the way.
     fn classify(&mut self, input: &PilotInput, params: &CrossingParams) {
         let to_target = input.target - input.pose.pos;
+        let passable = 2.0 * (input.radius + params.margin_m);
+        let spacing = ray_spacing(input.scan);
         gaps_into(input.pose, input.scan, &mut self.gaps);
         let crossed = &self.crossed;
         self.seen.clear();
@@ -311,6 +317,7 @@ impl Crossing {
                         gap,
                         in_way: way && near,
                         ahead_far: way && !near,
+                        sure: gap.least_width(input.pose.pos, spacing) >= passable,
                     }
                 }),
         );
@@ -351,9 +358,7 @@ impl Crossing {
         let to_target = (input.target - input.pose.pos).angle();
         let best = seen
             .iter()
-            .filter(|s| {
-                s.in_way && s.gap.width >= passable && !self.refused.contains(&s.gap.obstacles)
-            })
+            .filter(|s| s.in_way && s.sure && !self.refused.contains(&s.gap.obstacles))
             .min_by(|a, b| {
                 let ta = wrap_angle((a.gap.mid - input.pose.pos).angle() - to_target).abs();
                 let tb = wrap_angle((b.gap.mid - input.pose.pos).angle() - to_target).abs();
