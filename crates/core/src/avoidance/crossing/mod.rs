@@ -26,8 +26,8 @@ mod bend;
 mod chain;
 
 pub use super::detour::detour_bearing;
-use super::gap::{gaps_into, ray_spacing};
 pub use super::gap::{gaps_in_scan, Gap};
+use super::gap::{gaps_into, ray_spacing};
 use crate::formation::trail::{Trail, TrailMode};
 use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
 use crate::robot::Pose;
@@ -610,14 +610,36 @@ mod tests {
     }
 
     #[test]
-    fn a_line_refused_on_approach_is_held_for_the_hold_time() {
-        // 0.45 m between two discs reads wider from off the gap's axis;
-        // on the axis, close, it is too narrow (0.5 m needed).
+    fn a_gap_passable_only_as_read_from_afar_starts_no_crossing() {
+        // 0.45 m between two discs reads wider from off the gap's axis,
+        // but not wider by more than the sensor's resolution there allows.
         let w = two_circles(0.45);
         let p = CrossingParams::default();
         let mut c = Crossing::default();
         let far = Pose::new(1.3, -0.8, 0.2);
         let s = scan(&w, far);
+        let read = gaps_in_scan(far, &s)[0];
+        assert!(read.width >= 0.5, "it reads passable: {read:?}");
+        assert!(read.least_width(far.pos, ray_spacing(&s)) < 0.5);
+        for k in 0..5 {
+            let plan = c.plan(&input(far, &s, k as f64 * 0.05, &[]), &p);
+            assert!(
+                !plan.crossing_formation && plan.events.is_empty(),
+                "{plan:?}"
+            );
+        }
+        assert_eq!(c.stage, Stage::Free);
+    }
+
+    #[test]
+    fn a_line_refused_on_approach_is_held_for_the_hold_time() {
+        // A gap passable for certain from afar (0.7 m) that turns out
+        // too narrow on approach (the same pair, 0.45 m: a surface the
+        // rays had missed): refused, with the line held.
+        let p = CrossingParams::default();
+        let mut c = Crossing::default();
+        let far = Pose::new(2.0, 0.0, 0.0);
+        let s = scan(&two_circles(0.7), far);
         let mut started = None;
         for k in 0..3 {
             let t = k as f64 * 0.05;
@@ -630,9 +652,9 @@ mod tests {
                 started = Some(t);
             }
         }
-        let t0 = started.expect("the gap reads passable from afar: a line crossing starts");
+        let t0 = started.expect("passable for certain: a line crossing starts");
         let near = Pose::new(3.6, 0.0, 0.0);
-        let s = scan(&w, near);
+        let s = scan(&two_circles(0.45), near);
         let plan = c.plan(&input(near, &s, t0 + 0.05, &[]), &p);
         assert!(plan
             .events
