@@ -306,8 +306,7 @@ impl Paper {
             + view.body.radius;
         fit.note(pose, view.readings.scan, target.pos, reach);
         if view.target.v >= STILL_TARGET_MPS {
-            fit.heading = None;
-            fit.reassigned = false;
+            fit.release();
             return None;
         }
         if !resting || pose.pos.distance(target.pos) > REST_RANGE_M {
@@ -362,11 +361,7 @@ impl Method for Paper {
         }
         // Turned to it, the followers take the slots afresh: a slot may
         // now lie on the far side of the leader from its follower.
-        let reassign = rest.is_some_and(|h| {
-            let turned = !mem.fit.reassigned && wrap_angle(h - pose.theta).abs() < REST_TURNED_RAD;
-            mem.fit.reassigned |= turned;
-            turned
-        });
+        let reassign = rest.is_some() && mem.fit.just_turned(pose.theta, REST_TURNED_RAD);
         let env = Surroundings {
             radius: view.body.radius,
             near: view.readings.near,

@@ -31,7 +31,7 @@ pub struct RestFit {
     /// The heading chosen, while the target stays still.
     pub heading: Option<f64>,
     /// Whether the slots were taken afresh at it.
-    pub reassigned: bool,
+    reassigned: bool,
 }
 
 fn cell_of(p: Vec2) -> (i32, i32) {
@@ -53,11 +53,22 @@ impl RestFit {
         }
     }
 
-    /// Forgets what was seen (the target moved on).
-    pub fn clear(&mut self) {
-        self.cells.clear();
+    /// The target moves again: no heading is held (what was seen stays).
+    pub fn release(&mut self) {
         self.heading = None;
         self.reassigned = false;
+    }
+
+    /// Whether the leader, at heading `theta`, has just turned to the
+    /// heading held (within `tolerance` rad): true once, when its
+    /// followers should take the slots afresh.
+    pub fn just_turned(&mut self, theta: f64, tolerance: f64) -> bool {
+        let turned = !self.reassigned
+            && self
+                .heading
+                .is_some_and(|h| wrap_angle(h - theta).abs() < tolerance);
+        self.reassigned |= turned;
+        turned
     }
 
     /// Whether a surface seen lies within `clear` m of `p`.

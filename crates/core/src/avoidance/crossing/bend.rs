@@ -126,12 +126,12 @@ impl Crossing {
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::scan;
     use super::super::{Crossing, CrossingParams, PilotInput};
     use crate::avoidance::crossing::CrossingEvent;
     use crate::formation::trail::TrailMode;
     use crate::geometry::Vec2;
     use crate::robot::Pose;
-    use crate::sensing::{Beam, RangeSensor};
     use crate::world::{Obstacle, World};
 
     /// An L-shaped corridor 1.2 m wide: east along y = 0 from x = 4 to
@@ -158,17 +158,6 @@ mod tests {
             .map(|k| Pose::new(1.0 + k as f64 * 0.05, 0.0, 0.0))
             .collect();
         out.extend((1..=240).map(|k| Pose::new(8.6, k as f64 * 0.05, std::f64::consts::FRAC_PI_2)));
-        out
-    }
-
-    fn scan(world: &World, pose: Pose) -> Vec<Beam> {
-        let mut out = Vec::new();
-        RangeSensor {
-            rays: 181,
-            fov: std::f64::consts::PI,
-            max_range: 6.0,
-        }
-        .scan(world, pose, &mut out);
         out
     }
 

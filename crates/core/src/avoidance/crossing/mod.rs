@@ -13,14 +13,20 @@
 //!   a narrower gap is refused and the leader looks for another way, as it
 //!   does around a lone obstacle: it heads for the free direction nearest
 //!   to the target, wide enough for the formation ([`detour_bearing`]).
+//!   A crossing starts only on a gap passable for certain at the sensor's
+//!   resolution ([`Gap::least_width`]); one passable only as read is
+//!   approached and read again, closer.
 //! - Crossing starts after the gap has been seen in `confirm_scans`
 //!   consecutive scans within `trigger_range_m`; the line formation is
 //!   commanded only if the cruise formation is wider than the gap. The
 //!   leader lines up with the gap's axis and drives through; the crossing
 //!   ends when it and every follower are `exit_clearance_m` past the far
 //!   end of the pair as the leader has seen it (the bottleneck itself for
-//!   two discs, the exit for a corridor). A crossed gap is not crossed again, and no two switches
-//!   come within `hold_s` of each other: the formation does not flicker.
+//!   two discs, the exit for a corridor). Where the way on along the
+//!   axis is blocked the passage bends, and is followed and measured along
+//!   the leader's trail instead (`bend.rs`). A crossed gap is not crossed
+//!   again, and no two switches come within `hold_s` of each other: the
+//!   formation does not flicker.
 
 mod bend;
 mod chain;
@@ -572,7 +578,8 @@ mod tests {
         ])
     }
 
-    fn scan(world: &World, pose: Pose) -> Vec<Beam> {
+    /// The leader's scan of the crossing tests: 181 rays over a half turn.
+    pub(super) fn scan(world: &World, pose: Pose) -> Vec<Beam> {
         let mut out = Vec::new();
         RangeSensor {
             rays: 181,
