@@ -202,6 +202,9 @@ pub enum MapKind {
     None,
     /// The world's obstacles, known from the start.
     Known,
+    /// Drawn by each leader from its own range scans as it goes, unknown
+    /// space taken as open (`navigation::sensed`).
+    Sensed,
 }
 
 /// The leaders' navigation: a map and a route to the target on it.

@@ -135,6 +135,16 @@ pub struct LeaderView<'a> {
     pub plan: FormationPlan<'a>,
 }
 
+impl LeaderView<'_> {
+    /// The point ahead on the leader's route that it steers for
+    /// ([`RouteAhead::carrot`]); `None` without a route, or when the
+    /// target is within the route's lookahead (then it heads for the
+    /// target itself). Every method, baselines too, steers by it.
+    pub fn aim(&self) -> Option<Vec2> {
+        self.route.and_then(|r| r.carrot(self.readings.pose.pos))
+    }
+}
+
 /// What a follower knows when it decides.
 #[derive(Clone, Copy, Debug)]
 pub struct FollowerView<'a> {
@@ -339,7 +349,7 @@ impl Method for Paper {
         followers.clear();
         followers.extend(view.reports.iter().map(|r| r.pos));
         // Along its route, the leader steers for a point ahead on it.
-        let aim = view.route.and_then(|r| r.carrot(pose.pos));
+        let aim = view.aim();
         let input = PilotInput {
             t: view.t,
             pose,

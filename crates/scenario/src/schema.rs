@@ -43,7 +43,7 @@ pub struct File {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Navigation {
-    /// "none" or "known".
+    /// "none", "known" or "sensed".
     pub map: String,
     pub replan_time: f64,
     pub replan_distance: f64,

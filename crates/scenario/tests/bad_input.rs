@@ -52,8 +52,12 @@ fn each_mistake_names_its_key_and_the_problem() {
         ),
         (
             "unknown map",
-            "[navigation]\nmap = \"sensed\"\n",
-            &["navigation.map", "sensed", "\"none\" or \"known\""],
+            "[navigation]\nmap = \"drawn\"\n",
+            &[
+                "navigation.map",
+                "drawn",
+                "\"none\", \"known\" or \"sensed\"",
+            ],
         ),
         (
             "catch-up speed above the top speed",

@@ -76,3 +76,73 @@ target = { path = "fixed", point = [10.0, 0.0] }
     assert_eq!(s.collisions, 0);
     assert!(!kinds.contains(&EventKind::Unreachable));
 }
+
+/// A cul-de-sac: a U open toward the squad, the target behind its back
+/// wall, the way round the U's outside 10 m long.
+const CUL_DE_SAC: &str = r#"
+[sim]
+duration = 200.0
+[navigation]
+map = "MAP"
+[[obstacles]]
+kind = "polygon"
+points = [[8.0, -4.0], [8.4, -4.0], [8.4, 4.0], [8.0, 4.0]]
+[[obstacles]]
+kind = "polygon"
+points = [[3.0, 4.0], [8.4, 4.0], [8.4, 4.4], [3.0, 4.4]]
+[[obstacles]]
+kind = "polygon"
+points = [[3.0, -4.4], [8.4, -4.4], [8.4, -4.0], [3.0, -4.0]]
+[[squads]]
+robots = 3
+spawn = { kind = "random", min = [-2.0, -1.0], max = [0.0, 1.0] }
+target = { path = "fixed", point = [12.0, 0.0] }
+"#;
+
+#[test]
+fn a_sensed_map_gets_out_of_a_cul_de_sac_it_had_not_seen() {
+    let (s, kinds) = run(&CUL_DE_SAC.replace("MAP", "sensed"));
+    assert!(s.caught, "{kinds:?}");
+    assert!(!s.unreachable);
+    assert_eq!(s.collisions, 0);
+    // Known from the start, the way round is taken at once: sooner.
+    let (k, _) = run(&CUL_DE_SAC.replace("MAP", "known"));
+    assert!(k.caught);
+    assert!(
+        k.catch_time.unwrap() < s.catch_time.unwrap(),
+        "known {:?} vs sensed {:?}",
+        k.catch_time,
+        s.catch_time
+    );
+}
+
+#[test]
+fn a_closed_box_is_found_unreachable_on_a_sensed_map_once_its_walls_are_seen() {
+    // It must go round the box to see every wall: longer than the 20 s.
+    let text = BOXED
+        .replace("map = \"known\"", "map = \"sensed\"")
+        .replace("duration = 20.0", "duration = 120.0");
+    let (s, kinds) = run(&text);
+    assert!(!s.caught);
+    assert!(s.unreachable, "{kinds:?}");
+    assert_eq!(s.collisions, 0);
+}
+
+#[test]
+fn the_baselines_follow_the_same_route_when_there_is_a_map() {
+    // The cul-de-sac traps a potential field in its local minimum; the
+    // route round it takes the field out, as it does the paper's leader.
+    for method in ["potential_field", "behavioural"] {
+        let text = |map: &str| {
+            CUL_DE_SAC.replace("MAP", map).replace(
+                "[navigation]",
+                &format!("[method]\nkind = \"{method}\"\n[navigation]"),
+            )
+        };
+        let (lost, _) = run(&text("none"));
+        assert!(!lost.caught, "{method} without a map");
+        let (s, kinds) = run(&text("known"));
+        assert!(s.caught, "{method} on the known map: {kinds:?}");
+        assert_eq!(s.collisions, 0, "{method}");
+    }
+}

@@ -208,11 +208,26 @@ pub(crate) fn gaps_into(pose: Pose, scan: &[Beam], out: &mut Vec<Gap>) {
             for &ib in &ids[k + 1..] {
                 hits_of(ib, b);
                 if let Some(g) = gap_between(pose, a, b, (ia, ib)) {
-                    out.push(g);
+                    if !plugged(&g, pose, scan) {
+                        out.push(g);
+                    }
                 }
             }
         }
     });
+}
+
+/// Whether a third obstacle's hit lies inside the disc whose diameter is
+/// gap `g`'s bottleneck: then the pair's bottleneck is not a way through
+/// (two walls that meet a third, a disc in the mouth), and the gaps that
+/// third obstacle makes with each of the pair are the ones to judge.
+fn plugged(g: &Gap, pose: Pose, scan: &[Beam]) -> bool {
+    let r = 0.5 * g.width;
+    scan.iter().any(|b| {
+        b.obstacle
+            .is_some_and(|id| id != g.obstacles.0 && id != g.obstacles.1)
+            && (pose.pos + Vec2::from_polar(pose.theta + b.bearing, b.distance)).distance(g.mid) < r
+    })
 }
 
 /// The gap between obstacles `ids` whose hits, seen from `pose`, are `cs`
@@ -370,5 +385,53 @@ mod tests {
             }]
         )
         .is_none());
+    }
+
+    fn circle(x: f64, y: f64, r: f64) -> crate::world::Obstacle {
+        crate::world::Obstacle::Circle {
+            center: Vec2::new(x, y),
+            radius: r,
+        }
+    }
+
+    fn gaps_seen(obstacles: Vec<crate::world::Obstacle>) -> Vec<Gap> {
+        let world = crate::world::World::new(obstacles);
+        let pose = Pose::new(0.0, 0.0, 0.0);
+        let mut scan = Vec::new();
+        crate::sensing::RangeSensor::default().scan(&world, pose, &mut scan);
+        gaps_in_scan(pose, &scan)
+    }
+
+    #[test]
+    fn a_gap_with_a_third_obstacle_in_its_mouth_is_not_a_way_through() {
+        // Two discs 2.4 m apart across the way: one gap.
+        let pair = || vec![circle(3.0, 1.7, 0.5), circle(3.0, -1.7, 0.5)];
+        let open = gaps_seen(pair());
+        assert_eq!(open.len(), 1, "{open:?}");
+        assert!((open[0].width - 2.4).abs() < 0.1, "{}", open[0].width);
+        // A disc in its middle: the pair's bottleneck is no way through,
+        // the two gaps beside the third disc are.
+        let mut plugged = pair();
+        plugged.push(circle(3.0, 0.0, 0.4));
+        let gaps = gaps_seen(plugged);
+        assert_eq!(gaps.len(), 2, "{gaps:?}");
+        assert!(gaps.iter().all(|g| g.width < 1.0), "{gaps:?}");
+        // Two walls that meet a third across the way (a box's corners):
+        // the far pair makes no gap; each joint reads as a gap of nothing.
+        let wall = |x0: f64, y0: f64, x1: f64, y1: f64| crate::world::Obstacle::Polygon {
+            points: vec![
+                Vec2::new(x0, y0),
+                Vec2::new(x1, y0),
+                Vec2::new(x1, y1),
+                Vec2::new(x0, y1),
+            ],
+        };
+        let boxed = vec![
+            wall(3.0, 1.6, 6.0, 2.0),
+            wall(3.0, -2.0, 6.0, -1.6),
+            wall(3.0, -1.6, 3.4, 1.6),
+        ];
+        let gaps = gaps_seen(boxed);
+        assert!(gaps.iter().all(|g| g.width < 0.2), "{gaps:?}");
     }
 }

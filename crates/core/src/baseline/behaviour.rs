@@ -124,7 +124,9 @@ impl Method for Behaviour {
     fn lead(&self, _mem: &mut LeaderMemory, view: &LeaderView) -> LeaderDecision {
         let k = &self.params;
         let pose = view.readings.pose;
-        let to_goal = (view.target.pose.pos - pose.pos).normalized_or_zero() * k.goal_gain;
+        // Along a route, the goal schema points to the point ahead on it.
+        let goal = view.aim().unwrap_or(view.target.pose.pos);
+        let to_goal = (goal - pose.pos).normalized_or_zero() * k.goal_gain;
         let f =
             (to_goal + self.avoidance(pose.pos, view.body.radius, &view.readings)) * k.cruise_speed;
         let near_goal = pose.pos.distance(view.target.pose.pos).min(1.0);

@@ -11,7 +11,10 @@
 //!   14(6), 1998).
 //!
 //! Both keep the cruise formation throughout: neither has the paper's
-//! switch to a line, which is what a comparison should show.
+//! switch to a line, which is what a comparison should show. With a map
+//! (`[navigation] map`), both steer along the same route as the paper's
+//! leader ([`crate::controller::LeaderView::aim`]), so that the local
+//! rules are compared on equal footing.
 
 pub mod behaviour;
 pub mod potential_field;

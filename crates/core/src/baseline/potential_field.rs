@@ -120,6 +120,10 @@ impl Method for PotentialField {
         let k = &self.params;
         let pose = view.readings.pose;
         let mut f = attraction(pose.pos, view.target.pose.pos, k.attract, k.well_m);
+        if let Some(aim) = view.aim() {
+            // Along a route: the target's pull, toward the point ahead.
+            f = (aim - pose.pos).normalized_or_zero() * f.length();
+        }
         f += self.repulsions(pose.pos, view.body.radius, &view.readings);
         // The range sensor's hits: the nearest of each obstacle repels.
         let mut seen: Vec<(crate::world::ObstacleId, Vec2, f64)> = Vec::new();

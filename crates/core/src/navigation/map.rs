@@ -40,26 +40,55 @@ impl ClearanceMap {
     /// The map of `world` over `region`, in the finest cells that keep it
     /// to about [`TARGET_CELLS`] (never finer than [`FINEST_CELL_M`]).
     pub fn of(world: &World, region: Aabb, cap: f64) -> ClearanceMap {
-        let size = region.max - region.min;
-        let cell = (size.x * size.y / TARGET_CELLS).sqrt().max(FINEST_CELL_M);
-        ClearanceMap::build(world, region, cell, cap)
+        ClearanceMap::build(world, region, cell_for(region), cap)
+    }
+
+    /// A map over `region` with nothing on it (open everywhere), in the
+    /// cells [`ClearanceMap::of`] would draw it in: for a leader to draw
+    /// what it sees ([`super::SensedMap`]).
+    pub fn open(region: Aabb, cap: f64) -> ClearanceMap {
+        let (origin, cell, nx, ny) = grid(region, cell_for(region));
+        ClearanceMap {
+            origin,
+            cell,
+            nx,
+            ny,
+            cap,
+            clear: vec![cap as f32; nx * ny],
+        }
+    }
+
+    /// A surface point at `p` taken into the clearance of every cell
+    /// within the cap of it: the least clearance it set in a cell it
+    /// lowered, if it lowered any (m).
+    pub fn lower_round(&mut self, p: Vec2) -> Option<f64> {
+        let r = self.cap;
+        let lo = (p - self.origin - Vec2::new(r, r)) * (1.0 / self.cell);
+        let hi = (p - self.origin + Vec2::new(r, r)) * (1.0 / self.cell);
+        let clamp = |x: f64, n: usize| (x.floor().max(0.0) as usize).min(n);
+        let (i0, i1) = (clamp(lo.x, self.nx), clamp(hi.x + 1.0, self.nx));
+        let (j0, j1) = (clamp(lo.y, self.ny), clamp(hi.y + 1.0, self.ny));
+        let mut least: Option<f64> = None;
+        for j in j0..j1 {
+            for i in i0..i1 {
+                let d = self.center(i, j).distance(p).min(r) as f32;
+                let c = &mut self.clear[j * self.nx + i];
+                if d < *c {
+                    *c = d;
+                    least = Some(least.map_or(f64::from(d), |l| l.min(f64::from(d))));
+                }
+            }
+        }
+        least
     }
 
     /// The map of `world` over `region`, in cells of `cell` m (coarser if
     /// the region would need more than [`MAX_CELLS`]), clearance capped
     /// at `cap` m.
     pub fn build(world: &World, region: Aabb, cell: f64, cap: f64) -> ClearanceMap {
-        let size = region.max - region.min;
-        let need = (size.x / cell).ceil().max(1.0) * (size.y / cell).ceil().max(1.0);
-        let cell = if need > MAX_CELLS as f64 {
-            cell * (need / MAX_CELLS as f64).sqrt() * 1.001
-        } else {
-            cell
-        };
-        let nx = ((size.x / cell).ceil() as usize).max(1);
-        let ny = ((size.y / cell).ceil() as usize).max(1);
+        let (origin, cell, nx, ny) = grid(region, cell);
         let mut map = ClearanceMap {
-            origin: region.min,
+            origin,
             cell,
             nx,
             ny,
@@ -107,6 +136,28 @@ impl ClearanceMap {
             .map(|k| self.clearance(a + (b - a) * (k as f64 / n as f64)))
             .fold(f64::INFINITY, f64::min)
     }
+}
+
+/// The cell, m, that draws `region` in about [`TARGET_CELLS`] cells,
+/// never finer than [`FINEST_CELL_M`].
+fn cell_for(region: Aabb) -> f64 {
+    let size = region.max - region.min;
+    (size.x * size.y / TARGET_CELLS).sqrt().max(FINEST_CELL_M)
+}
+
+/// The grid over `region` in cells of `cell` m, coarser if it would need
+/// more than [`MAX_CELLS`]: its origin, cell and size in cells.
+fn grid(region: Aabb, cell: f64) -> (Vec2, f64, usize, usize) {
+    let size = region.max - region.min;
+    let need = (size.x / cell).ceil().max(1.0) * (size.y / cell).ceil().max(1.0);
+    let cell = if need > MAX_CELLS as f64 {
+        cell * (need / MAX_CELLS as f64).sqrt() * 1.001
+    } else {
+        cell
+    };
+    let nx = ((size.x / cell).ceil() as usize).max(1);
+    let ny = ((size.y / cell).ceil() as usize).max(1);
+    (region.min, cell, nx, ny)
 }
 
 #[cfg(test)]

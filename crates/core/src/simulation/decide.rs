@@ -130,21 +130,22 @@ impl Simulation {
 fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
     let i = leader.index();
     let state = &cx.robots[i].state;
-    let unreachable = cx.navigator.is_some_and(|nav| {
-        let f = &sq.formations[sq.cruise];
-        let want = f.half_width() * sq.scale + nav.min_clearance_m;
-        nav.keep(cx.cfg, sq, state.pose.pos, cx.t, want)
-    });
     sense::with_senses(|senses| {
         sense::scan(cx.cfg, cx.world, i, state.pose, cx.step, &mut senses.scan);
         cx.perception
             .sense_round(cx.world, &cx.cfg.robot, i, senses);
         sq.lead_ids.clear();
         (sq.lead_ids).extend(senses.neighbours.iter().map(|nb| nb.id.0));
+        let readings = cx.perception.readings(i, state, senses);
+        let unreachable = cx.navigator.is_some_and(|nav| {
+            let f = &sq.formations[sq.cruise];
+            let want = f.half_width() * sq.scale + nav.min_clearance_m;
+            nav.keep(cx.cfg, sq, readings.pose, readings.scan, cx.t, want)
+        });
         let view = LeaderView {
             t: cx.t,
             body: cx.body,
-            readings: cx.perception.readings(i, state, senses),
+            readings,
             target: sq.target_now,
             route: sq.route.route.as_ref().map(|r| RouteAhead {
                 points: &r.points,

@@ -1,25 +1,41 @@
-//! Navigate: with a map (`[navigation] map = "known"`), each leader keeps
-//! a route to its target on it, planned again every `replan_s` or when
-//! the target has moved off the route's end; its controller steers along
-//! the route (the gap rule stays the local step). A target no route
-//! reaches is said once, as `unreachable`.
+//! Navigate: with a map (`[navigation] map = "known"` or `"sensed"`),
+//! each leader keeps a route to its target on it, planned again every
+//! `replan_s`, when the target has moved off the route's end, or (on a
+//! sensed map) when a scan has shown something in the way; its controller
+//! steers along the route (the gap rule stays the local step). A target
+//! no route reaches is said once, as `unreachable`.
 
 use std::cell::RefCell;
 
 use crate::config::{MapKind, SimConfig};
 use crate::geometry::{Aabb, Vec2};
-use crate::navigation::{ClearanceMap, Planner, Route, RouteParams};
+use crate::navigation::{ClearanceMap, Planner, Route, RouteParams, SensedMap};
+use crate::robot::Pose;
+use crate::sensing::Beam;
 use crate::world::World;
 
 use super::state::Squad;
 
 /// The map the leaders plan on, and what a route needs.
 pub(super) struct Navigator {
-    map: ClearanceMap,
+    /// The world's map, shared by every leader; `None` where each leader
+    /// draws its own ([`RouteState::sensed`]).
+    known: Option<ClearanceMap>,
     /// A robot's centre needs this much clearance (its radius and the
     /// crossing margin), m.
     pub(super) min_clearance_m: f64,
+    /// The most clearance a map keeps, m.
+    cap: f64,
 }
+
+/// On a sensed map, a route is planned again this soon after the last
+/// when a scan has shown something new where the travel formation would
+/// pass, s (the planning budget: a few milliseconds each).
+pub(super) const SENSED_REPLAN_S: f64 = 0.25;
+
+/// How far round its start and its target's path a leader's sensed map
+/// reaches, m: beyond, the ground is taken as open and unmapped.
+pub(super) const SENSED_REACH_M: f64 = 15.0;
 
 thread_local! {
     /// The thread's route search buffers (one map's worth of cells).
@@ -35,6 +51,12 @@ pub(super) struct RouteState {
     planned_to: Vec2,
     /// Whether the target was found unreachable (said once).
     pub(super) unreachable: bool,
+    /// The map the leader draws from its scans (`map = "sensed"`), made
+    /// at its first plan.
+    sensed: Option<Box<SensedMap>>,
+    /// Whether a scan since the last plan has narrowed the ground below
+    /// what the travel formation wants.
+    narrowed: bool,
 }
 
 impl Navigator {
@@ -51,54 +73,87 @@ impl Navigator {
             .iter()
             .flat_map(|o| [o.aabb().min, o.aabb().max]);
         let region = Aabb::around(corners).grown(cap + 2.0);
+        let known =
+            (cfg.navigation.map == MapKind::Known).then(|| ClearanceMap::of(world, region, cap));
         Some(Navigator {
-            map: ClearanceMap::of(world, region, cap),
+            known,
             min_clearance_m,
+            cap,
         })
     }
 
-    /// `p` pulled onto the map, a cell inside its edge.
-    fn onto(&self, p: Vec2) -> Vec2 {
-        let m = &self.map;
+    /// Squad `sq`'s sensed map, made if it has none yet: round its leader
+    /// at `from` and its target's path over the run (`duration` s).
+    fn sensed_map<'a>(&self, sq: &'a mut Squad, from: Vec2, duration: f64) -> &'a mut SensedMap {
+        let (target, rs) = (&sq.target, &mut sq.route);
+        rs.sensed.get_or_insert_with(|| {
+            let mut t = target.clone();
+            let mut path = vec![from, t.state().pose.pos];
+            let steps = (duration / 0.5).ceil().clamp(0.0, 20_000.0) as usize;
+            for _ in 0..steps {
+                t.advance(0.5);
+                path.push(t.state().pose.pos);
+            }
+            let region = Aabb::around(path).grown(SENSED_REACH_M + self.cap);
+            Box::new(SensedMap::new(region, self.cap))
+        })
+    }
+
+    /// `p` pulled onto `m`, a cell inside its edge.
+    fn onto(m: &ClearanceMap, p: Vec2) -> Vec2 {
         let lo = m.origin + Vec2::new(m.cell, m.cell);
         let hi = m.origin + Vec2::new((m.nx - 1) as f64, (m.ny - 1) as f64) * m.cell;
         Vec2::new(p.x.clamp(lo.x, hi.x), p.y.clamp(lo.y, hi.y))
     }
 
-    /// Squad `sq`'s route from its leader at `from` to its target, kept:
-    /// planned again if due, at time `t`, for a travel formation that
-    /// wants `want` m of clearance. Whether the target was just found
-    /// unreachable.
+    /// Squad `sq`'s route from its leader at `pose` to its target, kept:
+    /// its `scan` drawn on its map if it draws one, and the route planned
+    /// again if due, at time `t`, for a travel formation that wants `want`
+    /// m of clearance. Whether the target was just found unreachable.
     pub(super) fn keep(
         &self,
         cfg: &SimConfig,
         sq: &mut Squad,
-        from: Vec2,
+        pose: Pose,
+        scan: &[Beam],
         t: f64,
         want: f64,
     ) -> bool {
+        let from = pose.pos;
+        if self.known.is_none() {
+            let map = self.sensed_map(sq, from, cfg.duration);
+            if map.note_scan(pose, scan).is_some_and(|c| c < want) {
+                sq.route.narrowed = true;
+            }
+        }
         let nav = &cfg.navigation;
         let to = sq.target_now.pose.pos;
         let rs = &mut sq.route;
         let due = rs.route.is_none() && !rs.unreachable
             || t - rs.planned_t >= nav.replan_s - 1e-9
-            || to.distance(rs.planned_to) > nav.replan_distance_m;
+            || to.distance(rs.planned_to) > nav.replan_distance_m
+            || rs.narrowed && t - rs.planned_t >= SENSED_REPLAN_S - 1e-9;
         if !due {
             return false;
         }
+        // The world's map, or the one this leader has drawn (made above).
+        let Some(map) = (self.known.as_ref()).or(rs.sensed.as_deref().map(SensedMap::map)) else {
+            return false;
+        };
         rs.planned_t = t;
         rs.planned_to = to;
+        rs.narrowed = false;
         let p = RouteParams::new(self.min_clearance_m, want);
-        let route = if self.map.least_along(from, to) >= want.min(self.map.cap) {
+        let route = if map.least_along(from, to) >= want.min(map.cap) {
             // Nothing in the way: straight there.
             Some(Route {
                 points: vec![from, to],
-                clearance: vec![self.map.clearance(from), self.map.least_along(from, to)],
+                clearance: vec![map.clearance(from), map.least_along(from, to)],
                 cost: from.distance(to),
             })
         } else {
-            let (a, b) = (self.onto(from), self.onto(to));
-            PLANNER.with_borrow_mut(|pl| pl.plan(&self.map, a, b, &p))
+            let (a, b) = (Self::onto(map, from), Self::onto(map, to));
+            PLANNER.with_borrow_mut(|pl| pl.plan(map, a, b, &p))
         };
         let newly = route.is_none() && !rs.unreachable;
         rs.unreachable = route.is_none();

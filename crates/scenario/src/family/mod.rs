@@ -45,7 +45,7 @@ pub struct SweepFile {
     #[serde(default = "default_duration")]
     pub duration: f64,
     /// The leaders' map in every run (`[navigation] map`): `"none"` (the
-    /// default, the paper's reactive leader) or `"known"`.
+    /// default, the paper's reactive leader), `"known"` or `"sensed"`.
     #[serde(default)]
     pub map: Option<String>,
     /// How long after the catch every run goes on for its formation to
@@ -162,8 +162,10 @@ pub fn check(sweep: &SweepFile) -> Result<(), String> {
         }
     }
     if let Some(m) = &sweep.map {
-        if !["none", "known"].contains(&m.as_str()) {
-            return Err(format!("map = {m:?}: expected \"none\" or \"known\""));
+        if !["none", "known", "sensed"].contains(&m.as_str()) {
+            return Err(format!(
+                "map = {m:?}: expected \"none\", \"known\" or \"sensed\""
+            ));
         }
     }
     if let Some(a) = sweep.after_catch {

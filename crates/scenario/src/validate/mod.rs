@@ -29,11 +29,12 @@ fn navigation(n: &schema::Navigation) -> Check<formica_core::config::Navigation>
     let map = match n.map.as_str() {
         "none" => MapKind::None,
         "known" => MapKind::Known,
+        "sensed" => MapKind::Sensed,
         other => {
             return invalid(
                 "navigation.map",
                 format!("{other:?}"),
-                "\"none\" or \"known\"",
+                "\"none\", \"known\" or \"sensed\"",
             )
         }
     };
