@@ -358,6 +358,7 @@ impl Method for Paper {
             target: aim.unwrap_or(view.target.pose.pos),
             corridor_half: self.corridor_half(view),
             followers: &followers,
+            route: view.route.map(|r| r.points),
         };
         let plan = mem.crossing.plan(&input, &self.params.crossing);
         mem.followers = followers;

@@ -263,6 +263,22 @@ pub fn ray_segment(ray: &Ray, a: Vec2, b: Vec2) -> Option<f64> {
     }
 }
 
+/// Whether segments `a`–`b` and `c`–`d` cross (touching counts).
+pub fn segments_cross(a: Vec2, b: Vec2, c: Vec2, d: Vec2) -> bool {
+    let side = |p: Vec2, q: Vec2, r: Vec2| (q - p).cross(r - p);
+    let (d1, d2) = (side(c, d, a), side(c, d, b));
+    let (d3, d4) = (side(a, b, c), side(a, b, d));
+    let apart = |x: f64, y: f64| (x > 0.0 && y > 0.0) || (x < 0.0 && y < 0.0);
+    !apart(d1, d2) && !apart(d3, d4) && {
+        // Collinear: the boxes must overlap.
+        let (lo, hi) = (|x: f64, y: f64| x.min(y), |x: f64, y: f64| x.max(y));
+        lo(a.x, b.x) <= hi(c.x, d.x)
+            && lo(c.x, d.x) <= hi(a.x, b.x)
+            && lo(a.y, b.y) <= hi(c.y, d.y)
+            && lo(c.y, d.y) <= hi(a.y, b.y)
+    }
+}
+
 /// The point of segment `a`–`b` nearest to `p`.
 pub fn nearest_on_segment(p: Vec2, a: Vec2, b: Vec2) -> Vec2 {
     let e = b - a;
@@ -447,5 +463,23 @@ mod tests {
         );
         assert_eq!(nearest_on_segment(Vec2::new(-1.0, 3.0), a, b), a);
         assert_eq!(nearest_on_segment(Vec2::new(5.0, -3.0), a, b), b);
+    }
+
+    #[test]
+    fn segments_cross_when_they_share_a_point_and_not_otherwise() {
+        let v = Vec2::new;
+        let (a, b) = (v(0.0, 0.0), v(2.0, 2.0));
+        assert!(segments_cross(a, b, v(0.0, 2.0), v(2.0, 0.0)), "an X");
+        assert!(segments_cross(a, b, v(1.0, 1.0), v(3.0, 0.0)), "touching");
+        assert!(!segments_cross(a, b, v(2.0, 0.0), v(3.0, 1.0)), "apart");
+        assert!(!segments_cross(a, b, v(0.0, 1.0), v(1.0, 2.0)), "parallel");
+        assert!(
+            segments_cross(a, b, v(1.0, 1.0), v(3.0, 3.0)),
+            "overlapping"
+        );
+        assert!(
+            !segments_cross(a, b, v(3.0, 3.0), v(4.0, 4.0)),
+            "on one line, apart"
+        );
     }
 }

@@ -7,15 +7,17 @@
 //! metres after a gap (`gap_disc`), a funnel whose throat is the passage
 //! (`funnel`), a schedule that turns or scales the formation while it
 //! crosses (`schedule_gap`), a gap at an angle to the approach
-//! (`oblique_gap`), and a target faster than the cruise speed that never
-//! stops (`chase`).
+//! (`oblique_gap`), a target faster than the cruise speed that never
+//! stops (`chase`), and a cul-de-sac open toward the squad with the
+//! target behind its back wall (`dead_end`: no reactive rule gets out of
+//! it; a map does).
 
 use formica_core::rng::Rng;
 
 use super::{Draw, Param};
 
 /// Every kind, for messages.
-pub(super) const KINDS: [&str; 11] = [
+pub(super) const KINDS: [&str; 12] = [
     "gap",
     "field",
     "corridor",
@@ -27,6 +29,7 @@ pub(super) const KINDS: [&str; 11] = [
     "schedule_gap",
     "oblique_gap",
     "chase",
+    "dead_end",
 ];
 
 /// The parameters each kind knows, with their defaults.
@@ -99,6 +102,13 @@ pub(super) fn known(kind: &str) -> Option<&'static [(&'static str, &'static str)
             ("target_speed", "{ range = [0.55, 0.85] }"),
             ("robots", "[3, 6]"),
             ("path", "[\"line\", \"circle\"]"),
+        ],
+        "dead_end" => &[
+            ("width", "{ range = [2.5, 6.0] }"),
+            ("depth", "{ range = [3.0, 7.0] }"),
+            ("behind", "{ range = [2.0, 5.0] }"),
+            ("offset", "{ range = [-1.0, 1.0] }"),
+            ("robots", "[3, 6]"),
         ],
         _ => return None,
     })
@@ -283,7 +293,33 @@ pub(super) fn world(kind: &str, d: &mut Draw, path: &str) -> World {
                 ..World::obstacles(String::new())
             }
         }
+        "dead_end" => dead_end(d),
         _ => World::obstacles(classic(kind, d, path)),
+    }
+}
+
+/// A cul-de-sac: a U `width` wide inside and `depth` deep, open toward
+/// the squad from x = 4 (three walls 0.4 m thick that meet), and a still
+/// target `behind` m beyond its back wall, `offset` m off the axis.
+fn dead_end(d: &mut Draw) -> World {
+    let (w, depth, behind, off) = (
+        d.num("width"),
+        d.num("depth"),
+        d.num("behind"),
+        d.num("offset"),
+    );
+    let (h, t, x0) = (w / 2.0, 0.4, 4.0);
+    let back = x0 + depth;
+    let obstacles = rect(x0, h, back + t, h + t)
+        + &rect(x0, -h - t, back + t, -h)
+        + &rect(back, -h, back + t, h);
+    let target = format!(
+        "target = {{ path = \"fixed\", point = [{:.4}, {off:.4}] }}",
+        back + t + behind
+    );
+    World {
+        target: Some(target),
+        ..World::obstacles(obstacles)
     }
 }
 

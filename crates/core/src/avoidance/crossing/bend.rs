@@ -184,6 +184,7 @@ mod tests {
                 target,
                 corridor_half: 1.3,
                 followers: &stuck,
+                route: None,
             };
             let plan = c.plan(&input, &p);
             ended |= plan.events.contains(&CrossingEvent::Ended);
@@ -213,6 +214,7 @@ mod tests {
             target,
             corridor_half: 1.3,
             followers: &out,
+            route: None,
         };
         let plan = c.plan(&input, &p);
         assert!(plan.events.contains(&CrossingEvent::Ended), "{plan:?}");
@@ -253,6 +255,7 @@ mod tests {
             target: Vec2::new(7.9, 10.0),
             corridor_half,
             followers: &[],
+            route: None,
         };
         assert!(Crossing::walled_in(&input(0.75)));
         // A corridor wider than the formation is no passage.

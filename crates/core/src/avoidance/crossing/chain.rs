@@ -37,7 +37,7 @@ impl Crossing {
                 !shares_an_obstacle(g, &done) && !crossed.iter().any(|m| m.distance(g.mid) < 1.0)
             })
             .filter(|g| g.width >= passable && 2.0 * input.corridor_half > g.width)
-            .filter(|g| done.normal.dot(g.mid - done.mid) > 0.0)
+            .filter(|g| done.normal.dot(g.mid - done.mid) > 0.0 && input.on_route(g))
             .filter(|g| g.mid.distance(input.pose.pos) <= params.trigger_range_m)
             .map(|&g| {
                 let normal = if g.normal.dot(done.normal) < 0.0 {

@@ -142,6 +142,21 @@ pub struct PilotInput<'a> {
     pub corridor_half: f64,
     /// Followers' positions as they last reported them.
     pub followers: &'a [Vec2],
+    /// The leader's route on its map, if it has one: a gap the route does
+    /// not go through is not in the way (a cul-de-sac's mouth, a pair the
+    /// route goes round).
+    pub route: Option<&'a [Vec2]>,
+}
+
+impl PilotInput<'_> {
+    /// Whether gap `g` can be in the way: without a route, any; with one,
+    /// only a gap it goes through (between the gap's two hits).
+    fn on_route(&self, g: &Gap) -> bool {
+        self.route.is_none_or(|r| {
+            r.windows(2)
+                .any(|w| crate::geometry::segments_cross(w[0], w[1], g.c, g.b))
+        })
+    }
 }
 
 /// The leader's crossing memory.
@@ -351,6 +366,7 @@ impl Crossing {
                         wrap_angle((gap.mid - input.pose.pos).angle() - to_target.angle()).abs();
                     let near = gap.mid.distance(input.pose.pos) <= params.trigger_range_m;
                     let way = ahead
+                        && input.on_route(&gap)
                         && turn <= params.max_turn_rad
                         && corridor_touches(
                             input,

@@ -58,6 +58,7 @@ pub(super) fn input<'a>(
         target: Vec2::new(12.0, 0.0),
         corridor_half: 1.3,
         followers,
+        route: None,
     }
 }
 
@@ -260,6 +261,7 @@ fn a_crossing_in_the_travel_formation_is_left_once_the_target_stays_behind() {
             target,
             corridor_half: 1.3,
             followers,
+            route: None,
         };
         c.plan(&input, &p)
     };
