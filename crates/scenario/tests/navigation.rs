@@ -146,3 +146,40 @@ fn the_baselines_follow_the_same_route_when_there_is_a_map() {
         assert_eq!(s.collisions, 0, "{method}");
     }
 }
+
+#[test]
+fn a_gap_the_route_goes_through_but_the_leader_refuses_is_kept_off_the_route() {
+    // Two discs 0.49 m apart on the target's line: a cell's centre fits a
+    // robot there, so the route goes through; on the spot the gap rule
+    // finds it narrower than a robot and its margins and refuses it. The
+    // refused gap is blocked on the map and the route goes round.
+    for map in ["known", "sensed"] {
+        let text = format!(
+            r#"
+[sim]
+duration = 150.0
+[method]
+cruise_speed = 0.5
+[navigation]
+map = "{map}"
+[[obstacles]]
+kind = "circle"
+center = [6.0, 1.3021]
+radius = 1.0553
+[[obstacles]]
+kind = "circle"
+center = [6.0, -1.3021]
+radius = 1.0553
+[[squads]]
+robots = 10
+spawn = {{ kind = "random", min = [-6.5, -2.25], max = [-1.0, 2.25] }}
+target = {{ path = "line", from = [2.0, 0.0], to = [18.0, 0.0], speed = 0.4 }}
+"#
+        );
+        let (s, kinds) = run(&text);
+        assert!(kinds.contains(&EventKind::GapRefused), "{map}: {kinds:?}");
+        assert!(s.caught, "{map}: {kinds:?}");
+        assert!(!kinds.contains(&EventKind::Stalled), "{map}: {kinds:?}");
+        assert_eq!(s.collisions, 0);
+    }
+}

@@ -9,5 +9,5 @@ pub mod route;
 pub mod sensed;
 
 pub use map::ClearanceMap;
-pub use route::{Planner, Route, RouteParams};
+pub use route::{Blocked, Planner, Route, RouteParams};
 pub use sensed::SensedMap;

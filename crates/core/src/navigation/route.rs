@@ -43,6 +43,30 @@ impl RouteParams {
     }
 }
 
+/// A place the route must not pass: a passage found too narrow on the
+/// spot (a gap the crossing rule refused), the disc of `radius` m round
+/// `center`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Blocked {
+    pub center: Vec2,
+    pub radius: f64,
+}
+
+impl Blocked {
+    fn holds(&self, p: Vec2) -> bool {
+        p.distance(self.center) < self.radius
+    }
+
+    fn cuts(&self, a: Vec2, b: Vec2) -> bool {
+        self.holds(crate::geometry::nearest_on_segment(self.center, a, b))
+    }
+}
+
+/// Whether the segment from `a` to `b` passes through none of `blocked`.
+pub fn clear_of(blocked: &[Blocked], a: Vec2, b: Vec2) -> bool {
+    !blocked.iter().any(|k| k.cuts(a, b))
+}
+
 /// A planned route: its points from the start to the goal, and the least
 /// clearance of the stretch that ends at each (the first point's own).
 #[derive(Clone, Debug, PartialEq)]
@@ -117,18 +141,30 @@ impl Planner {
         to: Vec2,
         p: &RouteParams,
     ) -> Option<Route> {
+        self.plan_around(map, from, to, p, &[])
+    }
+
+    /// [`Planner::plan`], the route kept out of every place `blocked`.
+    pub fn plan_around(
+        &mut self,
+        map: &ClearanceMap,
+        from: Vec2,
+        to: Vec2,
+        p: &RouteParams,
+        blocked: &[Blocked],
+    ) -> Option<Route> {
         let (start, goal) = (map.cell_of(from)?, map.cell_of(to)?);
-        if map.at(goal.0, goal.1) < p.min_clearance_m {
+        if map.at(goal.0, goal.1) < p.min_clearance_m || blocked.iter().any(|b| b.holds(to)) {
             return None;
         }
-        let cells = self.search(map, start, goal, p)?;
+        let cells = self.search(map, start, goal, p, blocked)?;
         let cost = f64::from(self.cost[goal.1 * map.nx + goal.0]) * map.cell;
         let mut points: Vec<Vec2> = cells.iter().map(|&(i, j)| map.center(i, j)).collect();
         points[0] = from;
         *points.last_mut().expect("a route has its goal") = to;
         Some(Route {
             cost,
-            ..pull_strings(map, &points)
+            ..pull_strings(map, &points, blocked)
         })
     }
 
@@ -156,6 +192,7 @@ impl Planner {
         start: (usize, usize),
         goal: (usize, usize),
         p: &RouteParams,
+        blocked: &[Blocked],
     ) -> Option<Vec<(usize, usize)>> {
         let nx = map.nx;
         self.reset(nx * map.ny);
@@ -191,7 +228,7 @@ impl Planner {
                     continue;
                 }
                 let c = map.at(ni, nj);
-                if c < p.min_clearance_m {
+                if c < p.min_clearance_m || blocked.iter().any(|b| b.holds(map.center(ni, nj))) {
                     continue;
                 }
                 let next = (nj * nx + ni) as u32;
@@ -242,7 +279,7 @@ fn narrow_factor(c: f64, p: &RouteParams) -> f32 {
 /// The route through `points` with its corners cut where a straight
 /// stretch is as clear as the cells it replaces (it never makes a
 /// passage narrower), each point with its stretch's clearance.
-fn pull_strings(map: &ClearanceMap, points: &[Vec2]) -> Route {
+fn pull_strings(map: &ClearanceMap, points: &[Vec2], blocked: &[Blocked]) -> Route {
     let mut out = vec![points[0]];
     let mut clearance = vec![map.clearance(points[0])];
     let mut from = 0;
@@ -253,7 +290,8 @@ fn pull_strings(map: &ClearanceMap, points: &[Vec2]) -> Route {
         for to in from + 1..points.len() {
             least_kept = least_kept.min(map.clearance(points[to]));
             let straight = map.least_along(points[from], points[to]);
-            if straight + 1e-9 >= least_kept.min(map.cap) {
+            let open = clear_of(blocked, points[from], points[to]);
+            if open && straight + 1e-9 >= least_kept.min(map.cap) {
                 best = to;
             } else if to > best + 8 {
                 break;
@@ -373,5 +411,44 @@ mod tests {
             best.cost
         );
         assert!(best.cost <= quick.cost + 1e-9);
+    }
+
+    #[test]
+    fn a_blocked_slot_is_gone_round_and_a_blocked_goal_is_unreachable() {
+        // The slot of the test above, wide enough, but found too narrow on
+        // the spot: blocked, the route goes round the wall's ends instead.
+        let obstacles = vec![wall(9.8, -3.0, 10.2, 2.6), wall(9.8, 3.4, 10.2, 5.0)];
+        let map = map_of(obstacles, 20.0, 10.0);
+        let (from, to) = (Vec2::new(2.0, 2.0), Vec2::new(18.0, 2.0));
+        let mut planner = Planner::default();
+        let through = planner.plan(&map, from, to, &params()).unwrap();
+        let slot = Blocked {
+            center: Vec2::new(10.0, 3.0),
+            radius: 0.5,
+        };
+        assert!(
+            (through.points.windows(2)).any(|w| !clear_of(&[slot], w[0], w[1])),
+            "through the slot: {:?}",
+            through.points
+        );
+        let round = planner
+            .plan_around(&map, from, to, &params(), &[slot])
+            .unwrap();
+        assert!(
+            round
+                .points
+                .windows(2)
+                .all(|w| clear_of(&[slot], w[0], w[1])),
+            "{:?}",
+            round.points
+        );
+        assert!(round.length() > through.length() + 1.0);
+        let on_goal = Blocked {
+            center: to,
+            radius: 0.3,
+        };
+        assert!(planner
+            .plan_around(&map, from, to, &params(), &[on_goal])
+            .is_none());
     }
 }

@@ -163,6 +163,14 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
         let mut d = cx.method.lead(&mut sq.memory, &view);
         let manual = cx.manual.and_then(|m| m[i]);
         d.cmd = manual_command(manual, d.cmd, &view.readings, cx.cfg, cx.safety);
+        if cx.navigator.is_some() {
+            // A gap refused on the spot is kept off the route.
+            for e in &d.events {
+                if let CrossingEvent::Refused { mid, width, .. } = e {
+                    sq.route.block(*mid, *width);
+                }
+            }
+        }
         let effects = take_effect(sq, leader, &mut d, state.pose, cx.t);
         match (effects, unreachable) {
             (e, false) => e,

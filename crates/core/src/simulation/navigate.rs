@@ -9,7 +9,8 @@ use std::cell::RefCell;
 
 use crate::config::{MapKind, SimConfig};
 use crate::geometry::{Aabb, Vec2};
-use crate::navigation::{ClearanceMap, Planner, Route, RouteParams, SensedMap};
+use crate::navigation::route::clear_of;
+use crate::navigation::{Blocked, ClearanceMap, Planner, Route, RouteParams, SensedMap};
 use crate::robot::Pose;
 use crate::sensing::Beam;
 use crate::world::World;
@@ -57,6 +58,25 @@ pub(super) struct RouteState {
     /// Whether a scan since the last plan has narrowed the ground below
     /// what the travel formation wants.
     narrowed: bool,
+    /// Where the route must not go: the gaps the leader refused on the
+    /// spot. A new one has the route planned again at once.
+    blocked: Vec<Blocked>,
+}
+
+impl RouteState {
+    /// A gap `width` m wide at `mid`, refused by the crossing rule, kept
+    /// off the route from now on, and the route planned again (at the
+    /// next step: planning is due at once).
+    pub(super) fn block(&mut self, mid: Vec2, width: f64) {
+        let b = Blocked {
+            center: mid,
+            radius: 0.5 * width + 0.1,
+        };
+        if !self.blocked.contains(&b) {
+            self.blocked.push(b);
+            self.planned_t = f64::NEG_INFINITY;
+        }
+    }
 }
 
 impl Navigator {
@@ -143,8 +163,14 @@ impl Navigator {
         rs.planned_t = t;
         rs.planned_to = to;
         rs.narrowed = false;
-        let p = RouteParams::new(self.min_clearance_m, want);
-        let route = if map.least_along(from, to) >= want.min(map.cap) {
+        // A cell's clearance is its centre's: the middle of a passage a
+        // robot just fits may lie up to half a cell's diagonal from the
+        // nearest centre. The map lets such a cell pass; the gap rule
+        // and the safety layer judge the passage itself.
+        let fits = self.min_clearance_m - std::f64::consts::FRAC_1_SQRT_2 * map.cell;
+        let p = RouteParams::new(fits, want);
+        let straight = map.least_along(from, to) >= want.min(map.cap);
+        let route = if straight && clear_of(&rs.blocked, from, to) {
             // Nothing in the way: straight there.
             Some(Route {
                 points: vec![from, to],
@@ -153,7 +179,7 @@ impl Navigator {
             })
         } else {
             let (a, b) = (Self::onto(map, from), Self::onto(map, to));
-            PLANNER.with_borrow_mut(|pl| pl.plan(map, a, b, &p))
+            PLANNER.with_borrow_mut(|pl| pl.plan_around(map, a, b, &p, &rs.blocked))
         };
         let newly = route.is_none() && !rs.unreachable;
         rs.unreachable = route.is_none();

@@ -72,6 +72,10 @@ pub struct FamilyDef {
     pub name: String,
     pub kind: String,
     pub instances: Option<u32>,
+    /// This family's map, over the sweep's (`map`): for a class of world
+    /// only a map gets through (`dead_end`).
+    #[serde(default)]
+    pub map: Option<String>,
     #[serde(flatten)]
     pub params: BTreeMap<String, Param>,
 }
@@ -161,10 +165,17 @@ pub fn check(sweep: &SweepFile) -> Result<(), String> {
             ));
         }
     }
-    if let Some(m) = &sweep.map {
+    let maps = (sweep.map.iter().map(|m| ("map".to_string(), m))).chain(
+        sweep
+            .families
+            .iter()
+            .enumerate()
+            .filter_map(|(i, f)| f.map.as_ref().map(|m| (format!("families[{i}].map"), m))),
+    );
+    for (key, m) in maps {
         if !["none", "known", "sensed"].contains(&m.as_str()) {
             return Err(format!(
-                "map = {m:?}: expected \"none\", \"known\" or \"sensed\""
+                "{key} = {m:?}: expected \"none\", \"known\" or \"sensed\""
             ));
         }
     }
@@ -253,7 +264,7 @@ pub fn instances(sweep: &SweepFile) -> Vec<Instance> {
                     let with = format!("stop_on_stall = true\nafter_catch = {a}\n");
                     inst.toml = inst.toml.replacen("stop_on_stall = true\n", &with, 1);
                 }
-                if let Some(map) = &sweep.map {
+                if let Some(map) = f.map.as_ref().or(sweep.map.as_ref()) {
                     inst.toml += &format!("[navigation]\nmap = \"{map}\"\n");
                 }
                 inst
@@ -380,5 +391,27 @@ mod tests {
         assert!(check(&s).unwrap_err().contains("maze"));
         let s = sweep("methods = [\"magic\"]\n[[families]]\nname = \"g\"\nkind = \"gap\"\n");
         assert!(check(&s).unwrap_err().contains("magic"));
+    }
+
+    #[test]
+    fn a_familys_map_is_taken_over_the_sweeps_and_a_bad_one_is_named() {
+        let text = "methods = [\"paper\"]\ninstances = 1\nmap = \"sensed\"\n[[families]]\nname = \"d\"\nkind = \"dead_end\"\nmap = \"known\"\n[[families]]\nname = \"g\"\nkind = \"gap\"\n";
+        let s = sweep(text);
+        check(&s).unwrap();
+        let maps: Vec<_> = instances(&s)
+            .iter()
+            .map(|i| {
+                crate::parse(&i.toml, "i", "i")
+                    .unwrap()
+                    .config
+                    .navigation
+                    .map
+            })
+            .collect();
+        use formica_core::config::MapKind;
+        assert_eq!(maps, [MapKind::Known, MapKind::Sensed]);
+        let s = sweep(&text.replace("map = \"known\"", "map = \"drawn\""));
+        let e = check(&s).unwrap_err();
+        assert!(e.contains("families[0].map") && e.contains("drawn"), "{e}");
     }
 }
