@@ -165,7 +165,8 @@ fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
         n / 5,
         side
     );
-    let sc = formica_scenario::parse(&text, "bench", "squads")?;
+    let sc = formica_scenario::parse(&text, "bench", "squads")
+        .map_err(|e| BadInput(format!("bench squads --robots {n}: {e}")))?;
     let before = rss();
     let mut sim = Simulation::new(sc.config);
     // Robot-steps, not recording: no trace rows, as in a sweep.
@@ -673,8 +674,11 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
 }
 
 fn bench_in_pool(args: &BenchArgs) -> Result<()> {
+    let most = formica_scenario::limits::ROBOTS as usize;
     let sizes: Vec<usize> = match args.robots {
-        Some(0) => return Err(BadInput("--robots 0: expected at least 1".into()).into()),
+        Some(n) if !(1..=most).contains(&n) => {
+            return Err(BadInput(format!("--robots {n}: expected 1 to {most}")).into())
+        }
         Some(n) => vec![n],
         None => vec![100, 1_000, 10_000, 100_000],
     };
@@ -689,6 +693,12 @@ fn bench_in_pool(args: &BenchArgs) -> Result<()> {
             .into())
         }
     };
+    if args.workload == "paper" && (args.robots.is_some() || args.steps.is_some()) {
+        return Err(BadInput(
+            "bench paper: --robots and --steps do not apply (the paper's run has six robots and runs to its end)".into(),
+        )
+        .into());
+    }
     let all = args.workload == "all";
     let mut known = false;
     if all || args.workload == "paper" {

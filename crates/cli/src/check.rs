@@ -139,42 +139,135 @@ fn verdict(ok: bool, what: String) -> Verdict {
     Verdict { ok, what }
 }
 
-/// Speed and turn limits, and no sideways slip, at every sample.
+/// What [`check_motion`] found, worst first.
+#[derive(Default)]
+struct Motion {
+    samples: usize,
+    /// Samples with a number that is not finite, and the first.
+    not_numbers: usize,
+    first_not_number: Option<(f64, u32)>,
+    /// A robot missing from a frame between its first and last, or a
+    /// frame out of time order or unevenly spaced: the first such.
+    holes: usize,
+    first_hole: Option<String>,
+    /// Beyond the limits: recorded speed or turn rate, or the motion
+    /// between two samples of a robot, at any spacing (m or rad/s·s).
+    worst_limit: f64,
+    worst_slip: f64,
+    /// The motion from one step to the next against the command the
+    /// trace says was carried out over it, m or rad.
+    worst_command: f64,
+    steps: usize,
+}
+
+/// Every sample a number; every robot in every frame from its first to
+/// its last, frames evenly spaced; speed and turn limits, both as
+/// recorded and as the motion between consecutive samples of a robot at
+/// whatever spacing; and from each step to the next, no sideways slip and
+/// the motion that the recorded command makes (`v`, `omega` are carried
+/// out from `t` to `t + dt`). A trace edited in any of these ways fails.
 fn check_motion(run: &Run) -> Result<Vec<Verdict>> {
     let (vmax, wmax, dt) = (run.f("v_max")?, run.f("omega_max")?, run.f("dt")?);
-    let mut worst_v = 0.0f64;
-    let mut worst_w = 0.0f64;
-    let mut worst_slip = 0.0f64;
-    let mut worst_step = 0.0f64;
-    let mut n = 0usize;
-    let mut last: BTreeMap<u32, &Row> = BTreeMap::new();
-    for frame in &run.frames {
-        for r in frame {
-            n += 1;
-            worst_v = worst_v.max(r.v.abs() - vmax);
-            worst_w = worst_w.max(r.omega.abs() - wmax);
-            if let Some(p) = last.get(&r.id) {
-                if ((r.t - p.t) - dt).abs() < 1e-6 * dt {
-                    let (cx, cy) = (r.x - p.x, r.y - p.y);
-                    let mid = p.theta + wrap(r.theta - p.theta) / 2.0;
-                    let slip = (cx * mid.sin() - cy * mid.cos()).abs();
-                    worst_slip = worst_slip.max(slip);
-                    worst_step = worst_step.max(cx.hypot(cy) - vmax * dt);
-                    worst_step = worst_step
-                        .max((wrap(r.theta - p.theta).abs() - wmax * dt) / wmax.max(1e-9));
-                }
+    let mut m = Motion::default();
+    let mut last: BTreeMap<u32, (usize, &Row)> = BTreeMap::new();
+    let hole = |m: &mut Motion, what: String| {
+        m.holes += 1;
+        m.first_hole.get_or_insert(what);
+    };
+    let frame_t = |k: usize| run.frames[k].first().map_or(f64::NAN, |r| r.t);
+    let spacing = (run.frames.len() > 1).then(|| frame_t(1) - frame_t(0));
+    for (k, frame) in run.frames.iter().enumerate() {
+        if let (Some(h), true) = (spacing, k > 0) {
+            let gap = frame_t(k) - frame_t(k - 1);
+            let last_frame = k + 1 == run.frames.len();
+            let even = (gap - h).abs() <= 1e-6 * dt || (last_frame && gap > 0.0 && gap <= h);
+            if !(even && h > 0.0) {
+                hole(
+                    &mut m,
+                    format!(
+                        "frame at t = {} s after {} s (frames {h} s apart)",
+                        frame_t(k),
+                        frame_t(k - 1)
+                    ),
+                );
             }
-            last.insert(r.id, r);
+        }
+        for r in frame {
+            m.samples += 1;
+            if ![r.t, r.x, r.y, r.theta, r.v, r.omega]
+                .iter()
+                .all(|x| x.is_finite())
+            {
+                m.not_numbers += 1;
+                m.first_not_number.get_or_insert((r.t, r.id));
+                continue;
+            }
+            m.worst_limit = m
+                .worst_limit
+                .max(r.v.abs() - vmax)
+                .max(r.omega.abs() - wmax);
+            if let Some(&(j, p)) = last.get(&r.id) {
+                if j + 1 != k {
+                    hole(
+                        &mut m,
+                        format!("robot {} missing between t = {} s and {} s", r.id, p.t, r.t),
+                    );
+                }
+                motion_between(&mut m, p, r, (vmax, wmax, dt));
+            }
+            last.insert(r.id, (k, r));
         }
     }
     let tol = 1e-9 + run.resolution;
+    let Motion { samples: n, .. } = m;
+    let numbers = match m.first_not_number {
+        None => format!("every one of the {n} samples is a number"),
+        Some((t, id)) => format!("{} of {n} samples hold a number that is not finite (the first: robot {id} at t = {t} s)", m.not_numbers),
+    };
+    let complete = match &m.first_hole {
+        None => "every robot in every frame from its first to its last, frames evenly spaced"
+            .to_string(),
+        Some(w) => format!("{} holes in the trace (the first: {w})", m.holes),
+    };
     Ok(vec![
+        verdict(m.not_numbers == 0, numbers),
+        verdict(m.holes == 0, complete),
         verdict(
-            worst_v <= tol && worst_w <= tol && worst_step <= tol,
-            format!("speed <= {vmax} m/s and turn rate <= {wmax} rad/s at all {n} samples (worst excess {:.2e})", worst_v.max(worst_w).max(worst_step)),
+            m.worst_limit <= tol,
+            format!("speed <= {vmax} m/s and turn rate <= {wmax} rad/s at all {n} samples and between them (worst excess {:.2e})", m.worst_limit),
         ),
-        verdict(worst_slip <= tol, format!("no sideways slip between steps (worst {worst_slip:.2e} m)")),
+        verdict(m.worst_slip <= tol, format!("no sideways slip between steps (worst {:.2e} m)", m.worst_slip)),
+        verdict(
+            m.worst_command <= 1e-6 + tol,
+            format!("each step's motion is the recorded command's, over {} steps (worst {:.2e})", m.steps, m.worst_command),
+        ),
     ])
+}
+
+/// The motion of one robot from sample `p` to the next, `r`, into `m`.
+fn motion_between(m: &mut Motion, p: &Row, r: &Row, (vmax, wmax, dt): (f64, f64, f64)) {
+    let h = r.t - p.t;
+    let (cx, cy) = (r.x - p.x, r.y - p.y);
+    let turn = wrap(r.theta - p.theta);
+    // Any spacing: no farther than the top speed goes, no more turned
+    // than the top turn rate turns (while that is under half a turn).
+    m.worst_limit = m.worst_limit.max(cx.hypot(cy) - vmax * h);
+    if wmax * h < std::f64::consts::PI {
+        m.worst_limit = m.worst_limit.max((turn.abs() - wmax * h) / wmax.max(1e-9));
+    }
+    // A robot that failed during the step did not carry its command out.
+    let failed = r.role == Role::Lost && p.role != Role::Lost;
+    if (h - dt).abs() < 1e-6 * dt && !failed {
+        // One step: along the mean heading, the arc of the command.
+        m.steps += 1;
+        let mid = p.theta + turn / 2.0;
+        m.worst_slip = m.worst_slip.max((cx * mid.sin() - cy * mid.cos()).abs());
+        let chord = p.v.abs() * dt * formica_core::geometry::sinc(p.omega * dt / 2.0).abs();
+        let off = (cx.hypot(cy) - chord)
+            .abs()
+            .max(wrap(turn - p.omega * dt).abs());
+        m.worst_command = m.worst_command.max(off);
+    }
 }
 
 /// Contacts begun, robot-robot and robot-obstacle, and the closest calls.

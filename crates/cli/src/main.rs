@@ -140,18 +140,35 @@ pub fn export(dir: &std::path::Path, mcap: bool, quiet: bool) -> anyhow::Result<
     }
 }
 
+/// The most worker threads a command may ask for.
+pub const MAX_THREADS: usize = 1024;
+
+/// `--threads` as asked, checked: 1 to [`MAX_THREADS`].
+pub fn check_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    match threads {
+        Some(n) if !(1..=MAX_THREADS).contains(&n) => {
+            Err(BadInput(format!("--threads {n}: expected 1 to {MAX_THREADS}")).into())
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Sizes the global worker pool (once; later calls keep the first size).
 pub fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
-    match threads {
-        Some(0) => Err(BadInput("--threads 0: expected at least 1".into()).into()),
-        Some(n) => {
-            let _ = rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build_global();
-            Ok(())
+    check_threads(threads)?;
+    if let Some(n) = threads {
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+        {
+            // Already sized (a second command in one process) is fine; a
+            // pool the system cannot start is not.
+            if rayon::current_num_threads() != n {
+                anyhow::bail!("cannot start {n} worker threads: {e}");
+            }
         }
-        None => Ok(()),
     }
+    Ok(())
 }
 
 /// Prints the verdicts on the run in `dir`; an error if any claim fails.

@@ -185,9 +185,7 @@ impl Recorder for Judge<'_> {
 pub fn sweep(args: &SweepArgs) -> Result<()> {
     let sweep = load(&args.file)?;
     let shard = args.shard.as_deref().map(parse_shard).transpose()?;
-    if args.threads == Some(0) {
-        return Err(BadInput("--threads 0: expected at least 1".into()).into());
-    }
+    crate::check_threads(args.threads)?;
     let instances = family::instances(&sweep);
     let mut jobs: Vec<Job> = Vec::new();
     for inst in &instances {

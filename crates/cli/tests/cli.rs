@@ -256,6 +256,16 @@ fn bad_input_exits_with_2_and_names_the_key() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let o = run(&["run", "--record-every", "0"]);
     assert_eq!(o.status.code(), Some(2));
+    // More threads than any machine starts: refused, not a panic.
+    for cmd in [
+        &["run", "--threads", "100000"][..],
+        &["bench", "paper", "--threads", "100000"],
+    ] {
+        let o = run(cmd);
+        assert_eq!(o.status.code(), Some(2), "{cmd:?}: {}", text(&o));
+        assert!(text(&o).contains("expected 1 to 1024"), "{}", text(&o));
+        assert!(!text(&o).contains("panicked"));
+    }
 }
 
 #[test]
@@ -291,4 +301,123 @@ fn check_catches_a_tampered_trace() {
     let o = run(&["check", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("FAIL no sideways slip"), "{}", text(&o));
+}
+
+/// The paper's run into a fresh folder (`--record-every every`), and its
+/// trace as lines of fields.
+fn traced(name: &str, every: &str) -> (Scratch, Vec<Vec<String>>) {
+    let out = scratch(name);
+    let o = run(&[
+        "run",
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+        "--no-render",
+        "--record-every",
+        every,
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let rows = trace
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    (out, rows)
+}
+
+fn write_trace(dir: &Path, rows: &[Vec<String>]) {
+    let text: Vec<String> = rows.iter().map(|r| r.join(",")).collect();
+    std::fs::write(dir.join("trace.csv"), text.join("\n") + "\n").unwrap();
+}
+
+/// `formica check` on `dir`: it must fail, and say `what`.
+fn fails_saying(dir: &Path, what: &str, case: &str) {
+    let o = run(&["check", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{case}: {}", text(&o));
+    assert!(
+        text(&o).contains(&format!("FAIL {what}")),
+        "{case}: {}",
+        text(&o)
+    );
+}
+
+#[test]
+fn check_is_not_fooled_by_sparse_samples_holes_swaps_or_stale_commands() {
+    let col = |rows: &[Vec<String>], name: &str| rows[0].iter().position(|c| c == name).unwrap();
+    // Every other step recorded: a robot mirrored through the first disc's
+    // centre (6, 1.44) between two samples moves farther than it can.
+    let (dir, mut rows) = traced("sparse", "2");
+    let (xi, yi, idi) = (col(&rows, "x"), col(&rows, "y"), col(&rows, "id"));
+    let k = rows.len() / 3;
+    let (x, y): (f64, f64) = (rows[k][xi].parse().unwrap(), rows[k][yi].parse().unwrap());
+    rows[k][xi] = (12.0 - x).to_string();
+    rows[k][yi] = (2.88 - y).to_string();
+    write_trace(&dir, &rows);
+    fails_saying(&dir, "speed <=", "mirrored");
+
+    // Full trace from here on.
+    let (dir, rows) = traced("holes", "1");
+    let (xi, vi, ti) = (col(&rows, "x"), col(&rows, "v"), col(&rows, "t"));
+    let id_of = |r: &Vec<String>| r[idi].clone();
+    // Robot 1's samples deleted for 2 s in mid-run.
+    let t_of = |r: &Vec<String>| r[ti].parse::<f64>().unwrap_or(-1.0);
+    let dropped: Vec<Vec<String>> = (rows.iter())
+        .filter(|r| !(id_of(r) == "1" && (20.0..22.0).contains(&t_of(r))))
+        .cloned()
+        .collect();
+    write_trace(&dir, &dropped);
+    fails_saying(&dir, "", "2 s dropped");
+    assert!(text(&run(&["check", dir.to_str().unwrap()])).contains("robot 1 missing"));
+
+    // A teleport of 0.5 m with the samples either side of it deleted.
+    let mut tp = rows.clone();
+    for r in tp.iter_mut().skip(1) {
+        if id_of(r) == "2" && t_of(r) >= 30.0 {
+            let x: f64 = r[xi].parse().unwrap();
+            r[xi] = (x + 0.5).to_string();
+        }
+    }
+    let tp: Vec<Vec<String>> = (tp.into_iter())
+        .filter(|r| !(id_of(r) == "2" && (29.9..30.15).contains(&t_of(r))))
+        .collect();
+    write_trace(&dir, &tp);
+    fails_saying(&dir, "", "teleport");
+
+    // Two robots' ids swapped from t = 25 s on.
+    let mut sw = rows.clone();
+    for r in sw.iter_mut().skip(1) {
+        if t_of(r) >= 25.0 {
+            let id = id_of(r);
+            r[idi] = match id.as_str() {
+                "0" => "2".into(),
+                "2" => "0".into(),
+                _ => id,
+            };
+        }
+    }
+    write_trace(&dir, &sw);
+    fails_saying(&dir, "speed <=", "ids swapped");
+
+    // v = 0 recorded for a robot that moves.
+    let mut still = rows.clone();
+    for r in still.iter_mut().skip(1) {
+        if id_of(r) == "0" {
+            r[vi] = "0".into();
+        }
+    }
+    write_trace(&dir, &still);
+    fails_saying(&dir, "each step's motion", "v = 0");
+
+    // A NaN position.
+    let mut nan = rows.clone();
+    let last = nan.len() - 1;
+    nan[last][xi] = "NaN".into();
+    write_trace(&dir, &nan);
+    fails_saying(&dir, "", "NaN");
+    assert!(text(&run(&["check", dir.to_str().unwrap()])).contains("not finite"));
+
+    // Untouched, it passes.
+    write_trace(&dir, &rows);
+    let o = run(&["check", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
 }

@@ -8,6 +8,7 @@
 
 pub mod family;
 mod invalid;
+pub mod limits;
 pub mod output;
 pub mod schema;
 pub mod swarm;

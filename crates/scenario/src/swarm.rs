@@ -54,11 +54,18 @@ pub fn generate(
     let per = sw.robots as usize;
     ensure(n_sq >= 1, "swarm.squads", n_sq, "at least 1 squad")?;
     ensure(per >= 1, "swarm.robots", per, "at least 1 robot per squad")?;
+    let all = u64::from(sw.squads) * u64::from(sw.robots);
     ensure(
-        n_sq * per <= 2_000_000,
+        all <= crate::limits::ROBOTS,
         "swarm.robots",
-        n_sq * per,
-        "at most 2000000 robots in all",
+        format!("{} squads of {}", sw.squads, sw.robots),
+        &format!("at most {} robots in all", crate::limits::ROBOTS),
+    )?;
+    ensure(
+        u64::from(sw.obstacles) <= crate::limits::OBSTACLES,
+        "swarm.obstacles",
+        sw.obstacles,
+        &format!("at most {} obstacles", crate::limits::OBSTACLES),
     )?;
     let (w, h) = (
         positive("swarm.field[0]", sw.field[0])?,

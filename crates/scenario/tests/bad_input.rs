@@ -51,6 +51,17 @@ fn each_mistake_names_its_key_and_the_problem() {
             &["invalid type", "dt"],
         ),
         (
+            "a formula too long to parse quickly",
+            Box::leak(
+                format!(
+                    "[[squads]]\nrobots = 3\nspawn = {{ kind = \"random\", min = [0.0, 0.0], max = [3.0, 3.0] }}\ntarget = {{ path = \"formula\", x_range = [0.0, 5.0], formula = \"{}x\" }}\n",
+                    "x+".repeat(40_000)
+                )
+                .into_boxed_str(),
+            ),
+            &["formula", "80001 characters", "at most 4096"],
+        ),
+        (
             "unknown map",
             "[navigation]\nmap = \"drawn\"\n",
             &[
@@ -133,6 +144,22 @@ fn each_mistake_names_its_key_and_the_problem() {
             "degenerate polygon",
             "[[obstacles]]\nkind = \"polygon\"\npoints = [[0.0,0.0],[1.0,1.0],[2.0,2.0]]\n",
             &["obstacles[0].points", "non-zero area"],
+        ),
+        (
+            "a name that is a path",
+            "name = \"../../../x\"\n",
+            &["name", "../../../x", "letters, digits"],
+        ),
+        ("a name that is the parent folder", "name = \"..\"\n", &["name", "not . or .."]),
+        (
+            "a billion swarm obstacles, refused before any is made",
+            "[swarm]\nsquads = 1\nrobots = 3\nfield = [100.0, 100.0]\nobstacles = 1000000000\n",
+            &["obstacles", "1000000000", "at most 1000000 obstacles"],
+        ),
+        (
+            "swarm squads times robots past the limit (no overflow)",
+            "[swarm]\nsquads = 4000000000\nrobots = 4000000000\nfield = [100.0, 100.0]\n",
+            &["swarm.robots", "4000000000 squads of 4000000000", "at most 2000000"],
         ),
     ];
     for (what, extra, needles) in cases {

@@ -50,11 +50,22 @@ pub fn greedy(cost: &[Vec<f64>]) -> Vec<usize> {
     row_of
 }
 
-/// Least-total-cost assignment of rows to distinct columns.
+/// Costs beyond this magnitude (or not finite) leave the potentials no
+/// room to be summed without overflow: such a matrix is assigned by
+/// [`greedy`] instead.
+const LARGEST_COST: f64 = 1e150;
+
+/// Least-total-cost assignment of rows to distinct columns. A matrix with
+/// a cost that is not finite or beyond [`LARGEST_COST`] is assigned by
+/// [`greedy`], which orders any floats: the search below would never end
+/// on infinite reduced costs.
 pub fn optimal(cost: &[Vec<f64>]) -> Vec<usize> {
     let n = cost.len();
     if n == 0 {
         return Vec::new();
+    }
+    if cost.iter().flatten().any(|c| !c.is_finite() || c.abs() > LARGEST_COST) {
+        return greedy(cost);
     }
     let m = cost[0].len();
     // Potentials and matching, 1-based with a virtual column 0.
@@ -92,6 +103,11 @@ pub fn optimal(cost: &[Vec<f64>]) -> Vec<usize> {
                 } else {
                     minv[j] -= delta;
                 }
+            }
+            if j1 == 0 {
+                // No free column is reachable (more rows than columns):
+                // the augmenting search cannot go on.
+                return greedy(cost);
             }
             j0 = j1;
             if p[j0] == 0 {
@@ -183,5 +199,21 @@ mod tests {
         let cost = vec![vec![1.0, 2.0], vec![1.0, 10.0]];
         assert_eq!(greedy(&cost), vec![0, 1]);
         assert_eq!(optimal(&cost), vec![1, 0]);
+    }
+
+    #[test]
+    fn costs_too_large_or_not_finite_end_in_an_assignment() {
+        // Every cost infinite (a formation spaced at 1e154 m squares to
+        // inf): the search used to spin for ever.
+        for bad in [f64::INFINITY, f64::NAN, 1e300] {
+            let cost = vec![vec![bad; 3]; 3];
+            let row_of = optimal(&cost);
+            let mut cols = row_of.clone();
+            cols.sort();
+            assert_eq!(cols, [0, 1, 2], "{bad}: {row_of:?}");
+        }
+        // One bad entry among good ones: still a full assignment.
+        let cost = vec![vec![1.0, f64::INFINITY], vec![2.0, 3.0]];
+        assert_eq!(optimal(&cost), greedy(&cost));
     }
 }

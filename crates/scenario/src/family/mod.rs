@@ -209,6 +209,94 @@ pub fn check(sweep: &SweepFile) -> Result<(), String> {
     if sweep.families.is_empty() {
         return Err("families: expected at least one [[families]] table".into());
     }
+    check_sizes(sweep)?;
+    // Each family's first world, as a scenario: what the parameters drew
+    // is checked as any scenario is (robots = [0], an inverted range ...)
+    // before a single run starts.
+    for (i, f) in sweep.families.iter().enumerate() {
+        if !f
+            .name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+            || f.name.is_empty()
+        {
+            return Err(format!(
+                "families[{i}].name = {:?}: expected letters, digits, '_', '-' or '.' (it names files and rows)",
+                f.name
+            ));
+        }
+        for (key, p) in &f.params {
+            if let Param::Range { range: [lo, hi] } = p {
+                if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                    return Err(format!(
+                        "families[{i}].{key} = {{ range = [{lo}, {hi}] }}: expected [least, largest], finite"
+                    ));
+                }
+            }
+            // Widths, lengths, radii, counts and speeds are not negative;
+            // only offsets and angles are signed.
+            let signed = ["offset", "angle_deg", "rotation_deg"].contains(&key.as_str());
+            let numbers: Vec<f64> = match p {
+                Param::Number(x) => vec![*x],
+                Param::Range { range } => range.to_vec(),
+                Param::Choice(list) => list
+                    .iter()
+                    .filter_map(|v| v.as_float().or(v.as_integer().map(|n| n as f64)))
+                    .collect(),
+                Param::Text(_) => Vec::new(),
+            };
+            let most = crate::limits::SQUAD_ROBOTS as f64;
+            if let Some(x) = numbers
+                .iter()
+                .find(|x| key == "robots" && !(1.0..=most).contains(*x))
+            {
+                return Err(format!(
+                    "families[{i}].robots: {x}: expected 1 to {most} robots"
+                ));
+            }
+            if let Some(x) = numbers
+                .iter()
+                .find(|x| !x.is_finite() || (!signed && **x < 0.0))
+            {
+                return Err(format!(
+                    "families[{i}].{key}: {x}: expected a finite number{}",
+                    if signed { "" } else { " >= 0" }
+                ));
+            }
+        }
+        for index in 0..f.instances.unwrap_or(sweep.instances).min(3) {
+            let inst = instance(f, index, sweep.duration);
+            if let Err(e) = crate::parse(&inst.toml, &format!("families[{i}]"), "check") {
+                return Err(format!("families[{i}] ({}), world {index}: {e}", f.name));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The sweep's sizes within `crate::limits`, and its duration a number.
+fn check_sizes(sweep: &SweepFile) -> Result<(), String> {
+    use crate::limits::{FAMILY_INSTANCES, SWEEP_RUNS};
+    let d = sweep.duration;
+    if !(d.is_finite() && d > 0.0) {
+        return Err(format!("duration = {d}: expected a finite number > 0"));
+    }
+    let mut runs = 0u64;
+    for (i, f) in sweep.families.iter().enumerate() {
+        let n = f.instances.unwrap_or(sweep.instances);
+        if n > FAMILY_INSTANCES {
+            return Err(format!(
+                "families[{i}].instances = {n}: expected at most {FAMILY_INSTANCES}"
+            ));
+        }
+        runs += u64::from(n);
+    }
+    let runs = runs * sweep.seeds.len() as u64 * sweep.methods.len() as u64;
+    if runs > SWEEP_RUNS {
+        return Err(format!(
+            "{runs} runs (instances x seeds x methods): expected at most {SWEEP_RUNS}"
+        ));
+    }
     Ok(())
 }
 
@@ -413,5 +501,27 @@ mod tests {
         let s = sweep(&text.replace("map = \"known\"", "map = \"drawn\""));
         let e = check(&s).unwrap_err();
         assert!(e.contains("families[0].map") && e.contains("drawn"), "{e}");
+    }
+
+    #[test]
+    fn sizes_ranges_names_and_drawn_worlds_are_checked_before_a_run() {
+        let base = "methods = [\"paper\"]\n[[families]]\nname = \"g\"\nkind = \"gap\"\n";
+        for (extra, needle) in [
+            ("instances = 1000000000\n", "at most 100000"),
+            ("robots = [0]\n", "robots"),
+            (
+                "gap_width = { range = [2.0, 1.0] }\n",
+                "families[0].gap_width",
+            ),
+            ("gap_width = { range = [-3.0, -1.0] }\n", "families[0]"),
+        ] {
+            let e = check(&sweep(&format!("{base}{extra}"))).expect_err(extra);
+            assert!(e.contains(needle), "{extra}: {e}");
+        }
+        let e = check(&sweep(&base.replace("name = \"g\"", "name = \"a\\\"b\""))).unwrap_err();
+        assert!(e.contains("families[0].name"), "{e}");
+        let e = check(&sweep(&format!("duration = -5.0\n{base}"))).unwrap_err();
+        assert!(e.contains("duration = -5"), "{e}");
+        check(&sweep(base)).unwrap();
     }
 }

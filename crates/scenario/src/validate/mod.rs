@@ -23,6 +23,24 @@ use squad::squad;
 pub use crate::invalid::Invalid;
 use crate::invalid::{ensure, invalid, non_negative, positive, Check};
 
+/// A scenario's `name`, which names its default output folder
+/// (`runs/<name>`): letters, digits, '_', '-' and '.', not a path.
+fn safe_name(n: String) -> Check<String> {
+    let ok = !n.is_empty()
+        && n.len() <= 128
+        && n != "."
+        && n != ".."
+        && n.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c));
+    ensure(
+        ok,
+        "name",
+        format!("{n:?}"),
+        "1 to 128 letters, digits, '_', '-' or '.' (it names the output folder runs/<name>), not . or ..",
+    )?;
+    Ok(n)
+}
+
 /// `[navigation]`: which map, and how the route is kept.
 fn navigation(n: &schema::Navigation) -> Check<formica_core::config::Navigation> {
     use formica_core::config::MapKind;
@@ -111,12 +129,21 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
     ensure(dt <= 1.0, "sim.dt", dt, "a step of at most 1 s")?;
     let duration = positive("sim.duration", file.sim.duration)?;
     ensure(
-        duration / dt <= 1e8,
+        duration / dt <= crate::limits::STEPS,
         "sim.duration",
         duration,
         "at most 10^8 steps of sim.dt",
     )?;
     let robot = robot_spec(&file.robot, dt, file.safety.margin)?;
+    let most = crate::limits::OBSTACLES;
+    let listed = file.obstacles.len() as u64;
+    let swarmed = file.swarm.as_ref().map_or(0, |s| u64::from(s.obstacles));
+    ensure(
+        listed + swarmed <= most,
+        "obstacles",
+        format!("{listed} listed and {swarmed} of [swarm]"),
+        &format!("at most {most} obstacles in all"),
+    )?;
     let mut obstacles = file
         .obstacles
         .iter()
@@ -135,6 +162,14 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         "squads",
         "[]",
         "at least one [[squads]] table, or a [swarm]",
+    )?;
+    let listed: u64 = file.squads.iter().map(|s| u64::from(s.robots)).sum();
+    let swarmed: u64 = squads.iter().map(|s| s.start.len() as u64).sum();
+    ensure(
+        listed + swarmed <= crate::limits::ROBOTS,
+        "squads",
+        format!("{} robots in all", listed + swarmed),
+        &format!("at most {} robots in all", crate::limits::ROBOTS),
     )?;
     let mut taken: Vec<Vec2> = squads
         .iter()
@@ -190,7 +225,10 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
     expect(&file.expect, &config)?;
     let warnings = path_warnings(&config);
     Ok(Scenario {
-        name: file.name.unwrap_or_else(|| fallback_name.to_string()),
+        name: match file.name {
+            Some(n) => safe_name(n)?,
+            None => fallback_name.to_string(),
+        },
         description: file.description.unwrap_or_default(),
         config,
         expect: file.expect,

@@ -31,11 +31,14 @@ pub(super) fn squad(
     ensure(n >= 1, &format!("{key}.robots"), n, "at least 1 robot")?;
     // Slot assignment costs n² memory (greedy) or n³ time (optimal): one
     // squad stays within what a run can afford; many squads scale.
+    let most = crate::limits::SQUAD_ROBOTS;
     ensure(
-        n <= 5_000,
+        sq.robots as u64 <= most,
         &format!("{key}.robots"),
         n,
-        "at most 5000 robots in one squad (use more squads, or [swarm], for more robots)",
+        &format!(
+            "at most {most} robots in one squad (use more squads, or [swarm], for more robots)"
+        ),
     )?;
     let spacing = positive(&format!("{key}.spacing"), sq.spacing)?;
     let assignment = match sq.assignment.as_str() {

@@ -112,6 +112,16 @@ fn x_range(key: &str, x0: f64, x1: f64) -> Check<()> {
 
 /// Compiles `y = f(x)` and checks it is defined all along [x0, x1].
 fn formula(key: &str, text: &str, x0: f64, x1: f64) -> Check<GraphFn> {
+    let n = text.chars().count();
+    // The parser's time grows faster than the length (40,000 terms: 6 s).
+    let most = crate::limits::FORMULA_CHARS;
+    if n > most {
+        return invalid(
+            key,
+            format!("a formula of {n} characters"),
+            format!("at most {most} characters"),
+        );
+    }
     let expr = match exmex::parse::<f64>(text) {
         Ok(e) => e,
         Err(e) => {
