@@ -36,12 +36,37 @@ pub(crate) fn ensure(ok: bool, key: &str, value: impl Display, expected: &str) -
     }
 }
 
+/// The largest magnitude any number of a scenario may have: every
+/// product of a few of them that the core forms stays finite (a
+/// formation spaced at 1e300 m squared to infinity).
+pub const LARGEST: f64 = 1e9;
+
+/// `v` as a message shows it: in full up to the largest allowed, in
+/// exponent form beyond (1e300, not three hundred digits).
+pub(crate) fn number(v: f64) -> String {
+    if v.abs() < LARGEST * 10.0 || !v.is_finite() {
+        v.to_string()
+    } else {
+        format!("{v:e}")
+    }
+}
+
 pub(crate) fn positive(key: &str, v: f64) -> Check<f64> {
-    ensure(v.is_finite() && v > 0.0, key, v, "a finite number > 0")?;
+    ensure(
+        v.is_finite() && v > 0.0 && v <= LARGEST,
+        key,
+        number(v),
+        "a finite number > 0 (at most 1e9)",
+    )?;
     Ok(v)
 }
 
 pub(crate) fn non_negative(key: &str, v: f64) -> Check<f64> {
-    ensure(v.is_finite() && v >= 0.0, key, v, "a finite number >= 0")?;
+    ensure(
+        v.is_finite() && v >= 0.0 && v <= LARGEST,
+        key,
+        number(v),
+        "a finite number >= 0 (at most 1e9)",
+    )?;
     Ok(v)
 }

@@ -146,6 +146,11 @@ fn each_mistake_names_its_key_and_the_problem() {
             &["obstacles[0].points", "non-zero area"],
         ),
         (
+            "a noise so large its products overflow",
+            "[noise]\npose_sigma = 1e300\n",
+            &["noise.pose_sigma", "1e300", "at most 1e9"],
+        ),
+        (
             "a name that is a path",
             "name = \"../../../x\"\n",
             &["name", "../../../x", "letters, digits"],
@@ -216,6 +221,9 @@ fn squad_mistakes_are_refused() {
         ),
         ("bad fault kind", format!("{GOOD}\n[[faults]]\nt = 1.0\nrobot = 0\nkind = \"explode\"\n"), &["faults[0].kind", "die"]),
         ("fault on a robot that is not there", format!("{GOOD}\n[[faults]]\nt = 1.0\nrobot = 9\nkind = \"die\"\n"), &["faults[0].robot", "0 to 3"]),
+        ("fault on a robot given as -1", format!("{GOOD}\n[[faults]]\nt = 1.0\nrobot = -1\nkind = \"die\"\n"), &["faults[0].robot = -1:", "0 to 3"]),
+        ("fault for a squad that is not there", format!("{GOOD}\n[[faults]]\nt = 1.0\nsquad = 3\nrobot = \"leader\"\nkind = \"die\"\n"), &["faults[0].squad", "3", "from 0 to 0"]),
+        ("a shape claimed after the run", format!("{GOOD}\n[expect]\nshape = [{{ t = 1e9, formation = \"triangle\" }}]\n"), &["expect.shape[0].t", "within the run"]),
         ("bad loss policy", format!("[recovery]\non_loss = \"panic\"\n{GOOD}"), &["recovery.on_loss", "shrink"]),
         ("bad schedule formation", squad_with("schedule = [{ t = 5.0, formation = \"blob\" }]", TARGET, SPAWN), &["squads[0].schedule[0].formation"]),
         ("bad schedule scale", squad_with("schedule = [{ t = 5.0, scale = 0.0 }]", TARGET, SPAWN), &["squads[0].schedule[0].scale"]),

@@ -64,7 +64,11 @@ pub fn optimal(cost: &[Vec<f64>]) -> Vec<usize> {
     if n == 0 {
         return Vec::new();
     }
-    if cost.iter().flatten().any(|c| !c.is_finite() || c.abs() > LARGEST_COST) {
+    if cost
+        .iter()
+        .flatten()
+        .any(|c| !c.is_finite() || c.abs() > LARGEST_COST)
+    {
         return greedy(cost);
     }
     let m = cost[0].len();

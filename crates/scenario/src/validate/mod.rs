@@ -189,6 +189,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         squads.push(spec);
     }
     let robots_total: usize = squads.iter().map(|s| s.start.len()).sum();
+    let squads_total = squads.len();
     let orca_params = orca(&file.safety, robot.radius)?;
     let v_max = robot.limits.v_max;
     let config = SimConfig {
@@ -211,7 +212,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         stall_window_s: positive("sim.stall_window", file.sim.stall_window)?,
         stall_progress_m: positive("sim.stall_progress", file.sim.stall_progress)?,
         stop_on_stall: file.sim.stop_on_stall,
-        faults: faults(&file.faults, robots_total)?,
+        faults: faults(&file.faults, robots_total, squads_total)?,
         noise: noise(&file.noise, dt)?,
         on_loss: match file.recovery.on_loss.as_str() {
             "shrink" => formica_core::config::LossPolicy::Shrink,
@@ -292,7 +293,11 @@ fn noise(n: &schema::NoiseDef, dt: f64) -> Check<formica_core::config::Noise> {
     })
 }
 
-fn faults(list: &[schema::FaultDef], robots: usize) -> Check<Vec<formica_core::config::Fault>> {
+fn faults(
+    list: &[schema::FaultDef],
+    robots: usize,
+    squads: usize,
+) -> Check<Vec<formica_core::config::Fault>> {
     use formica_core::config::{Fault, FaultKind, FaultWho};
     let mut out = Vec::new();
     for (i, f) in list.iter().enumerate() {
@@ -315,6 +320,12 @@ fn faults(list: &[schema::FaultDef], robots: usize) -> Check<Vec<formica_core::c
         match (f.t, f.rate) {
             (Some(t), None) => {
                 let t = non_negative(&k("t"), t)?;
+                ensure(
+                    (f.squad as usize) < squads,
+                    &k("squad"),
+                    f.squad,
+                    &format!("a squad index from 0 to {}", squads.saturating_sub(1)),
+                )?;
                 let who = match &f.robot {
                     Some(toml::Value::String(s)) if s == "leader" => {
                         FaultWho::Leader(formica_core::robot::SquadId(f.squad))
@@ -325,7 +336,7 @@ fn faults(list: &[schema::FaultDef], robots: usize) -> Check<Vec<formica_core::c
                     other => {
                         return invalid(
                             k("robot"),
-                            format!("{other:?}"),
+                            other.as_ref().map_or("nothing".into(), |v| v.to_string()),
                             format!(
                                 "a robot id from 0 to {} or \"leader\"",
                                 robots.saturating_sub(1)
@@ -417,6 +428,12 @@ fn expect(e: &schema::Expect, cfg: &SimConfig) -> Check<()> {
     for (i, s) in e.shape.iter().enumerate() {
         let k = format!("expect.shape[{i}]");
         non_negative(&format!("{k}.t"), s.t)?;
+        ensure(
+            s.t <= cfg.duration,
+            &format!("{k}.t"),
+            s.t,
+            &format!("a time within the run (sim.duration = {} s)", cfg.duration),
+        )?;
         positive(&format!("{k}.scale"), s.scale)?;
         finite(&format!("{k}.rotation_deg"), s.rotation_deg)?;
         positive(&format!("{k}.tolerance"), s.tolerance)?;
@@ -595,12 +612,12 @@ fn obstacle(key: &str, o: &schema::Obstacle) -> Check<Obstacle> {
         schema::Obstacle::Circle { center, radius } => Obstacle::Circle {
             center: point(&format!("{key}.center"), *center)?,
             radius: {
-                let r = positive(&format!("{key}.radius"), *radius)?;
+                let r = *radius;
                 ensure(
-                    r <= FAR,
+                    r.is_finite() && r > 0.0 && r <= FAR,
                     &format!("{key}.radius"),
-                    r,
-                    "a radius of at most 10^6 m",
+                    crate::invalid::number(r),
+                    "a radius > 0 of at most 10^6 m",
                 )?;
                 r
             },
