@@ -63,7 +63,7 @@ pub(crate) fn positive(key: &str, v: f64) -> Check<f64> {
 
 pub(crate) fn non_negative(key: &str, v: f64) -> Check<f64> {
     ensure(
-        v.is_finite() && v >= 0.0 && v <= LARGEST,
+        (0.0..=LARGEST).contains(&v),
         key,
         number(v),
         "a finite number >= 0 (at most 1e9)",
