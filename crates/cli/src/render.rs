@@ -53,6 +53,15 @@ pub fn render(dir: &Path, o: &RenderOptions, quiet: bool) -> Result<()> {
         ))
         .into());
     }
+    if !dir.join("summary.json").exists() {
+        // Written last: without it the run did not finish, and its files
+        // may be partial or an earlier run's.
+        return Err(BadInput(format!(
+            "{}: no summary.json: not a finished run",
+            dir.display()
+        ))
+        .into());
+    }
     let opts = Options {
         gif: !o.no_gif,
         anim: AnimOptions {

@@ -256,6 +256,11 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
     }
     all.sort_by_key(|r| r.job);
     write_results(&args.out.join("results.csv"), &all)?;
+    let manifest = Manifest {
+        sweep: format!("{:016x}", fingerprint(&text)),
+        jobs: total,
+    };
+    formica_scenario::output::write_json(&args.out.join(MANIFEST), &manifest.json())?;
     drop(partial);
     let _ = std::fs::remove_file(&partial_path);
     if resumed > 0 && !args.quiet {
@@ -332,10 +337,70 @@ fn open_partial(path: &Path, stamp: &str, append: bool) -> Result<csv::Writer<st
 }
 
 /// `formica merge`: joins shard tables into one, in job order.
+/// What a sweep's `results.csv` is a table of, beside it in `sweep.json`:
+/// the sweep file's fingerprint and how many jobs the whole sweep has
+/// (every shard's table says the same), so that `merge` joins only the
+/// shards of one sweep and says when some are missing.
+struct Manifest {
+    sweep: String,
+    jobs: usize,
+}
+
+const MANIFEST: &str = "sweep.json";
+
+impl Manifest {
+    fn json(&self) -> serde_json::Value {
+        serde_json::json!({ "sweep": self.sweep, "jobs": self.jobs })
+    }
+
+    /// The manifest beside results table `table`, if there is one.
+    fn beside(table: &Path) -> Result<Option<Manifest>> {
+        let path = table.with_file_name(MANIFEST);
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            return Ok(None);
+        };
+        let bad = || BadInput(format!("{}: not a formica sweep manifest", path.display()));
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(|_| bad())?;
+        match (v["sweep"].as_str(), v["jobs"].as_u64()) {
+            (Some(s), Some(j)) => Ok(Some(Manifest {
+                sweep: s.to_string(),
+                jobs: j as usize,
+            })),
+            _ => Err(bad().into()),
+        }
+    }
+}
+
 pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<()> {
     let mut rows: Vec<ResultRow> = Vec::new();
+    let mut sweep: Option<(Manifest, &PathBuf)> = None;
     for f in inputs {
-        rows.extend(results::read(f)?);
+        let text = std::fs::read_to_string(f)
+            .map_err(|e| BadInput(format!("{}: cannot read: {e}", f.display())))?;
+        if !text.is_empty() && !text.ends_with('\n') {
+            let why = format!(
+                "{}: its last row is cut short (no end of line)",
+                f.display()
+            );
+            return Err(BadInput(why).into());
+        }
+        if let Some(m) = Manifest::beside(f)? {
+            match &sweep {
+                Some((first, from)) if first.sweep != m.sweep || first.jobs != m.jobs => {
+                    let why = format!(
+                        "{} and {} are tables of different sweeps ({} and {})",
+                        from.display(),
+                        f.display(),
+                        first.sweep,
+                        m.sweep
+                    );
+                    return Err(BadInput(why).into());
+                }
+                Some(_) => {}
+                None => sweep = Some((m, f)),
+            }
+        }
+        rows.extend(results::parse(&text, f, false)?);
     }
     rows.sort_by_key(|r| r.job);
     for w in rows.windows(2) {
@@ -344,7 +409,20 @@ pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<()> {
             return Err(BadInput(why).into());
         }
     }
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
     write_results(out, &rows)?;
+    if let Some((m, _)) = &sweep {
+        if rows.len() < m.jobs {
+            eprintln!(
+                "warning: {} of the sweep's {} jobs are in these tables: a shard is missing",
+                rows.len(),
+                m.jobs
+            );
+        }
+        formica_scenario::output::write_json(&out.with_file_name(MANIFEST), &m.json())?;
+    }
     println!(
         "{} rows from {} tables -> {}",
         rows.len(),

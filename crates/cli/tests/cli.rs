@@ -421,3 +421,36 @@ fn check_is_not_fooled_by_sparse_samples_holes_swaps_or_stale_commands() {
     let o = run(&["check", dir.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
 }
+
+#[test]
+fn a_new_run_leaves_nothing_of_an_earlier_one_and_render_needs_a_finished_run() {
+    let dir = scratch("claimed");
+    let d = dir.to_str().unwrap();
+    let o = run(&["run", "--out", d, "-q", "--no-gif"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(dir.join("trajectories.png").exists());
+    std::fs::write(dir.join("trace.csv.tmp"), "left by an interrupted run").unwrap();
+    std::fs::write(dir.join("notes.txt"), "the user's").unwrap();
+    let o = run(&["run", "--out", d, "-q", "--no-render"]);
+    assert!(o.status.success(), "{}", text(&o));
+    for stale in [
+        "trajectories.png",
+        "curves.png",
+        "viewer.html",
+        "trace.csv.tmp",
+    ] {
+        assert!(
+            !dir.join(stale).exists(),
+            "{stale} of the earlier run is still there"
+        );
+    }
+    assert!(
+        dir.join("notes.txt").exists(),
+        "a file formica did not write is kept"
+    );
+    // A folder whose run did not finish is not drawn.
+    std::fs::remove_file(dir.join("summary.json")).unwrap();
+    let o = run(&["render", d, "-q"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("not a finished run"), "{}", text(&o));
+}

@@ -201,3 +201,71 @@ fn potential_field_is_stalled_in_a_u_shaped_trap() {
     let p = run_scenario(&scenario("paper"), "paper-u");
     assert_eq!(p["caught"], true, "{p}");
 }
+
+#[test]
+fn merge_joins_only_one_sweeps_whole_tables_into_any_folder() {
+    let s = scratch("two-sweeps");
+    let (a, b) = (s.join("a"), s.join("b"));
+    formica(&[
+        "sweep",
+        &smoke(),
+        "--out",
+        a.to_str().unwrap(),
+        "--shard",
+        "1/2",
+        "-q",
+    ]);
+    // Another sweep: the smoke sweep with one more seed.
+    let other = s.join("other.toml");
+    let text = std::fs::read_to_string(smoke()).unwrap();
+    std::fs::write(&other, format!("{text}\n# another sweep\n")).unwrap();
+    formica(&[
+        "sweep",
+        other.to_str().unwrap(),
+        "--out",
+        b.to_str().unwrap(),
+        "--shard",
+        "2/2",
+        "-q",
+    ]);
+    let merge = |out: &Path, inputs: &[&Path]| {
+        let mut args = vec![
+            "merge".to_string(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        args.extend(inputs.iter().map(|p| p.display().to_string()));
+        Command::new(env!("CARGO_BIN_EXE_formica"))
+            .args(&args)
+            .output()
+            .unwrap()
+    };
+    let (ra, rb) = (a.join("results.csv"), b.join("results.csv"));
+    let o = merge(&s.join("m.csv"), &[&ra, &rb]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("different sweeps"),
+        "{o:?}"
+    );
+    // A table cut short in its last row.
+    let cut = s.join("cut");
+    std::fs::create_dir_all(&cut).unwrap();
+    let whole = std::fs::read_to_string(&ra).unwrap();
+    std::fs::write(cut.join("results.csv"), &whole[..whole.len() - 3]).unwrap();
+    let o = merge(&s.join("m.csv"), &[&cut.join("results.csv")]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("cut short"),
+        "{o:?}"
+    );
+    // One shard alone, into a folder that is not there yet: merged, with
+    // a warning that a shard is missing.
+    let out = s.join("new/folder/results.csv");
+    let o = merge(&out, &[&ra]);
+    assert!(o.status.success(), "{o:?}");
+    assert!(out.exists());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("a shard is missing"),
+        "{o:?}"
+    );
+}

@@ -240,14 +240,41 @@ pub fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall_s: f64) -> Valu
     })
 }
 
-/// Prepares run folder `dir` for a new run: creates it, removes an
-/// earlier `summary.json` (which must not vouch for this run's files) and
-/// writes `world.json`.
+/// Every file a run writes into its folder (`formica run`, its pictures
+/// and exports): what an earlier run left there, and the `.tmp` files of
+/// an interrupted one, are removed before a new run begins. Nothing else
+/// in the folder is touched.
+pub const RUN_FILES: [&str; 14] = [
+    SUMMARY_JSON,
+    WORLD_JSON,
+    TRACE_CSV,
+    TRACE_BIN,
+    "target.csv",
+    "events.csv",
+    "trajectories.png",
+    "trajectories.svg",
+    "formation_error.png",
+    "posture_error.png",
+    "lyapunov.png",
+    "curves.png",
+    "animation.gif",
+    "viewer.html",
+];
+
+/// Prepares run folder `dir` for a new run: creates it, removes first an
+/// earlier `summary.json` (which must not vouch for this run's files),
+/// then every other file an earlier run wrote there ([`RUN_FILES`],
+/// `run.mcap`, and their `.tmp` files), and writes `world.json`.
 pub fn begin(dir: &Path, sim: &Simulation, scenario: &Scenario) -> Result<()> {
     fs::create_dir_all(dir).map_err(|e| context(e, "cannot create", dir))?;
-    let summary = dir.join(SUMMARY_JSON);
-    if summary.exists() {
-        fs::remove_file(&summary).map_err(|e| context(e, "cannot remove", &summary))?;
+    for name in RUN_FILES.iter().chain(&["run.mcap"]) {
+        let path = dir.join(name);
+        let tmp = dir.join(format!("{name}.tmp"));
+        for p in [path, tmp] {
+            if p.exists() {
+                fs::remove_file(&p).map_err(|e| context(e, "cannot remove", &p))?;
+            }
+        }
     }
     write_json(&dir.join(WORLD_JSON), &world_json(sim, scenario))
 }
