@@ -80,6 +80,12 @@ pub fn parse_with_seed(
 /// Validates scenario `text`; `file` names it in messages, `name` is the
 /// scenario's name when the text gives none.
 pub fn parse(text: &str, file: &str, name: &str) -> Result<Scenario, ScenarioError> {
+    if let Ok(doc) = text.parse::<toml::Table>() {
+        tables_are_tables(&doc).map_err(|invalid| ScenarioError::Invalid {
+            file: file.to_string(),
+            invalid,
+        })?;
+    }
     let raw: schema::File = toml::from_str(text).map_err(|e| ScenarioError::Parse {
         file: file.to_string(),
         message: with_suggestion(e.to_string().trim_end()),
@@ -88,6 +94,94 @@ pub fn parse(text: &str, file: &str, name: &str) -> Result<Scenario, ScenarioErr
         file: file.to_string(),
         invalid,
     })
+}
+
+/// Every key whose schema is a table holds a table (and every list of
+/// tables, tables): serde would read a table from an array by position,
+/// `sim = [1, 2]` as dt 1 and duration 2.
+fn tables_are_tables(doc: &toml::Table) -> Result<(), Invalid> {
+    use toml::Value;
+    fn kind(v: &Value) -> &'static str {
+        match v {
+            Value::String(_) => "a string",
+            Value::Integer(_) => "an integer",
+            Value::Float(_) => "a number",
+            Value::Boolean(_) => "a boolean",
+            Value::Datetime(_) => "a date",
+            Value::Array(_) => "an array",
+            Value::Table(_) => "a table",
+        }
+    }
+    fn table<'a>(
+        t: &'a toml::Table,
+        key: &str,
+        at: &str,
+    ) -> Result<Option<&'a toml::Table>, Invalid> {
+        match t.get(key) {
+            None => Ok(None),
+            Some(Value::Table(inner)) => Ok(Some(inner)),
+            Some(v) => Err(Invalid {
+                key: format!("{at}{key}"),
+                value: kind(v).into(),
+                expected: "a table".into(),
+            }),
+        }
+    }
+    fn tables<'a>(
+        t: &'a toml::Table,
+        key: &str,
+        at: &str,
+    ) -> Result<Vec<&'a toml::Table>, Invalid> {
+        let bad = |v: &Value, k: String| Invalid {
+            key: k,
+            value: kind(v).into(),
+            expected: "a table".into(),
+        };
+        match t.get(key) {
+            None => Ok(Vec::new()),
+            Some(Value::Array(list)) => (list.iter().enumerate())
+                .map(|(i, v)| {
+                    v.as_table()
+                        .ok_or_else(|| bad(v, format!("{at}{key}[{i}]")))
+                })
+                .collect(),
+            Some(v) => Err(Invalid {
+                key: format!("{at}{key}"),
+                value: kind(v).into(),
+                expected: "an array of tables".into(),
+            }),
+        }
+    }
+    for key in [
+        "sim",
+        "crossing",
+        "safety",
+        "swarm",
+        "recovery",
+        "noise",
+        "navigation",
+    ] {
+        table(doc, key, "")?;
+    }
+    if let Some(r) = table(doc, "robot", "")? {
+        table(r, "sensor", "robot.")?;
+    }
+    if let Some(m) = table(doc, "method", "")? {
+        table(m, "gains", "method.")?;
+    }
+    if let Some(e) = table(doc, "expect", "")? {
+        tables(e, "shape", "expect.")?;
+    }
+    tables(doc, "obstacles", "")?;
+    tables(doc, "faults", "")?;
+    for (i, sq) in tables(doc, "squads", "")?.into_iter().enumerate() {
+        let at = format!("squads[{i}].");
+        table(sq, "spawn", &at)?;
+        table(sq, "target", &at)?;
+        tables(sq, "formations", &at)?;
+        tables(sq, "schedule", &at)?;
+    }
+    Ok(())
 }
 
 /// Levenshtein distance, for "did you mean".

@@ -151,6 +151,16 @@ fn each_mistake_names_its_key_and_the_problem() {
             &["noise.pose_sigma", "1e300", "at most 1e9"],
         ),
         (
+            "a table written as an array (read by position)",
+            "sim = [1, 2]\n",
+            &["bad.toml: sim = an array", "a table"],
+        ),
+        (
+            "gains written as an array",
+            "[method]\ngains = [1.0, 4.0, 3.0]\n",
+            &["method.gains = an array", "a table"],
+        ),
+        (
             "a name that is a path",
             "name = \"../../../x\"\n",
             &["name", "../../../x", "letters, digits"],
