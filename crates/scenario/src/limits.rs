@@ -9,6 +9,8 @@ pub const SQUAD_ROBOTS: u64 = 5_000;
 pub const ROBOTS: u64 = 2_000_000;
 /// Obstacles in a whole scenario (listed and `[swarm] obstacles`).
 pub const OBSTACLES: u64 = 1_000_000;
+/// Points of one polygon (its edges are checked pairwise for crossings).
+pub const POLYGON_POINTS: usize = 4_096;
 /// Simulated steps of one run (`duration / dt`).
 pub const STEPS: f64 = 1e8;
 /// Characters of a target's formula.

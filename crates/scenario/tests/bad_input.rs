@@ -141,6 +141,11 @@ fn each_mistake_names_its_key_and_the_problem() {
             &["unknown variant `blob`", "circle"],
         ),
         (
+            "an asymmetric bow-tie polygon",
+            "[[obstacles]]\nkind = \"polygon\"\npoints = [[0.0,0.0],[3.0,2.0],[3.0,0.0],[0.0,1.0]]\n",
+            &["obstacles[0].points", "bow-tie"],
+        ),
+        (
             "degenerate polygon",
             "[[obstacles]]\nkind = \"polygon\"\npoints = [[0.0,0.0],[1.0,1.0],[2.0,2.0]]\n",
             &["obstacles[0].points", "non-zero area"],

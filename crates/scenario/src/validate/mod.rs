@@ -607,6 +607,22 @@ fn method(m: &schema::Method, c: &schema::Crossing, v_max: f64) -> Check<MethodS
     }))
 }
 
+/// Two edges of polygon `pts` that are not neighbours and cross, if any
+/// (edge k runs from point k to the next).
+fn self_crossing(pts: &[Vec2]) -> Option<(usize, usize)> {
+    let n = pts.len();
+    let edge = |k: usize| (pts[k], pts[(k + 1) % n]);
+    (0..n).find_map(|i| {
+        (i + 2..n)
+            .filter(|&j| !(i == 0 && j == n - 1))
+            .find(|&j| {
+                let ((a, b), (c, d)) = (edge(i), edge(j));
+                formica_core::geometry::segments_cross(a, b, c, d)
+            })
+            .map(|j| (i, j))
+    })
+}
+
 fn obstacle(key: &str, o: &schema::Obstacle) -> Check<Obstacle> {
     Ok(match o {
         schema::Obstacle::Circle { center, radius } => Obstacle::Circle {
@@ -635,11 +651,24 @@ fn obstacle(key: &str, o: &schema::Obstacle) -> Check<Obstacle> {
                 "at least 3 points",
             )?;
             ensure(
+                pts.len() <= crate::limits::POLYGON_POINTS,
+                &format!("{key}.points"),
+                format!("{} points", pts.len()),
+                &format!("at most {} points", crate::limits::POLYGON_POINTS),
+            )?;
+            ensure(
                 signed_area2(&pts).abs() > 1e-12,
                 &format!("{key}.points"),
                 format!("{points:?}"),
                 "a polygon with non-zero area",
             )?;
+            if let Some((i, j)) = self_crossing(&pts) {
+                return invalid(
+                    format!("{key}.points"),
+                    format!("{points:?}"),
+                    format!("a simple polygon (its edges {i} and {j} cross: a bow-tie)"),
+                );
+            }
             Obstacle::Polygon { points: pts }
         }
         schema::Obstacle::Segment { from, to } => {
