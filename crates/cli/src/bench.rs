@@ -693,6 +693,12 @@ fn bench_in_pool(args: &BenchArgs) -> Result<()> {
             .into())
         }
     };
+    if let Some(n) = args.steps {
+        let most = formica_scenario::limits::STEPS as u64;
+        if !(1..=most).contains(&n) {
+            return Err(BadInput(format!("--steps {n}: expected 1 to {most}")).into());
+        }
+    }
     if args.workload == "paper" && (args.robots.is_some() || args.steps.is_some()) {
         return Err(BadInput(
             "bench paper: --robots and --steps do not apply (the paper's run has six robots and runs to its end)".into(),

@@ -256,6 +256,14 @@ fn bad_input_exits_with_2_and_names_the_key() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let o = run(&["run", "--record-every", "0"]);
     assert_eq!(o.status.code(), Some(2));
+    // Found by the command-line fuzzer: no steps to time was a panic.
+    let o = run(&["bench", "kernel", "--robots", "20", "--steps", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("--steps 0: expected 1 to"),
+        "{}",
+        text(&o)
+    );
     // More threads than any machine starts: refused, not a panic.
     for cmd in [
         &["run", "--threads", "100000"][..],
