@@ -223,9 +223,18 @@ pub(crate) fn gaps_into(pose: Pose, scan: &[Beam], out: &mut Vec<Gap>) {
 /// third obstacle makes with each of the pair are the ones to judge.
 fn plugged(g: &Gap, pose: Pose, scan: &[Beam]) -> bool {
     let r = 0.5 * g.width;
+    // Only rays within the disc's angular extent can hit inside it.
+    let rel = g.mid - pose.pos;
+    let (dm, at) = (rel.length(), wrap_angle(rel.angle() - pose.theta));
+    let spread = if dm > r {
+        (r / dm).asin()
+    } else {
+        std::f64::consts::PI
+    };
     scan.iter().any(|b| {
         b.obstacle
             .is_some_and(|id| id != g.obstacles.0 && id != g.obstacles.1)
+            && wrap_angle(b.bearing - at).abs() <= spread
             && (pose.pos + Vec2::from_polar(pose.theta + b.bearing, b.distance)).distance(g.mid) < r
     })
 }
