@@ -166,6 +166,11 @@ fn each_mistake_names_its_key_and_the_problem() {
             &["method.gains = an array", "a table"],
         ),
         (
+            "no scans to confirm a gap (was taken as 1)",
+            "[crossing]\nconfirm_scans = 0\n",
+            &["crossing.confirm_scans = 0", "at least 1"],
+        ),
+        (
             "a name that is a path",
             "name = \"../../../x\"\n",
             &["name", "../../../x", "letters, digits"],

@@ -555,10 +555,16 @@ fn method(m: &schema::Method, c: &schema::Crossing, v_max: f64) -> Check<MethodS
         m.min_speed_factor,
         "a factor in [0, 1]",
     )?;
+    ensure(
+        c.confirm_scans >= 1,
+        "crossing.confirm_scans",
+        c.confirm_scans,
+        "at least 1 scan",
+    )?;
     let crossing = CrossingParams {
         trigger_range_m: positive("crossing.trigger_range", c.trigger_range)?,
         margin_m: non_negative("crossing.margin", c.margin)?,
-        confirm_scans: c.confirm_scans.max(1),
+        confirm_scans: c.confirm_scans,
         exit_clearance_m: non_negative("crossing.exit_clearance", c.exit_clearance)?,
         max_turn_rad: {
             let d = positive("crossing.max_turn_deg", c.max_turn_deg)?;
