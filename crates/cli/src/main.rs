@@ -140,6 +140,29 @@ pub fn export(dir: &std::path::Path, mcap: bool, quiet: bool) -> anyhow::Result<
     }
 }
 
+/// Set by SIGINT or SIGTERM while `formica run` runs: at its next step
+/// it removes its temporary files and exits 130 (a second signal exits at
+/// once).
+pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+#[cfg(unix)]
+extern "C" fn on_signal(_: libc::c_int) {
+    if INTERRUPTED.swap(true, std::sync::atomic::Ordering::SeqCst) {
+        // SAFETY: _exit is async-signal-safe.
+        unsafe { libc::_exit(130) }
+    }
+}
+
+/// SIGINT and SIGTERM set [`INTERRUPTED`] instead of ending the process.
+pub fn catch_interrupts() {
+    #[cfg(unix)]
+    // SAFETY: the handler only stores to an atomic (or _exits).
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+}
+
 /// The most worker threads a command may ask for.
 pub const MAX_THREADS: usize = 1024;
 

@@ -101,8 +101,12 @@ fn run_in_pool(args: &RunArgs) -> Result<()> {
     let mut rec = RunRecorder::with_options(&out, &sim, &opts)?;
     let duration = scenario.config.duration;
     let mut progress = Progress::new(!args.quiet && std::io::stderr().is_terminal());
+    crate::catch_interrupts();
     let summary = run_sim(&mut sim, &mut rec, args.record_every, |t| {
-        progress.update(t, duration)
+        progress.update(t, duration);
+        if crate::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed) {
+            abandon(&out);
+        }
     });
     progress.clear();
     rec.finish()?;
@@ -124,6 +128,20 @@ fn run_in_pool(args: &RunArgs) -> Result<()> {
         crate::check_dir(&out, args.quiet)?;
     }
     Ok(())
+}
+
+/// An interrupted run: its temporary files removed (nothing in `out`
+/// vouches for it: `summary.json` was removed when it began), then exit
+/// 130, as a shell reports an interrupt.
+fn abandon(out: &std::path::Path) -> ! {
+    for name in formica_scenario::output::RUN_FILES {
+        let _ = std::fs::remove_file(out.join(format!("{name}.tmp")));
+    }
+    eprintln!(
+        "interrupted: {} holds no finished run (its temporary files are removed)",
+        out.display()
+    );
+    std::process::exit(130)
 }
 
 /// Robot ids from `0-99,250`: each below `robots`.

@@ -84,7 +84,18 @@ fn killed_run(signal: i32, name: &str, format: &str) {
     unsafe {
         libc::kill(child.child.id() as i32, signal);
     }
-    child.child.wait().unwrap();
+    let status = child.child.wait().unwrap();
+    if signal != libc::SIGKILL {
+        // Caught: the run stops, removes its temporary files, exits 130.
+        assert_eq!(status.code(), Some(130), "{status:?}");
+        let left: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "temporary files left: {left:?}");
+    }
     assert!(
         !out.join("summary.json").exists(),
         "a summary vouches for a run that did not finish"
@@ -124,6 +135,7 @@ fn a_killed_run_leaves_nothing_that_looks_complete() {
 #[test]
 fn an_interrupted_run_leaves_nothing_that_looks_complete() {
     killed_run(libc::SIGINT, "int", "csv");
+    killed_run(libc::SIGTERM, "term", "binary");
 }
 
 /// The table without its wall-time column.
