@@ -6,12 +6,38 @@
 //! any formation needs): beyond the cap the place is simply open. Inside
 //! an obstacle the clearance is 0. The map covers the obstacles with room
 //! round them; beyond its edge the ground is open.
+//!
+//! The world's map is drawn lazily, in tiles of [`TILE`] x [`TILE`]
+//! cells, each the first time a search or a look-up reaches it, and a
+//! tile farther than the cap from every obstacle is not stored at all:
+//! a map of a square kilometre costs what its obstacles' surroundings
+//! cost, where the routes go. A tile's cells are the world's clearance,
+//! whoever draws them first, so the map is the same whatever the order.
+
+use std::sync::{Arc, OnceLock};
 
 use crate::geometry::{Aabb, Vec2};
 use crate::world::World;
 
+/// Side of a lazily drawn tile, cells.
+pub const TILE: usize = 32;
+
+/// How the cells are held.
+#[derive(Clone)]
+enum Cells {
+    /// Every cell, row by row.
+    Dense(Vec<f32>),
+    /// Tiles drawn from `world` when first looked at, row of tiles by
+    /// row, `tx` tiles a row; `None` where a tile is open throughout.
+    Lazy {
+        world: Arc<World>,
+        tx: usize,
+        tiles: Vec<OnceLock<Option<Box<[f32]>>>>,
+    },
+}
+
 /// Clearance on a grid of cells.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct ClearanceMap {
     /// The lower-left corner of cell (0, 0), m.
     pub origin: Vec2,
@@ -21,16 +47,36 @@ pub struct ClearanceMap {
     pub ny: usize,
     /// The largest clearance kept, m.
     pub cap: f64,
-    /// Clearance at each cell's centre, row by row (m, 0 inside).
-    clear: Vec<f32>,
+    /// Clearance at each cell's centre (m, 0 inside).
+    clear: Cells,
 }
 
-/// The most cells a map holds (2048 × 2048, 16 MB of f32): a larger
-/// region is mapped coarser.
+impl std::fmt::Debug for ClearanceMap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ClearanceMap")
+            .field("origin", &self.origin)
+            .field("cell", &self.cell)
+            .field("nx", &self.nx)
+            .field("ny", &self.ny)
+            .field("cap", &self.cap)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The most cells a map drawn at once holds (2048 × 2048, 16 MB of f32):
+/// a larger region is mapped coarser.
 pub const MAX_CELLS: usize = 1 << 22;
+
+/// The most cells a lazily drawn map spans (2^31: a cell's index fits in
+/// 32 bits); a larger region is mapped coarser.
+pub const MAX_LAZY_CELLS: usize = 1 << 31;
 
 /// The finest cell a map is drawn in, m.
 pub const FINEST_CELL_M: f64 = 0.1;
+/// The coarsest cell the world's map ([`ClearanceMap::lazy`]) is drawn
+/// in, m, however large the world: a passage a robot just fits keeps
+/// its place on the map.
+pub const COARSEST_KNOWN_CELL_M: f64 = 0.2;
 /// About how many cells [`ClearanceMap::of`] draws a region in: coarser
 /// cells for a larger region, so that a route is planned within a few
 /// milliseconds (0.2 m cells for 100 m x 100 m).
@@ -38,29 +84,52 @@ pub const TARGET_CELLS: f64 = 250_000.0;
 
 impl ClearanceMap {
     /// The map of `world` over `region`, in the finest cells that keep it
-    /// to about [`TARGET_CELLS`] (never finer than [`FINEST_CELL_M`]).
+    /// to about [`TARGET_CELLS`] (never finer than [`FINEST_CELL_M`]),
+    /// drawn at once.
     pub fn of(world: &World, region: Aabb, cap: f64) -> ClearanceMap {
         ClearanceMap::build(world, region, cell_for(region), cap)
     }
 
-    /// A map over `region` with nothing on it (open everywhere), in the
-    /// cells [`ClearanceMap::of`] would draw it in: for a leader to draw
-    /// what it sees ([`super::SensedMap`]).
-    pub fn open(region: Aabb, cap: f64) -> ClearanceMap {
-        let (origin, cell, nx, ny) = grid(region, cell_for(region));
+    /// The map of `world` over `region` in the cells [`ClearanceMap::of`]
+    /// would draw it in, but never coarser than
+    /// [`COARSEST_KNOWN_CELL_M`], drawn tile by tile as it is looked at.
+    pub fn lazy(world: Arc<World>, region: Aabb, cap: f64) -> ClearanceMap {
+        let cell = cell_for(region).min(COARSEST_KNOWN_CELL_M);
+        let (origin, cell, nx, ny) = grid(region, cell, MAX_LAZY_CELLS);
+        let tx = nx.div_ceil(TILE);
+        let tiles = (0..tx * ny.div_ceil(TILE))
+            .map(|_| OnceLock::new())
+            .collect();
         ClearanceMap {
             origin,
             cell,
             nx,
             ny,
             cap,
-            clear: vec![cap as f32; nx * ny],
+            clear: Cells::Lazy { world, tx, tiles },
+        }
+    }
+
+    /// A map over `region` with nothing on it (open everywhere), in the
+    /// cells [`ClearanceMap::of`] would draw it in: for a leader to draw
+    /// what it sees ([`super::SensedMap`]).
+    pub fn open(region: Aabb, cap: f64) -> ClearanceMap {
+        let (origin, cell, nx, ny) = grid(region, cell_for(region), MAX_CELLS);
+        ClearanceMap {
+            origin,
+            cell,
+            nx,
+            ny,
+            cap,
+            clear: Cells::Dense(vec![cap as f32; nx * ny]),
         }
     }
 
     /// A surface point at `p` taken into the clearance of every cell
     /// within the cap of it: the least clearance it set in a cell it
-    /// lowered, if it lowered any (m).
+    /// lowered, if it lowered any (m). Only a map held whole (drawn at
+    /// once or [`ClearanceMap::open`]) is drawn on; the world's lazy map
+    /// is left as the world makes it.
     pub fn lower_round(&mut self, p: Vec2) -> Option<f64> {
         let r = self.cap;
         let lo = (p - self.origin - Vec2::new(r, r)) * (1.0 / self.cell);
@@ -68,11 +137,15 @@ impl ClearanceMap {
         let clamp = |x: f64, n: usize| (x.floor().max(0.0) as usize).min(n);
         let (i0, i1) = (clamp(lo.x, self.nx), clamp(hi.x + 1.0, self.nx));
         let (j0, j1) = (clamp(lo.y, self.ny), clamp(hi.y + 1.0, self.ny));
+        let (origin, cell, nx) = (self.origin, self.cell, self.nx);
+        let Cells::Dense(clear) = &mut self.clear else {
+            return None;
+        };
         let mut least: Option<f64> = None;
         for j in j0..j1 {
             for i in i0..i1 {
-                let d = self.center(i, j).distance(p).min(r) as f32;
-                let c = &mut self.clear[j * self.nx + i];
+                let d = center(origin, cell, i, j).distance(p).min(r) as f32;
+                let c = &mut clear[j * nx + i];
                 if d < *c {
                     *c = d;
                     least = Some(least.map_or(f64::from(d), |l| l.min(f64::from(d))));
@@ -84,29 +157,29 @@ impl ClearanceMap {
 
     /// The map of `world` over `region`, in cells of `cell` m (coarser if
     /// the region would need more than [`MAX_CELLS`]), clearance capped
-    /// at `cap` m.
+    /// at `cap` m, drawn at once.
     pub fn build(world: &World, region: Aabb, cell: f64, cap: f64) -> ClearanceMap {
-        let (origin, cell, nx, ny) = grid(region, cell);
-        let mut map = ClearanceMap {
+        let (origin, cell, nx, ny) = grid(region, cell, MAX_CELLS);
+        let mut clear = vec![0.0; nx * ny];
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = world.clearance_within(center(origin, cell, i, j), cap);
+                clear[j * nx + i] = c.clamp(0.0, cap) as f32;
+            }
+        }
+        ClearanceMap {
             origin,
             cell,
             nx,
             ny,
             cap,
-            clear: vec![0.0; nx * ny],
-        };
-        for j in 0..ny {
-            for i in 0..nx {
-                let c = world.clearance_within(map.center(i, j), cap);
-                map.clear[j * nx + i] = c.clamp(0.0, cap) as f32;
-            }
+            clear: Cells::Dense(clear),
         }
-        map
     }
 
     /// The centre of cell (i, j).
     pub fn center(&self, i: usize, j: usize) -> Vec2 {
-        self.origin + Vec2::new((i as f64 + 0.5) * self.cell, (j as f64 + 0.5) * self.cell)
+        center(self.origin, self.cell, i, j)
     }
 
     /// The cell holding `p`, if it lies on the map.
@@ -119,7 +192,36 @@ impl ClearanceMap {
     /// The clearance of cell (i, j), m.
     #[inline]
     pub fn at(&self, i: usize, j: usize) -> f64 {
-        f64::from(self.clear[j * self.nx + i])
+        match &self.clear {
+            Cells::Dense(clear) => f64::from(clear[j * self.nx + i]),
+            Cells::Lazy { world, tx, tiles } => {
+                let (ti, tj) = (i / TILE, j / TILE);
+                let tile = tiles[tj * tx + ti].get_or_init(|| self.draw_tile(world, ti, tj));
+                tile.as_ref()
+                    .map_or(self.cap, |t| f64::from(t[(j % TILE) * TILE + i % TILE]))
+            }
+        }
+    }
+
+    /// Tile (ti, tj) of the world's map: `None` if every cell of it is
+    /// farther than the cap from every obstacle.
+    #[cold]
+    fn draw_tile(&self, world: &World, ti: usize, tj: usize) -> Option<Box<[f32]>> {
+        let side = TILE as f64 * self.cell;
+        let mid = self.origin + Vec2::new((ti as f64 + 0.5) * side, (tj as f64 + 0.5) * side);
+        let reach = self.cap + side * std::f64::consts::FRAC_1_SQRT_2;
+        if world.clearance_within(mid, reach) > reach {
+            return None;
+        }
+        let mut t = vec![self.cap as f32; TILE * TILE];
+        for dj in 0..TILE.min(self.ny - tj * TILE) {
+            for di in 0..TILE.min(self.nx - ti * TILE) {
+                let p = self.center(ti * TILE + di, tj * TILE + dj);
+                let c = world.clearance_within(p, self.cap);
+                t[dj * TILE + di] = c.clamp(0.0, self.cap) as f32;
+            }
+        }
+        Some(t.into_boxed_slice())
     }
 
     /// The clearance at `p` (its cell's); off the map, which covers
@@ -138,6 +240,11 @@ impl ClearanceMap {
     }
 }
 
+/// The centre of cell (i, j) of a grid from `origin` in cells of `cell` m.
+fn center(origin: Vec2, cell: f64, i: usize, j: usize) -> Vec2 {
+    origin + Vec2::new((i as f64 + 0.5) * cell, (j as f64 + 0.5) * cell)
+}
+
 /// The cell, m, that draws `region` in about [`TARGET_CELLS`] cells,
 /// never finer than [`FINEST_CELL_M`].
 fn cell_for(region: Aabb) -> f64 {
@@ -146,12 +253,12 @@ fn cell_for(region: Aabb) -> f64 {
 }
 
 /// The grid over `region` in cells of `cell` m, coarser if it would need
-/// more than [`MAX_CELLS`]: its origin, cell and size in cells.
-fn grid(region: Aabb, cell: f64) -> (Vec2, f64, usize, usize) {
+/// more than `most` cells: its origin, cell and size in cells.
+fn grid(region: Aabb, cell: f64, most: usize) -> (Vec2, f64, usize, usize) {
     let size = region.max - region.min;
     let need = (size.x / cell).ceil().max(1.0) * (size.y / cell).ceil().max(1.0);
-    let cell = if need > MAX_CELLS as f64 {
-        cell * (need / MAX_CELLS as f64).sqrt() * 1.001
+    let cell = if need > most as f64 {
+        cell * (need / most as f64).sqrt() * 1.001
     } else {
         cell
     };
@@ -208,5 +315,55 @@ mod tests {
         assert!((ClearanceMap::of(&world, big, 1.0).cell - 0.2).abs() < 1e-12);
         let small = Aabb::around([Vec2::ZERO, Vec2::new(30.0, 15.0)]);
         assert_eq!(ClearanceMap::of(&world, small, 1.0).cell, FINEST_CELL_M);
+    }
+
+    #[test]
+    fn the_lazy_map_holds_what_the_map_drawn_at_once_holds() {
+        let world = Arc::new(World::new(vec![
+            Obstacle::Circle {
+                center: Vec2::new(5.0, 5.0),
+                radius: 1.0,
+            },
+            Obstacle::Polygon {
+                points: vec![
+                    Vec2::new(20.0, 2.0),
+                    Vec2::new(24.0, 2.0),
+                    Vec2::new(22.0, 9.0),
+                ],
+            },
+        ]));
+        // 60 m x 12 m: tiles far from both obstacles stay open.
+        let region = Aabb::around([Vec2::new(-1.0, -1.0), Vec2::new(59.0, 11.0)]);
+        let lazy = ClearanceMap::lazy(world.clone(), region, 2.5);
+        let dense = ClearanceMap::build(&world, region, lazy.cell, 2.5);
+        assert_eq!(
+            (lazy.nx, lazy.ny, lazy.cell),
+            (dense.nx, dense.ny, dense.cell)
+        );
+        for j in 0..dense.ny {
+            for i in 0..dense.nx {
+                assert_eq!(lazy.at(i, j), dense.at(i, j), "cell ({i}, {j})");
+            }
+        }
+        let Cells::Lazy { tiles, .. } = &lazy.clear else {
+            panic!("lazy")
+        };
+        let stored = tiles
+            .iter()
+            .filter(|t| matches!(t.get(), Some(Some(_))))
+            .count();
+        assert!(
+            stored > 0 && stored < tiles.len() / 2,
+            "{stored} of {}",
+            tiles.len()
+        );
+        // A kilometre square: the cell stays fine, nothing drawn yet.
+        let big = Aabb::around([Vec2::ZERO, Vec2::new(1e3, 1e3)]);
+        let km = ClearanceMap::lazy(world, big, 2.5);
+        assert_eq!(km.cell, COARSEST_KNOWN_CELL_M);
+        let near = km.center(25, 35);
+        let exact = near.distance(Vec2::new(5.0, 5.0)) - 1.0;
+        assert!((km.clearance(near) - exact).abs() < 1e-6);
+        assert_eq!(km.clearance(Vec2::new(900.0, 900.0)), 2.5);
     }
 }

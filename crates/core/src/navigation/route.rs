@@ -103,6 +103,7 @@ impl Route {
 
 /// The search's buffers, kept from plan to plan: a plan allocates nothing
 /// once warm (a stamp per cell tells this search's cells from older ones).
+/// They hold the search's window, not the whole map.
 #[derive(Default)]
 pub struct Planner {
     stamp: Vec<u32>,
@@ -110,8 +111,93 @@ pub struct Planner {
     closed: Vec<u32>,
     now: u32,
     cost: Vec<f32>,
+    /// The cell each was reached from (window indices).
     parent: Vec<u32>,
+    /// (f, the cell's index on the whole map): ties are broken by the
+    /// map's index, whatever the window.
     open: BinaryHeap<Reverse<(u32, u32)>>,
+    /// The last search's window.
+    last: Window,
+}
+
+/// The most cells a side of a search's window spans: a search looks at
+/// no more than this squared (1024 x 1024: 16 MB of buffers), and a
+/// target farther than half of it is planned for as far as the window's
+/// edge ([`Planner::plan_around`]).
+pub const WINDOW_SIDE: usize = 1024;
+
+/// How far round the box of the start and the goal a search may go, m.
+pub const WINDOW_MARGIN_M: f64 = 25.0;
+
+/// The part of the map a search looks at: cells `i0..i1` by `j0..j1`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Window {
+    i0: usize,
+    j0: usize,
+    i1: usize,
+    j1: usize,
+}
+
+impl Window {
+    fn around(map: &ClearanceMap, lo: Vec2, hi: Vec2) -> Window {
+        let q = |p: Vec2| (p - map.origin) * (1.0 / map.cell);
+        let (a, b) = (q(lo), q(hi));
+        let clip = |x: f64, n: usize| (x.floor().max(0.0) as usize).min(n);
+        Window {
+            i0: clip(a.x, map.nx),
+            j0: clip(a.y, map.ny),
+            i1: clip(b.x + 1.0, map.nx),
+            j1: clip(b.y + 1.0, map.ny),
+        }
+    }
+
+    fn whole(map: &ClearanceMap) -> Window {
+        Window {
+            i0: 0,
+            j0: 0,
+            i1: map.nx,
+            j1: map.ny,
+        }
+    }
+
+    fn wx(&self) -> usize {
+        self.i1 - self.i0
+    }
+
+    fn cells(&self) -> usize {
+        self.wx() * (self.j1 - self.j0)
+    }
+
+    fn fits(&self) -> bool {
+        self.wx() <= WINDOW_SIDE && self.j1 - self.j0 <= WINDOW_SIDE
+    }
+
+    fn holds(&self, (i, j): (usize, usize)) -> bool {
+        (self.i0..self.i1).contains(&i) && (self.j0..self.j1).contains(&j)
+    }
+
+    fn on_edge(&self, (i, j): (usize, usize)) -> bool {
+        i == self.i0 || j == self.j0 || i + 1 == self.i1 || j + 1 == self.j1
+    }
+
+    fn local(&self, (i, j): (usize, usize)) -> usize {
+        (j - self.j0) * self.wx() + (i - self.i0)
+    }
+
+    fn cell(&self, local: u32) -> (usize, usize) {
+        let l = local as usize;
+        (self.i0 + l % self.wx(), self.j0 + l / self.wx())
+    }
+}
+
+/// Where a search ends.
+#[derive(Clone, Copy)]
+enum Goal {
+    /// At this cell.
+    Cell((usize, usize)),
+    /// At the first cell on the window's edge it reaches, heading for
+    /// this point (in cells) beyond the window.
+    Beyond(Vec2),
 }
 
 /// An f32 of 0 or more as a key that sorts as the number does.
@@ -144,7 +230,21 @@ impl Planner {
         self.plan_around(map, from, to, p, &[])
     }
 
+    /// How far a search reaches from its start on `map`, m: a goal
+    /// farther than this may be planned for only as far as it reaches.
+    pub fn reach_m(map: &ClearanceMap) -> f64 {
+        0.5 * WINDOW_SIDE as f64 * map.cell
+    }
+
     /// [`Planner::plan`], the route kept out of every place `blocked`.
+    ///
+    /// The search looks at the box of `from` and `to` grown by
+    /// [`WINDOW_MARGIN_M`], then at the whole map if no route lies in it
+    /// and the map fits a window. Where the box is wider than a window
+    /// ([`WINDOW_SIDE`] cells), the route is planned in the window round
+    /// `from` as far as its edge, the way the target lies (the rest of
+    /// the way is planned as the leader gets there); `None` then says
+    /// that nothing leads out of the window.
     pub fn plan_around(
         &mut self,
         map: &ClearanceMap,
@@ -153,15 +253,35 @@ impl Planner {
         p: &RouteParams,
         blocked: &[Blocked],
     ) -> Option<Route> {
-        let (start, goal) = (map.cell_of(from)?, map.cell_of(to)?);
-        if map.at(goal.0, goal.1) < p.min_clearance_m || blocked.iter().any(|b| b.holds(to)) {
-            return None;
-        }
-        let cells = self.search(map, start, goal, p, blocked)?;
-        let cost = f64::from(self.cost[goal.1 * map.nx + goal.0]) * map.cell;
+        let start = map.cell_of(from)?;
+        let lo = Vec2::new(from.x.min(to.x), from.y.min(to.y));
+        let hi = Vec2::new(from.x.max(to.x), from.y.max(to.y));
+        let margin = Vec2::new(WINDOW_MARGIN_M, WINDOW_MARGIN_M);
+        let near = Window::around(map, lo - margin, hi + margin);
+        let cells = if near.fits() {
+            let goal = map.cell_of(to)?;
+            if map.at(goal.0, goal.1) < p.min_clearance_m || blocked.iter().any(|b| b.holds(to)) {
+                return None;
+            }
+            let whole = Window::whole(map);
+            self.search(map, near, start, Goal::Cell(goal), p, blocked)
+                .or_else(|| {
+                    (near != whole && whole.fits())
+                        .then(|| self.search(map, whole, start, Goal::Cell(goal), p, blocked))?
+                })?
+        } else {
+            let half = Vec2::new(0.5, 0.5) * (WINDOW_SIDE as f64 - 1.0) * map.cell;
+            let w = Window::around(map, from - half, from + half);
+            let beyond = (to - map.origin) * (1.0 / map.cell) - Vec2::new(0.5, 0.5);
+            self.search(map, w, start, Goal::Beyond(beyond), p, blocked)?
+        };
+        let end = *cells.last().expect("a route has its end");
+        let cost = f64::from(self.cost[self.last.local(end)]) * map.cell;
         let mut points: Vec<Vec2> = cells.iter().map(|&(i, j)| map.center(i, j)).collect();
         points[0] = from;
-        *points.last_mut().expect("a route has its goal") = to;
+        if map.cell_of(to) == Some(end) {
+            *points.last_mut().expect("a route has its goal") = to;
+        }
         Some(Route {
             cost,
             ..pull_strings(map, &points, blocked)
@@ -169,7 +289,7 @@ impl Planner {
     }
 
     fn reset(&mut self, n: usize) {
-        if self.stamp.len() != n {
+        if self.stamp.len() < n {
             self.stamp = vec![0; n];
             self.closed = vec![0; n];
             self.cost = vec![0.0; n];
@@ -185,38 +305,53 @@ impl Planner {
         self.open.clear();
     }
 
-    /// A* from cell `start` to `goal`: the cells of the cheapest route.
+    /// A* in window `w` from cell `start` to `goal`: the cells of the
+    /// cheapest route (weighted).
     fn search(
         &mut self,
         map: &ClearanceMap,
+        w: Window,
         start: (usize, usize),
-        goal: (usize, usize),
+        goal: Goal,
         p: &RouteParams,
         blocked: &[Blocked],
     ) -> Option<Vec<(usize, usize)>> {
+        if !w.holds(start) {
+            return None;
+        }
+        self.reset(w.cells());
+        self.last = w;
         let nx = map.nx;
-        self.reset(nx * map.ny);
-        let index = |(i, j): (usize, usize)| (j * nx + i) as u32;
+        let global = |(i, j): (usize, usize)| (j * nx + i) as u32;
         let greed = p.greed.max(1.0) as f32;
         let h = |i: usize, j: usize| {
-            let (dx, dy) = (i.abs_diff(goal.0) as f32, j.abs_diff(goal.1) as f32);
+            let (dx, dy) = match goal {
+                Goal::Cell(g) => (i.abs_diff(g.0) as f32, j.abs_diff(g.1) as f32),
+                Goal::Beyond(g) => ((i as f64 - g.x).abs() as f32, (j as f64 - g.y).abs() as f32),
+            };
             greed * (dx.max(dy) + (std::f32::consts::SQRT_2 - 1.0) * dx.min(dy))
         };
-        let (s, g) = (index(start), index(goal));
+        let s = w.local(start) as u32;
         self.visit(s, 0.0, s);
-        self.open.push(Reverse((key(h(start.0, start.1)), s)));
-        while let Some(Reverse((f, at))) = self.open.pop() {
-            if at == g {
-                return Some(self.cells_to(g, nx));
+        self.open
+            .push(Reverse((key(h(start.0, start.1)), global(start))));
+        while let Some(Reverse((f, at_g))) = self.open.pop() {
+            let (i, j) = (at_g as usize % nx, at_g as usize / nx);
+            let at = w.local((i, j));
+            let done = match goal {
+                Goal::Cell(g) => (i, j) == g,
+                Goal::Beyond(_) => w.on_edge((i, j)),
+            };
+            if done {
+                return Some(self.cells_to(w, at as u32));
             }
-            let (i, j) = (at as usize % nx, at as usize / nx);
-            let here = self.cost[at as usize];
-            if self.closed[at as usize] == self.now || f != key(here + h(i, j)) {
+            let here = self.cost[at];
+            if self.closed[at] == self.now || f != key(here + h(i, j)) {
                 // Expanded already, or a stale entry (reached more
                 // cheaply since): weighted A* reopens nothing.
                 continue;
             }
-            self.closed[at as usize] = self.now;
+            self.closed[at] = self.now;
             for &(di, dj, len) in &STEPS {
                 let (Some(ni), Some(nj)) = (
                     i.checked_add_signed(di as isize),
@@ -224,22 +359,23 @@ impl Planner {
                 ) else {
                     continue;
                 };
-                if ni >= nx || nj >= map.ny {
+                if !w.holds((ni, nj)) {
                     continue;
                 }
                 let c = map.at(ni, nj);
                 if c < p.min_clearance_m || blocked.iter().any(|b| b.holds(map.center(ni, nj))) {
                     continue;
                 }
-                let next = (nj * nx + ni) as u32;
-                if self.closed[next as usize] == self.now {
+                let next = w.local((ni, nj));
+                if self.closed[next] == self.now {
                     continue;
                 }
                 let step = len * narrow_factor(c, p);
                 let cost = here + step;
-                if self.stamp[next as usize] != self.now || cost < self.cost[next as usize] {
-                    self.visit(next, cost, at);
-                    self.open.push(Reverse((key(cost + h(ni, nj)), next)));
+                if self.stamp[next] != self.now || cost < self.cost[next] {
+                    self.visit(next as u32, cost, at as u32);
+                    self.open
+                        .push(Reverse((key(cost + h(ni, nj)), global((ni, nj)))));
                 }
             }
         }
@@ -253,17 +389,15 @@ impl Planner {
         self.parent[k] = parent;
     }
 
-    fn cells_to(&self, goal: u32, nx: usize) -> Vec<(usize, usize)> {
-        let mut out = vec![goal];
-        let mut at = goal;
+    fn cells_to(&self, w: Window, end: u32) -> Vec<(usize, usize)> {
+        let mut out = vec![end];
+        let mut at = end;
         while self.parent[at as usize] != at {
             at = self.parent[at as usize];
             out.push(at);
         }
         out.reverse();
-        out.iter()
-            .map(|&c| (c as usize % nx, c as usize / nx))
-            .collect()
+        out.iter().map(|&c| w.cell(c)).collect()
     }
 }
 
@@ -450,5 +584,57 @@ mod tests {
         assert!(planner
             .plan_around(&map, from, to, &params(), &[on_goal])
             .is_none());
+    }
+
+    #[test]
+    fn a_route_that_leaves_the_near_window_is_found_on_the_whole_map() {
+        // A wall from y = -40 to 40 at x = 10 with its one opening at
+        // y = 35: the way lies beyond the box of start and goal grown by
+        // the window's margin.
+        let obstacles = vec![wall(9.8, -40.0, 10.2, 34.0), wall(9.8, 36.0, 10.2, 40.0)];
+        let region = Aabb::around([Vec2::new(0.0, -42.0), Vec2::new(20.0, 42.0)]);
+        let map = ClearanceMap::build(&World::new(obstacles), region, 0.2, 2.0);
+        let (from, to) = (Vec2::new(5.0, 0.0), Vec2::new(15.0, 0.0));
+        let r = Planner::default().plan(&map, from, to, &params()).unwrap();
+        let top = r.points.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        assert!((34.0..=36.5).contains(&top), "{:?}", r.points);
+        assert_eq!((r.points[0], *r.points.last().unwrap()), (from, to));
+    }
+
+    #[test]
+    fn a_target_beyond_the_window_is_planned_for_as_far_as_its_edge() {
+        // 400 m of ground at 0.2 m cells (2,000 cells: wider than a
+        // window), a wall across the way 20 m ahead with a slot off-axis.
+        let obstacles = vec![wall(19.8, -30.0, 20.2, 4.0), wall(19.8, 6.0, 20.2, 30.0)];
+        let region = Aabb::around([Vec2::new(0.0, -40.0), Vec2::new(400.0, 40.0)]);
+        let world = std::sync::Arc::new(World::new(obstacles));
+        let map = ClearanceMap::lazy(world, region, 2.0);
+        assert!(map.nx > WINDOW_SIDE);
+        let (from, to) = (Vec2::new(5.0, 0.0), Vec2::new(395.0, 0.0));
+        let r = Planner::default().plan(&map, from, to, &params()).unwrap();
+        let end = *r.points.last().unwrap();
+        let reach = Planner::reach_m(&map);
+        assert!(
+            end.x > from.x + reach - 1.0 && end.x < from.x + reach + 1.0,
+            "{end:?}"
+        );
+        let through = r.points.windows(2).any(|w| {
+            w[0].x <= 20.0 && w[1].x >= 20.0 && {
+                let y = w[0].y + (w[1].y - w[0].y) * (20.0 - w[0].x) / (w[1].x - w[0].x);
+                (4.0..=6.0).contains(&y)
+            }
+        });
+        assert!(through, "{:?}", r.points);
+        // Walled in on every side within the window: nothing leads out.
+        let boxed = vec![
+            wall(-2.0, -2.0, 12.0, -1.0),
+            wall(-2.0, 1.0, 12.0, 2.0),
+            wall(-2.0, -2.0, -1.0, 2.0),
+            wall(11.0, -2.0, 12.0, 2.0),
+        ];
+        let region = Aabb::around([Vec2::new(-10.0, -40.0), Vec2::new(400.0, 40.0)]);
+        let map = ClearanceMap::lazy(std::sync::Arc::new(World::new(boxed)), region, 2.0);
+        let r = Planner::default().plan(&map, from, to, &params());
+        assert!(r.is_none(), "{:?}", r.map(|r| r.points));
     }
 }

@@ -113,7 +113,7 @@ impl Phase {
 /// A running simulation.
 pub struct Simulation {
     cfg: SimConfig,
-    world: World,
+    world: Arc<World>,
     method: Box<dyn Method>,
     /// The safety layer's parameters, as the method's filter uses them.
     safety: SafetyParams,
@@ -180,7 +180,7 @@ impl Simulation {
     /// for measurement); it is run as given, so wrap it in [`Limited`] and
     /// [`Safe`] to keep the limits and the safety layer.
     pub fn with_method(cfg: SimConfig, method: Box<dyn Method>) -> Simulation {
-        let world = World::new(cfg.obstacles.clone());
+        let world = Arc::new(World::new(cfg.obstacles.clone()));
         let safety = cfg.safety_params();
         let mut sim = Simulation {
             world,

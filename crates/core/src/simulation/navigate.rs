@@ -6,6 +6,7 @@
 //! no route reaches is said once, as `unreachable`.
 
 use std::cell::RefCell;
+use std::sync::Arc;
 
 use crate::config::{MapKind, SimConfig};
 use crate::geometry::{Aabb, Vec2};
@@ -81,7 +82,7 @@ impl RouteState {
 
 impl Navigator {
     /// The navigator of `cfg` over `world`, if it has a map.
-    pub(super) fn new(cfg: &SimConfig, world: &World, margin_m: f64) -> Option<Navigator> {
+    pub(super) fn new(cfg: &SimConfig, world: &Arc<World>, margin_m: f64) -> Option<Navigator> {
         if cfg.navigation.map == MapKind::None || world.obstacles().is_empty() {
             return None;
         }
@@ -93,8 +94,8 @@ impl Navigator {
             .iter()
             .flat_map(|o| [o.aabb().min, o.aabb().max]);
         let region = Aabb::around(corners).grown(cap + 2.0);
-        let known =
-            (cfg.navigation.map == MapKind::Known).then(|| ClearanceMap::of(world, region, cap));
+        let known = (cfg.navigation.map == MapKind::Known)
+            .then(|| ClearanceMap::lazy(world.clone(), region, cap));
         Some(Navigator {
             known,
             min_clearance_m,
@@ -169,13 +170,21 @@ impl Navigator {
         // and the safety layer judge the passage itself.
         let fits = self.min_clearance_m - std::f64::consts::FRAC_1_SQRT_2 * map.cell;
         let p = RouteParams::new(fits, want);
-        let straight = map.least_along(from, to) >= want.min(map.cap);
-        let route = if straight && clear_of(&rs.blocked, from, to) {
+        // The straight way, looked at as far as a search would reach.
+        let reach = Planner::reach_m(map);
+        let d = from.distance(to);
+        let ahead = if d > reach {
+            from + (to - from) * (reach / d)
+        } else {
+            to
+        };
+        let least = map.least_along(from, ahead);
+        let route = if least >= want.min(map.cap) && clear_of(&rs.blocked, from, to) {
             // Nothing in the way: straight there.
             Some(Route {
                 points: vec![from, to],
-                clearance: vec![map.clearance(from), map.least_along(from, to)],
-                cost: from.distance(to),
+                clearance: vec![map.clearance(from), least],
+                cost: d,
             })
         } else {
             let (a, b) = (Self::onto(map, from), Self::onto(map, to));
