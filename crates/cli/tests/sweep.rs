@@ -182,8 +182,10 @@ fn potential_field_reaches_its_goal_in_open_space() {
 #[test]
 fn potential_field_is_stalled_in_a_u_shaped_trap() {
     // A U opening toward the robot, the target behind its bottom: the
-    // field's local minimum inside the U.
-    let u = "[[obstacles]]\nkind = \"polygon\"\npoints = [[3.0, -2.0], [5.0, -2.0], [5.0, 2.0], [3.0, 2.0], [3.0, 1.6], [4.6, 1.6], [4.6, -1.6], [3.0, -1.6]]\n";
+    // field's local minimum inside the U. Without a map (the local rule
+    // alone) it is trapped; on the world's map (the default) it steers
+    // along the route round the U.
+    let u = "[navigation]\nmap = \"none\"\n[[obstacles]]\nkind = \"polygon\"\npoints = [[3.0, -2.0], [5.0, -2.0], [5.0, 2.0], [3.0, 2.0], [3.0, 1.6], [4.6, 1.6], [4.6, -1.6], [3.0, -1.6]]\n";
     let scenario = |method: &str| {
         format!("[sim]\nduration = 120.0\nstop_on_stall = true\n[method]\nkind = \"{method}\"\n{u}[[squads]]\nrobots = 1\nspawn = {{ kind = \"poses\", poses = [[0.0, 0.0, 0.0]] }}\ntarget = {{ path = \"fixed\", point = [8.0, 0.0] }}\n")
     };
@@ -200,6 +202,9 @@ fn potential_field_is_stalled_in_a_u_shaped_trap() {
     // The paper's leader sees the lone obstacle and goes round it.
     let p = run_scenario(&scenario("paper"), "paper-u");
     assert_eq!(p["caught"], true, "{p}");
+    let routed = scenario("potential_field").replace("map = \"none\"", "map = \"known\"");
+    let r = run_scenario(&routed, "apf-u-route");
+    assert_eq!(r["caught"], true, "on the route the field gets out: {r}");
 }
 
 #[test]

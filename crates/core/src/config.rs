@@ -198,9 +198,9 @@ pub struct SimConfig {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum MapKind {
     /// No map: the paper's purely reactive leader.
-    #[default]
     None,
-    /// The world's obstacles, known from the start.
+    /// The world's obstacles, known from the start (the default).
+    #[default]
     Known,
     /// Drawn by each leader from its own range scans as it goes, unknown
     /// space taken as open (`navigation::sensed`).
@@ -222,7 +222,7 @@ pub struct Navigation {
 impl Default for Navigation {
     fn default() -> Self {
         Navigation {
-            map: MapKind::None,
+            map: MapKind::Known,
             replan_s: 1.0,
             replan_distance_m: 0.5,
             lookahead_m: 1.5,

@@ -43,7 +43,7 @@ pub struct File {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Navigation {
-    /// "none", "known" or "sensed".
+    /// "known" (the default), "sensed" or "none".
     pub map: String,
     pub replan_time: f64,
     pub replan_distance: f64,
@@ -54,7 +54,7 @@ impl Default for Navigation {
     fn default() -> Self {
         let core = formica_core::config::Navigation::default();
         Navigation {
-            map: "none".into(),
+            map: "known".into(),
             replan_time: core.replan_s,
             replan_distance: core.replan_distance_m,
             lookahead: core.lookahead_m,

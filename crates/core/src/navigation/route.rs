@@ -69,7 +69,7 @@ pub fn clear_of(blocked: &[Blocked], a: Vec2, b: Vec2) -> bool {
 
 /// A planned route: its points from the start to the goal, and the least
 /// clearance of the stretch that ends at each (the first point's own).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Route {
     pub points: Vec<Vec2>,
     pub clearance: Vec<f64>,
@@ -118,6 +118,9 @@ pub struct Planner {
     open: BinaryHeap<Reverse<(u32, u32)>>,
     /// The last search's window.
     last: Window,
+    /// The last search's cells, and their centres.
+    cells: Vec<(usize, usize)>,
+    points: Vec<Vec2>,
 }
 
 /// The most cells a side of a search's window spans: a search looks at
@@ -253,39 +256,63 @@ impl Planner {
         p: &RouteParams,
         blocked: &[Blocked],
     ) -> Option<Route> {
-        let start = map.cell_of(from)?;
+        let mut route = Route::default();
+        self.plan_into(map, from, to, p, blocked, &mut route)
+            .then_some(route)
+    }
+
+    /// [`Planner::plan_around`] into `route`, its buffers reused (a warm
+    /// plan allocates nothing): whether a route was found (`route` is
+    /// left as it was if not).
+    pub fn plan_into(
+        &mut self,
+        map: &ClearanceMap,
+        from: Vec2,
+        to: Vec2,
+        p: &RouteParams,
+        blocked: &[Blocked],
+        route: &mut Route,
+    ) -> bool {
+        let Some(start) = map.cell_of(from) else {
+            return false;
+        };
         let lo = Vec2::new(from.x.min(to.x), from.y.min(to.y));
         let hi = Vec2::new(from.x.max(to.x), from.y.max(to.y));
         let margin = Vec2::new(WINDOW_MARGIN_M, WINDOW_MARGIN_M);
         let near = Window::around(map, lo - margin, hi + margin);
-        let cells = if near.fits() {
-            let goal = map.cell_of(to)?;
+        let found = if near.fits() {
+            let Some(goal) = map.cell_of(to) else {
+                return false;
+            };
             if map.at(goal.0, goal.1) < p.min_clearance_m || blocked.iter().any(|b| b.holds(to)) {
-                return None;
+                return false;
             }
             let whole = Window::whole(map);
             self.search(map, near, start, Goal::Cell(goal), p, blocked)
-                .or_else(|| {
-                    (near != whole && whole.fits())
-                        .then(|| self.search(map, whole, start, Goal::Cell(goal), p, blocked))?
-                })?
+                || near != whole
+                    && whole.fits()
+                    && self.search(map, whole, start, Goal::Cell(goal), p, blocked)
         } else {
             let half = Vec2::new(0.5, 0.5) * (WINDOW_SIDE as f64 - 1.0) * map.cell;
             let w = Window::around(map, from - half, from + half);
             let beyond = (to - map.origin) * (1.0 / map.cell) - Vec2::new(0.5, 0.5);
-            self.search(map, w, start, Goal::Beyond(beyond), p, blocked)?
+            self.search(map, w, start, Goal::Beyond(beyond), p, blocked)
         };
-        let end = *cells.last().expect("a route has its end");
-        let cost = f64::from(self.cost[self.last.local(end)]) * map.cell;
-        let mut points: Vec<Vec2> = cells.iter().map(|&(i, j)| map.center(i, j)).collect();
+        if !found {
+            return false;
+        }
+        let end = *self.cells.last().expect("a route has its end");
+        route.cost = f64::from(self.cost[self.last.local(end)]) * map.cell;
+        let mut points = std::mem::take(&mut self.points);
+        points.clear();
+        points.extend(self.cells.iter().map(|&(i, j)| map.center(i, j)));
         points[0] = from;
         if map.cell_of(to) == Some(end) {
             *points.last_mut().expect("a route has its goal") = to;
         }
-        Some(Route {
-            cost,
-            ..pull_strings(map, &points, blocked)
-        })
+        pull_strings(map, &points, blocked, route);
+        self.points = points;
+        true
     }
 
     fn reset(&mut self, n: usize) {
@@ -305,8 +332,8 @@ impl Planner {
         self.open.clear();
     }
 
-    /// A* in window `w` from cell `start` to `goal`: the cells of the
-    /// cheapest route (weighted).
+    /// A* in window `w` from cell `start` to `goal`: whether a route was
+    /// found, its cells (the cheapest, weighted) left in `self.cells`.
     fn search(
         &mut self,
         map: &ClearanceMap,
@@ -315,9 +342,9 @@ impl Planner {
         goal: Goal,
         p: &RouteParams,
         blocked: &[Blocked],
-    ) -> Option<Vec<(usize, usize)>> {
+    ) -> bool {
         if !w.holds(start) {
-            return None;
+            return false;
         }
         self.reset(w.cells());
         self.last = w;
@@ -343,7 +370,8 @@ impl Planner {
                 Goal::Beyond(_) => w.on_edge((i, j)),
             };
             if done {
-                return Some(self.cells_to(w, at as u32));
+                self.cells_to(w, at as u32);
+                return true;
             }
             let here = self.cost[at];
             if self.closed[at] == self.now || f != key(here + h(i, j)) {
@@ -379,7 +407,7 @@ impl Planner {
                 }
             }
         }
-        None
+        false
     }
 
     fn visit(&mut self, cell: u32, cost: f32, parent: u32) {
@@ -389,15 +417,16 @@ impl Planner {
         self.parent[k] = parent;
     }
 
-    fn cells_to(&self, w: Window, end: u32) -> Vec<(usize, usize)> {
-        let mut out = vec![end];
+    /// The cells from the start to `end` into `self.cells`.
+    fn cells_to(&mut self, w: Window, end: u32) {
+        self.cells.clear();
+        self.cells.push(w.cell(end));
         let mut at = end;
         while self.parent[at as usize] != at {
             at = self.parent[at as usize];
-            out.push(at);
+            self.cells.push(w.cell(at));
         }
-        out.reverse();
-        out.iter().map(|&c| w.cell(c)).collect()
+        self.cells.reverse();
     }
 }
 
@@ -413,9 +442,12 @@ fn narrow_factor(c: f64, p: &RouteParams) -> f32 {
 /// The route through `points` with its corners cut where a straight
 /// stretch is as clear as the cells it replaces (it never makes a
 /// passage narrower), each point with its stretch's clearance.
-fn pull_strings(map: &ClearanceMap, points: &[Vec2], blocked: &[Blocked]) -> Route {
-    let mut out = vec![points[0]];
-    let mut clearance = vec![map.clearance(points[0])];
+fn pull_strings(map: &ClearanceMap, points: &[Vec2], blocked: &[Blocked], route: &mut Route) {
+    let (out, clearance) = (&mut route.points, &mut route.clearance);
+    out.clear();
+    clearance.clear();
+    out.push(points[0]);
+    clearance.push(map.clearance(points[0]));
     let mut from = 0;
     while from + 1 < points.len() {
         // The farthest point reachable straight without losing clearance.
@@ -434,11 +466,6 @@ fn pull_strings(map: &ClearanceMap, points: &[Vec2], blocked: &[Blocked]) -> Rou
         out.push(points[best]);
         clearance.push(map.least_along(points[from], points[best]));
         from = best;
-    }
-    Route {
-        points: out,
-        clearance,
-        cost: 0.0,
     }
 }
 

@@ -62,6 +62,8 @@ pub(super) struct RouteState {
     /// Where the route must not go: the gaps the leader refused on the
     /// spot. A new one has the route planned again at once.
     blocked: Vec<Blocked>,
+    /// A route's buffers kept while there is no route.
+    spare: Route,
 }
 
 impl RouteState {
@@ -164,6 +166,40 @@ impl Navigator {
         rs.planned_t = t;
         rs.planned_to = to;
         rs.narrowed = false;
+        // The last route's buffers, filled again: a warm plan allocates
+        // nothing.
+        let mut r = (rs.route.take()).unwrap_or_else(|| std::mem::take(&mut rs.spare));
+        let found = self.plan(map, &rs.blocked, from, to, want, &mut r);
+        let newly = !found && !rs.unreachable;
+        rs.unreachable = !found;
+        if found {
+            // The route begins where the leader is, and ends at the target
+            // (both pulled onto the map to plan).
+            if r.points[0] != from {
+                r.points.insert(0, from);
+            }
+            if r.points.last() != Some(&to) {
+                r.points.push(to);
+            }
+            rs.route = Some(r);
+        } else {
+            rs.spare = r;
+        }
+        newly
+    }
+
+    /// A route on `map` from `from` to `to` into `r`, kept out of
+    /// `blocked`, for a travel formation that wants `want` m of
+    /// clearance: whether one was found.
+    fn plan(
+        &self,
+        map: &ClearanceMap,
+        blocked: &[Blocked],
+        from: Vec2,
+        to: Vec2,
+        want: f64,
+        r: &mut Route,
+    ) -> bool {
         // A cell's clearance is its centre's: the middle of a passage a
         // robot just fits may lie up to half a cell's diagonal from the
         // nearest centre. The map lets such a cell pass; the gap rule
@@ -179,30 +215,16 @@ impl Navigator {
             to
         };
         let least = map.least_along(from, ahead);
-        let route = if least >= want.min(map.cap) && clear_of(&rs.blocked, from, to) {
+        if least >= want.min(map.cap) && clear_of(blocked, from, to) {
             // Nothing in the way: straight there.
-            Some(Route {
-                points: vec![from, to],
-                clearance: vec![map.clearance(from), least],
-                cost: d,
-            })
-        } else {
-            let (a, b) = (Self::onto(map, from), Self::onto(map, to));
-            PLANNER.with_borrow_mut(|pl| pl.plan_around(map, a, b, &p, &rs.blocked))
-        };
-        let newly = route.is_none() && !rs.unreachable;
-        rs.unreachable = route.is_none();
-        rs.route = route.map(|mut r| {
-            // The route begins where the leader is, and ends at the target
-            // (both pulled onto the map to plan).
-            if r.points[0] != from {
-                r.points.insert(0, from);
-            }
-            if r.points.last() != Some(&to) {
-                r.points.push(to);
-            }
-            r
-        });
-        newly
+            r.points.clear();
+            r.points.extend([from, to]);
+            r.clearance.clear();
+            r.clearance.extend([map.clearance(from), least]);
+            r.cost = d;
+            return true;
+        }
+        let (a, b) = (Self::onto(map, from), Self::onto(map, to));
+        PLANNER.with_borrow_mut(|pl| pl.plan_into(map, a, b, &p, blocked, r))
     }
 }

@@ -44,8 +44,8 @@ pub struct SweepFile {
     /// Simulated time limit of every run, s.
     #[serde(default = "default_duration")]
     pub duration: f64,
-    /// The leaders' map in every run (`[navigation] map`): `"none"` (the
-    /// default, the paper's reactive leader), `"known"` or `"sensed"`.
+    /// The leaders' map in every run (`[navigation] map`): `"known"` (the
+    /// default), `"sensed"` or `"none"` (the paper's reactive leader).
     #[serde(default)]
     pub map: Option<String>,
     /// How long after the catch every run goes on for its formation to
