@@ -104,6 +104,7 @@ fn main() {
         leader_timeout_s: 1.0,
         settle_s: 5.0,
         navigation: Default::default(),
+        localization: Default::default(),
     };
     let mut sim = formica_core::simulation::Simulation::new(cfg);
     let s = run(&mut sim, &mut Print(0.0), 1, |_| {});

@@ -183,6 +183,8 @@ pub struct SimConfig {
     /// Faults to inject.
     pub faults: Vec<Fault>,
     pub noise: Noise,
+    /// Where each robot's pose comes from (`[localization]`).
+    pub localization: crate::localization::LocalizationParams,
     pub on_loss: LossPolicy,
     /// How long followers wait for a silent leader before electing a new
     /// one, s.

@@ -24,6 +24,7 @@ pub mod drive;
 pub mod events;
 pub mod formation;
 pub mod geometry;
+pub mod localization;
 pub mod metrics;
 pub mod navigation;
 pub mod rng;

@@ -142,4 +142,24 @@ pub struct Summary {
     /// Whether some squad never caught a target that no route on its map
     /// reached (`[navigation] map = "known"`: an `unreachable` event).
     pub unreachable: bool,
+    /// How well the robots knew where they were (`[localization]` other
+    /// than the truth).
+    pub localization: Option<LocalizationSummary>,
+}
+
+/// The robots' estimates against the truth, over every step and every
+/// robot in action.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LocalizationSummary {
+    /// Root mean square of the position error, m.
+    pub rms_position_error_m: f64,
+    /// The largest position error, m.
+    pub max_position_error_m: f64,
+    /// Mean normalised estimation error squared (3 for a consistent
+    /// filter).
+    pub mean_nees: f64,
+    /// Share of samples whose x and y errors are both within 3 standard
+    /// deviations.
+    pub within_3_sigma: f64,
+    pub samples: u64,
 }

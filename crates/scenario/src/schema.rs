@@ -36,7 +36,56 @@ pub struct File {
     #[serde(default)]
     pub navigation: Navigation,
     #[serde(default)]
+    pub localization: Localization,
+    /// Known landmarks the robots measure (`[localization] kind = "ekf"`).
+    #[serde(default)]
+    pub beacons: Vec<Beacon>,
+    #[serde(default)]
     pub expect: Expect,
+}
+
+/// `[localization]`: where each robot's pose comes from.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Localization {
+    /// "truth", "odometry" or "ekf".
+    pub kind: String,
+    pub track: f64,
+    pub wheel_noise: f64,
+    pub wheel_radius_error: f64,
+    pub track_error: f64,
+    pub range_sigma: f64,
+    pub bearing_sigma_deg: f64,
+    pub fix_interval: f64,
+    pub fix_sigma: f64,
+    pub start_sigma: f64,
+    pub start_sigma_deg: f64,
+}
+
+impl Default for Localization {
+    fn default() -> Self {
+        let core = formica_core::localization::LocalizationParams::default();
+        Localization {
+            kind: "truth".into(),
+            track: core.encoders.track_m,
+            wheel_noise: core.encoders.k,
+            wheel_radius_error: core.encoders.wheel_radius_error,
+            track_error: core.encoders.track_error,
+            range_sigma: core.range_sigma_m,
+            bearing_sigma_deg: core.bearing_sigma_rad.to_degrees(),
+            fix_interval: core.fix_interval_s,
+            fix_sigma: core.fix_sigma_m,
+            start_sigma: core.start_sigma_m,
+            start_sigma_deg: core.start_sigma_rad.to_degrees(),
+        }
+    }
+}
+
+/// `[[beacons]]`: a landmark at a known place.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Beacon {
+    pub at: [f64; 2],
 }
 
 /// `[navigation]`: the leaders' map and route.

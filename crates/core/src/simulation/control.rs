@@ -223,7 +223,8 @@ fn follow(
         let cmd = manual_command(manual, d.cmd, &readings, cx.cfg, cx.safety);
         (d, cmd)
     });
-    let pos = r.state.pose.pos;
+    // Where it believes itself (its estimate, with `[localization]`).
+    let pos = cx.perception.believed(i, r.state.pose).pos;
     // A follower that has never heard its leader is nowhere near its slot
     // as far as the leader is concerned.
     let slot_error = d.goal.map_or(f64::INFINITY, |g| g.distance(pos));

@@ -14,6 +14,7 @@ use crate::controller::{
 };
 use crate::events::EventKind;
 use crate::robot::{Pose, RobotId};
+use crate::target::TargetState;
 use crate::world::World;
 
 use super::manual::{manual_command, Manual};
@@ -146,7 +147,10 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
             t: cx.t,
             body: cx.body,
             readings,
-            target: sq.target_now,
+            target: TargetState {
+                pose: cx.perception.believed(i, sq.target_now.pose),
+                ..sq.target_now
+            },
             route: sq.route.route.as_ref().map(|r| RouteAhead {
                 points: &r.points,
                 lookahead_m: cx.cfg.navigation.lookahead_m,
@@ -171,7 +175,9 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
                 }
             }
         }
-        let effects = take_effect(sq, leader, &mut d, state.pose, cx.t);
+        // The leader tells its followers where it believes itself.
+        let told = cx.perception.believed(i, state.pose);
+        let effects = take_effect(sq, leader, &mut d, (state.pose, told), cx.t);
         match (effects, unreachable) {
             (e, false) => e,
             (e, true) => Some(LeadEffects {
@@ -184,12 +190,13 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
 
 /// A leader's decision `d` takes effect in its squad `sq`, at time `t`:
 /// the formation it commands, the gap, the broadcast, and the command and
-/// trace row the control phase gives the leader (`pose`: where it is).
+/// trace row the control phase gives the leader (`pose`: where it is,
+/// and where it believes itself).
 fn take_effect(
     sq: &mut Squad,
     leader: RobotId,
     d: &mut LeaderDecision,
-    pose: Pose,
+    (pose, told): (Pose, Pose),
     t: f64,
 ) -> Option<LeadEffects> {
     let left = (d.formation != sq.active).then_some(sq.active);
@@ -199,7 +206,7 @@ fn take_effect(
     }
     sq.gap = d.gap;
     sq.broadcast = Some(LeaderMsg {
-        leader: pose,
+        leader: told,
         leader_cmd: d.cmd,
         formation: sq.active,
         scale: sq.scale,

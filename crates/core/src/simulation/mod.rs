@@ -29,6 +29,7 @@ mod decide;
 mod elect;
 mod faults;
 mod integrate;
+mod localize;
 mod manual;
 mod measure;
 mod navigate;
@@ -65,6 +66,8 @@ pub enum Phase {
     Faults,
     /// A new leader for a squad whose leader fell silent.
     Elect,
+    /// Each robot's estimate of its pose (`[localization]`).
+    Localize,
     /// What each robot shows the others, and the neighbour grid.
     Sense,
     /// Leaders' sensing (range scan, surfaces, neighbours) and decisions.
@@ -81,11 +84,12 @@ pub enum Phase {
 }
 
 impl Phase {
-    pub const ALL: [Phase; 10] = [
+    pub const ALL: [Phase; 11] = [
         Phase::Rows,
         Phase::Schedule,
         Phase::Faults,
         Phase::Elect,
+        Phase::Localize,
         Phase::Sense,
         Phase::Decide,
         Phase::Communicate,
@@ -100,6 +104,7 @@ impl Phase {
             Phase::Schedule => "schedule",
             Phase::Faults => "faults",
             Phase::Elect => "elect",
+            Phase::Localize => "localize",
             Phase::Sense => "sense",
             Phase::Decide => "decide",
             Phase::Communicate => "communicate",
@@ -128,6 +133,12 @@ pub struct Simulation {
     manual_pending: bool,
     /// A lost robot's uncontrolled command (a drifting fault), by id.
     drift: Vec<Option<Command>>,
+    /// Each robot's localization, by id (empty with `kind = "truth"`).
+    localizers: Vec<crate::localization::Localizer>,
+    /// Each squad's leader's estimate as the step began (scratch).
+    anchors: Vec<Option<localize::Anchor>>,
+    /// The estimates' errors so far.
+    loc_tally: localize::Tally,
     squads: Vec<Squad>,
     /// The leaders' map, if they navigate (`[navigation]`).
     navigator: Option<navigate::Navigator>,
@@ -193,6 +204,9 @@ impl Simulation {
             manual: Vec::new(),
             manual_pending: false,
             drift: Vec::new(),
+            localizers: Vec::new(),
+            anchors: Vec::new(),
+            loc_tally: Default::default(),
             squads: Vec::new(),
             navigator: None,
             perception: Default::default(),
@@ -242,6 +256,7 @@ impl Simulation {
         self.timed(Phase::Schedule, Self::apply_schedule);
         self.timed(Phase::Faults, Self::apply_faults);
         self.timed(Phase::Elect, Self::elect);
+        self.timed(Phase::Localize, Self::localize);
         self.timed(Phase::Sense, Self::sense);
         self.timed(Phase::Decide, Self::decide);
         self.timed(Phase::Communicate, Self::communicate);

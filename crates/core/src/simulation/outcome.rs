@@ -74,6 +74,7 @@ impl Simulation {
                 .filter(|s| s.stalled_at.is_some())
                 .count() as u64,
             unreachable: (self.squads.iter()).any(|s| s.route.unreachable && s.caught_at.is_none()),
+            localization: self.loc_tally.summary(),
         }
     }
 }

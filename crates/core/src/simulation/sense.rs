@@ -17,10 +17,11 @@ use rayon::prelude::*;
 use crate::config::{RobotSpec, SimConfig};
 use crate::controller::Readings;
 use crate::geometry::Vec2;
+use crate::localization::Frame;
 use crate::rng::Rng;
 use crate::robot::{Pose, RobotId, State};
 use crate::sensing::{Beam, Neighbour, RobotGrid};
-use crate::world::{SurfacePoint, World};
+use crate::world::{Primitive, SurfacePoint, World};
 
 use super::state::Role;
 use super::Simulation;
@@ -42,6 +43,9 @@ pub(super) struct Perception {
     /// Each robot's role as the step began (whether it keeps clear on its
     /// own), so that sensing need not read the robots.
     roles: Vec<Role>,
+    /// Where each robot believes what it senses (with `[localization]`
+    /// other than the truth; empty otherwise).
+    frames: Vec<Frame>,
 }
 
 /// What one robot senses, as its decision is taken: a buffer a thread,
@@ -98,6 +102,33 @@ impl Perception {
                 vel: self.velocities[k],
             },
         );
+        if let Some(f) = self.frames.get(i) {
+            // Sensed relative to the robot: put where it believes itself.
+            for s in &mut out.near {
+                s.point = f.point(s.point);
+                s.piece = match s.piece {
+                    Primitive::Circle { center, radius } => Primitive::Circle {
+                        center: f.point(center),
+                        radius,
+                    },
+                    Primitive::Segment { a, b } => Primitive::Segment {
+                        a: f.point(a),
+                        b: f.point(b),
+                    },
+                };
+            }
+            for nb in &mut out.neighbours {
+                nb.pos = f.point(nb.pos);
+                nb.vel = f.vector(nb.vel);
+            }
+        }
+    }
+
+    /// What robot `i` believes of a thing it senses at `pose` (its
+    /// target): where it is relative to the robot, put where the robot
+    /// believes itself.
+    pub(super) fn believed(&self, i: usize, pose: Pose) -> Pose {
+        self.frames.get(i).map_or(pose, |f| f.pose(pose))
     }
 
     /// The ids of the robots within the neighbour range of robot `i` (not
@@ -163,7 +194,15 @@ impl Simulation {
             estimates,
             velocities,
             roles,
+            frames,
         } = &mut self.perception;
+        let localized = &self.localizers;
+        frames.clear();
+        if !localized.is_empty() {
+            let truth = self.robots.iter().map(|r| r.state.pose);
+            let belief = localized.iter().map(|l| l.estimate.pose);
+            frames.extend(truth.zip(belief).map(|(t, b)| Frame::new(t, b)));
+        }
         let noise = self.cfg.noise;
         let (seed, step) = (self.cfg.seed, self.steps);
         let exact = noise.pose_sigma_m == 0.0 && noise.heading_sigma_rad == 0.0;
@@ -181,7 +220,9 @@ impl Simulation {
             .with_min_len(512)
             .for_each(|(i, ((((est, pos), vel), role), r))| {
                 let p = r.state.pose;
-                *est = if exact {
+                *est = if let Some(l) = localized.get(i) {
+                    l.estimate.pose
+                } else if exact {
                     p
                 } else {
                     let mut g = Rng::stream(seed ^ 0x9051, (i as u64) << 32 | step);

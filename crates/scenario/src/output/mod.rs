@@ -214,7 +214,7 @@ pub fn scenario_hash(text: &str) -> String {
 /// `summary.json`: the outcome, with what it came from.
 pub fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall_s: f64) -> Value {
     let finite = |x: f64| if x.is_finite() { json!(x) } else { json!(null) };
-    json!({
+    let mut out = json!({
         "scenario": sc.name,
         "caught": s.caught,
         "catch_time": s.catch_time,
@@ -237,7 +237,17 @@ pub fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall_s: f64) -> Valu
         "wall_time_s": wall_s,
         "seed": sc.config.seed,
         "scenario_hash": hash,
-    })
+    });
+    if let Some(l) = s.localization {
+        out["localization"] = json!({
+            "rms_position_error": l.rms_position_error_m,
+            "max_position_error": l.max_position_error_m,
+            "mean_nees": finite(l.mean_nees),
+            "within_3_sigma": l.within_3_sigma,
+            "samples": l.samples,
+        });
+    }
+    out
 }
 
 /// Every file a run writes into its folder (`formica run`, its pictures

@@ -64,6 +64,65 @@ fn navigation(n: &schema::Navigation) -> Check<formica_core::config::Navigation>
     })
 }
 
+/// `[localization]` and `[[beacons]]`.
+fn localization(
+    l: &schema::Localization,
+    beacons: &[schema::Beacon],
+    pose_sigma: f64,
+) -> Check<formica_core::localization::LocalizationParams> {
+    use formica_core::localization::{Encoders, LocalizationKind, LocalizationParams};
+    let kind = match l.kind.as_str() {
+        "truth" => LocalizationKind::Truth,
+        "odometry" => LocalizationKind::Odometry,
+        "ekf" => LocalizationKind::Ekf,
+        other => {
+            return invalid(
+                "localization.kind",
+                format!("{other:?}"),
+                "\"truth\", \"odometry\" or \"ekf\"",
+            )
+        }
+    };
+    ensure(
+        kind == LocalizationKind::Truth || pose_sigma == 0.0,
+        "noise.pose_sigma",
+        pose_sigma,
+        "0 with [localization] kind other than \"truth\" (the estimate comes from the filter, not from noise added to the truth)",
+    )?;
+    let relative = |key: &str, v: f64| -> Check<f64> {
+        ensure(
+            v.is_finite() && v.abs() < 0.5,
+            key,
+            v,
+            "a relative error between -0.5 and 0.5",
+        )?;
+        Ok(v)
+    };
+    let mut at = Vec::with_capacity(beacons.len());
+    for (i, b) in beacons.iter().enumerate() {
+        let x = finite(&format!("beacons[{i}].at[0]"), b.at[0])?;
+        let y = finite(&format!("beacons[{i}].at[1]"), b.at[1])?;
+        at.push(formica_core::geometry::Vec2::new(x, y));
+    }
+    Ok(LocalizationParams {
+        kind,
+        encoders: Encoders {
+            track_m: positive("localization.track", l.track)?,
+            k: non_negative("localization.wheel_noise", l.wheel_noise)?,
+            wheel_radius_error: relative("localization.wheel_radius_error", l.wheel_radius_error)?,
+            track_error: relative("localization.track_error", l.track_error)?,
+        },
+        range_sigma_m: positive("localization.range_sigma", l.range_sigma)?,
+        bearing_sigma_rad: positive("localization.bearing_sigma_deg", l.bearing_sigma_deg)?
+            .to_radians(),
+        fix_interval_s: non_negative("localization.fix_interval", l.fix_interval)?,
+        fix_sigma_m: positive("localization.fix_sigma", l.fix_sigma)?,
+        beacons: at,
+        start_sigma_m: positive("localization.start_sigma", l.start_sigma)?,
+        start_sigma_rad: positive("localization.start_sigma_deg", l.start_sigma_deg)?.to_radians(),
+    })
+}
+
 /// `[safety] robots`: the filter alone, or ORCA in front of it.
 fn orca(
     s: &crate::schema::Safety,
@@ -222,6 +281,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         leader_timeout_s: non_negative("recovery.leader_timeout", file.recovery.leader_timeout)?,
         settle_s: non_negative("sim.settle_time", file.sim.settle_time)?,
         navigation: navigation(&file.navigation)?,
+        localization: localization(&file.localization, &file.beacons, file.noise.pose_sigma)?,
     };
     expect(&file.expect, &config)?;
     let warnings = path_warnings(&config);

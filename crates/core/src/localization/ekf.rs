@@ -1,0 +1,430 @@
+//! An extended Kalman filter over a robot's pose (x, y, θ): predicted
+//! from its wheel odometry, updated from what it measures (Thrun, Burgard
+//! and Fox, *Probabilistic Robotics*, 3.3 and 7.4).
+//!
+//! - **Predict** from one step's encoder readings: the midpoint arc of
+//!   [`super::odometry::advance`], its Jacobians in the state (`F`) and in
+//!   the two wheels' readings (`G`), the readings' variance `Q` from
+//!   [`Encoders::variance`]: `P ← F P Fᵀ + G Q Gᵀ`.
+//! - **Range and bearing** to a point whose position is known to within
+//!   a covariance (a beacon: exactly; the leader: its broadcast estimate):
+//!   the point's uncertainty is added to the measurement's
+//!   (`R + H_L P_L H_Lᵀ`).
+//! - **Position fix** (GPS-like): `H = [I 0]`.
+//!
+//! An update from a neighbour's estimate is correlated with the robot's
+//! own (the follower has fused that leader's estimate before), so it is
+//! fused by covariance intersection (Julier and Uhlmann 1997): the prior
+//! and the measurement's covariance scaled by `1/ω` and `1/(1−ω)`, `ω`
+//! chosen of a few to make the posterior smallest. That is consistent
+//! whatever the correlation; beacons and fixes, whose errors are
+//! independent, use the plain update.
+
+use crate::geometry::{wrap_angle, Vec2};
+use crate::robot::Pose;
+
+use super::odometry::{advance, Encoders, Ticks};
+
+/// A 3 x 3 matrix, row by row.
+pub type M3 = [[f64; 3]; 3];
+
+/// A pose estimate and its covariance (x, y in m, θ in rad).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    pub pose: Pose,
+    pub cov: M3,
+}
+
+/// A measurement's model at the estimate: its predicted value, its
+/// Jacobian in the state, its covariance, and which components are
+/// angles (their innovation wrapped).
+struct Model {
+    predicted: [f64; 2],
+    h: [[f64; 3]; 2],
+    r: [[f64; 2]; 2],
+    angle: [bool; 2],
+}
+
+impl Estimate {
+    /// An estimate at `pose` with standard deviations `sd_pos` m (each
+    /// axis) and `sd_theta` rad.
+    pub fn new(pose: Pose, sd_pos: f64, sd_theta: f64) -> Estimate {
+        let mut cov = [[0.0; 3]; 3];
+        cov[0][0] = sd_pos * sd_pos;
+        cov[1][1] = sd_pos * sd_pos;
+        cov[2][2] = sd_theta * sd_theta;
+        Estimate { pose, cov }
+    }
+
+    /// The standard deviations of x, y and θ.
+    pub fn sd(&self) -> [f64; 3] {
+        [0, 1, 2].map(|k| self.cov[k][k].max(0.0).sqrt())
+    }
+
+    /// The position's covariance.
+    pub fn pos_cov(&self) -> [[f64; 2]; 2] {
+        [
+            [self.cov[0][0], self.cov[0][1]],
+            [self.cov[1][0], self.cov[1][1]],
+        ]
+    }
+
+    /// Predict: the robot's encoders read `t` over the step.
+    pub fn predict(&mut self, enc: &Encoders, t: Ticks) {
+        let (ds, dth) = enc.motion(t);
+        let mid = self.pose.theta + 0.5 * dth;
+        let (s, c) = mid.sin_cos();
+        let half = 0.5 / enc.track_m;
+        let f: M3 = [[1.0, 0.0, -ds * s], [0.0, 1.0, ds * c], [0.0, 0.0, 1.0]];
+        // d(x, y, θ) / d(right, left).
+        let g = [
+            [0.5 * c - ds * s * half, 0.5 * c + ds * s * half],
+            [0.5 * s + ds * c * half, 0.5 * s - ds * c * half],
+            [1.0 / enc.track_m, -1.0 / enc.track_m],
+        ];
+        let (vr, vl) = enc.variance(t);
+        let fp = mul(&f, &self.cov);
+        let mut p = mul_t(&fp, &f);
+        for (a, ga) in g.iter().enumerate() {
+            for (b, gb) in g.iter().enumerate() {
+                p[a][b] += ga[0] * vr * gb[0] + ga[1] * vl * gb[1];
+            }
+        }
+        self.cov = p;
+        self.pose = advance(self.pose, ds, dth);
+    }
+
+    /// Update from a range `range` m and bearing `bearing` rad (from the
+    /// robot's heading) to a point believed at `at` within covariance
+    /// `at_cov`, the measurement's standard deviations `sd_range` m and
+    /// `sd_bearing` rad; `correlated`: fused by covariance intersection.
+    #[allow(clippy::too_many_arguments)]
+    pub fn update_range_bearing(
+        &mut self,
+        at: Vec2,
+        at_cov: [[f64; 2]; 2],
+        range: f64,
+        bearing: f64,
+        sd_range: f64,
+        sd_bearing: f64,
+        correlated: bool,
+    ) {
+        let d = at - self.pose.pos;
+        let q = d.dot(d).max(1e-12);
+        let r = q.sqrt();
+        // In the robot's state, and in the point's position.
+        let h = [[-d.x / r, -d.y / r, 0.0], [d.y / q, -d.x / q, -1.0]];
+        let hl = [[d.x / r, d.y / r], [-d.y / q, d.x / q]];
+        let mut rm = [[sd_range * sd_range, 0.0], [0.0, sd_bearing * sd_bearing]];
+        for a in 0..2 {
+            for b in 0..2 {
+                for i in 0..2 {
+                    for j in 0..2 {
+                        rm[a][b] += hl[a][i] * at_cov[i][j] * hl[b][j];
+                    }
+                }
+            }
+        }
+        let m = Model {
+            predicted: [r, wrap_angle(d.y.atan2(d.x) - self.pose.theta)],
+            h,
+            r: rm,
+            angle: [false, true],
+        };
+        let z = [range, bearing];
+        if correlated {
+            self.update_ci(&m, z);
+        } else {
+            *self = self.updated(&m, z, 1.0, 1.0);
+        }
+    }
+
+    /// Update from a position fix `z` of standard deviation `sd` m each axis.
+    pub fn update_position(&mut self, z: Vec2, sd: f64) {
+        let m = Model {
+            predicted: [self.pose.pos.x, self.pose.pos.y],
+            h: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            r: [[sd * sd, 0.0], [0.0, sd * sd]],
+            angle: [false, false],
+        };
+        *self = self.updated(&m, [z.x, z.y], 1.0, 1.0);
+    }
+
+    /// Covariance intersection: of ω in 0.1..0.9, the update whose
+    /// posterior covariance has the least trace.
+    fn update_ci(&mut self, m: &Model, z: [f64; 2]) {
+        let best = (1..10)
+            .map(|k| {
+                let w = k as f64 * 0.1;
+                self.updated(m, z, 1.0 / w, 1.0 / (1.0 - w))
+            })
+            .min_by(|a, b| trace(&a.cov).total_cmp(&trace(&b.cov)))
+            .expect("nine weights");
+        *self = best;
+    }
+
+    /// The EKF update with the prior's covariance scaled by `sp` and the
+    /// measurement's by `sr` (1 and 1: the plain update), in Joseph form.
+    fn updated(&self, m: &Model, z: [f64; 2], sp: f64, sr: f64) -> Estimate {
+        let p = self.cov.map(|row| row.map(|x| x * sp));
+        let r = m.r.map(|row| row.map(|x| x * sr));
+        // S = H P Hᵀ + R, K = P Hᵀ S⁻¹.
+        let mut pht = [[0.0; 2]; 3];
+        for (i, row) in pht.iter_mut().enumerate() {
+            for (a, x) in row.iter_mut().enumerate() {
+                *x = (0..3).map(|j| p[i][j] * m.h[a][j]).sum();
+            }
+        }
+        let mut s = r;
+        for (a, row) in s.iter_mut().enumerate() {
+            for (b, x) in row.iter_mut().enumerate() {
+                *x += (0..3).map(|i| m.h[a][i] * pht[i][b]).sum::<f64>();
+            }
+        }
+        let det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
+        if det.abs() < 1e-18 || !det.is_finite() {
+            return *self;
+        }
+        let si = [
+            [s[1][1] / det, -s[0][1] / det],
+            [-s[1][0] / det, s[0][0] / det],
+        ];
+        let k: [[f64; 2]; 3] = pht.map(|row| [0, 1].map(|b| row[0] * si[0][b] + row[1] * si[1][b]));
+        let mut nu = [0.0; 2];
+        for a in 0..2 {
+            nu[a] = z[a] - m.predicted[a];
+            if m.angle[a] {
+                nu[a] = wrap_angle(nu[a]);
+            }
+        }
+        let dx: [f64; 3] = k.map(|row| row[0] * nu[0] + row[1] * nu[1]);
+        // Joseph form: (I − K H) P (I − K H)ᵀ + K R Kᵀ.
+        let mut ikh = [[0.0; 3]; 3];
+        for (i, row) in ikh.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                let kh: f64 = (0..2).map(|a| k[i][a] * m.h[a][j]).sum();
+                *x = f64::from(u8::from(i == j)) - kh;
+            }
+        }
+        let mut cov = mul_t(&mul(&ikh, &p), &ikh);
+        for (i, row) in cov.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                for a in 0..2 {
+                    for b in 0..2 {
+                        *x += k[i][a] * r[a][b] * k[j][b];
+                    }
+                }
+            }
+        }
+        Estimate {
+            pose: Pose::new(
+                self.pose.pos.x + dx[0],
+                self.pose.pos.y + dx[1],
+                wrap_angle(self.pose.theta + dx[2]),
+            ),
+            cov,
+        }
+    }
+
+    /// The normalised estimation error squared against the `truth`:
+    /// `eᵀ P⁻¹ e` (chi-square with 3 degrees of freedom for a consistent
+    /// filter); infinite where the covariance is singular.
+    pub fn nees(&self, truth: Pose) -> f64 {
+        let e = [
+            self.pose.pos.x - truth.pos.x,
+            self.pose.pos.y - truth.pos.y,
+            wrap_angle(self.pose.theta - truth.theta),
+        ];
+        match inverse(&self.cov) {
+            Some(pi) => (0..3)
+                .map(|i| (0..3).map(|j| e[i] * pi[i][j] * e[j]).sum::<f64>())
+                .sum(),
+            None => f64::INFINITY,
+        }
+    }
+}
+
+fn mul(a: &M3, b: &M3) -> M3 {
+    let mut out = [[0.0; 3]; 3];
+    for (i, row) in out.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    out
+}
+
+/// `a bᵀ`.
+fn mul_t(a: &M3, b: &M3) -> M3 {
+    let mut out = [[0.0; 3]; 3];
+    for (i, row) in out.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = (0..3).map(|k| a[i][k] * b[j][k]).sum();
+        }
+    }
+    out
+}
+
+fn trace(a: &M3) -> f64 {
+    a[0][0] + a[1][1] + a[2][2]
+}
+
+fn inverse(a: &M3) -> Option<M3> {
+    let c = |i: usize, j: usize| {
+        let (r0, r1) = ((i + 1) % 3, (i + 2) % 3);
+        let (c0, c1) = ((j + 1) % 3, (j + 2) % 3);
+        a[r0][c0] * a[r1][c1] - a[r0][c1] * a[r1][c0]
+    };
+    let det = a[0][0] * c(0, 0) + a[0][1] * c(0, 1) + a[0][2] * c(0, 2);
+    if det.abs() < 1e-30 || !det.is_finite() {
+        return None;
+    }
+    let mut out = [[0.0; 3]; 3];
+    for (i, row) in out.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = c(j, i) / det;
+        }
+    }
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::localization::odometry::motion_between;
+    use crate::rng::Rng;
+
+    fn enc(k: f64) -> Encoders {
+        Encoders {
+            track_m: 0.16,
+            k,
+            wheel_radius_error: 0.0,
+            track_error: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_inverse_and_the_nees_are_right() {
+        let a = [[4.0, 1.0, 0.0], [1.0, 3.0, 0.5], [0.0, 0.5, 2.0]];
+        let ai = inverse(&a).unwrap();
+        let id = mul(&a, &ai);
+        for (i, row) in id.iter().enumerate() {
+            for (j, x) in row.iter().enumerate() {
+                assert!((x - f64::from(u8::from(i == j))).abs() < 1e-12);
+            }
+        }
+        let e = Estimate::new(Pose::new(1.0, 0.0, 0.0), 0.5, 0.1);
+        // One standard deviation off in x: NEES 1.
+        assert!((e.nees(Pose::new(0.5, 0.0, 0.0)) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_fix_pulls_the_estimate_as_the_kalman_gain_says() {
+        let mut e = Estimate::new(Pose::new(0.0, 0.0, 0.0), 1.0, 0.1);
+        e.update_position(Vec2::new(2.0, 0.0), 1.0);
+        // Equal variances: halfway, the variance halved.
+        assert!((e.pose.pos.x - 1.0).abs() < 1e-12);
+        assert!((e.cov[0][0] - 0.5).abs() < 1e-12 && (e.cov[2][2] - 0.01).abs() < 1e-12);
+    }
+
+    /// Monte-Carlo runs of a robot driving a slow curve for `steps` steps,
+    /// filtered with `update` each step: the mean NEES over every run and
+    /// step, and the share of position samples within 3 sigma.
+    fn monte_carlo(
+        runs: usize,
+        steps: usize,
+        k: f64,
+        update: impl Fn(&mut Estimate, Pose, &mut Rng),
+    ) -> (f64, f64) {
+        let e = enc(k);
+        let (mut nees, mut within, mut n) = (0.0, 0usize, 0usize);
+        for run in 0..runs {
+            let mut g = Rng::stream(99, run as u64);
+            let mut truth = Pose::new(0.0, 0.0, 0.0);
+            let mut est = Estimate::new(truth, 1e-3, 1e-3);
+            for step in 0..steps {
+                let next = advance(truth, 0.025, 0.004 * (step as f64 * 0.01).sin());
+                let (ds, dth) = motion_between(truth, next);
+                est.predict(&e, e.read(ds, dth, g.normal(), g.normal()));
+                truth = next;
+                update(&mut est, truth, &mut g);
+                nees += est.nees(truth);
+                let sd = est.sd();
+                let dx = est.pose.pos - truth.pos;
+                within += usize::from(dx.x.abs() <= 3.0 * sd[0] && dx.y.abs() <= 3.0 * sd[1]);
+                n += 1;
+            }
+        }
+        (nees / n as f64, within as f64 / n as f64)
+    }
+
+    #[test]
+    fn dead_reckoning_is_consistent_and_its_covariance_grows() {
+        // Small wheel noise: the heading's spread stays small enough for
+        // the linearisation (an EKF's dead reckoning grows overconfident
+        // once the heading is unsure by tens of degrees).
+        let (nees, within) = monte_carlo(200, 400, 0.003, |_, _, _| {});
+        // Mean of 80,000 chi-square(3) samples (runs correlated in time:
+        // a loose band round 3).
+        assert!((2.5..3.5).contains(&nees), "mean NEES {nees}");
+        assert!(within >= 0.95, "{within}");
+    }
+
+    #[test]
+    fn beacons_and_fixes_keep_the_filter_consistent_and_bounded() {
+        let beacons = [
+            Vec2::new(5.0, 3.0),
+            Vec2::new(0.0, -4.0),
+            Vec2::new(9.0, -2.0),
+        ];
+        let (sr, sb) = (0.03, 0.02);
+        let update = |est: &mut Estimate, truth: Pose, g: &mut Rng| {
+            for b in beacons {
+                let d = b - truth.pos;
+                let range = d.length() + sr * g.normal();
+                let bearing = wrap_angle(d.y.atan2(d.x) - truth.theta + sb * g.normal());
+                est.update_range_bearing(b, [[0.0; 2]; 2], range, bearing, sr, sb, false);
+            }
+        };
+        let (nees, within) = monte_carlo(200, 400, 0.01, update);
+        // 200 runs: the 95 % band of the mean of 200 chi-square(3) is
+        // about 3 ± 0.34 at each step; over all steps, tighter still.
+        assert!((2.66..3.34).contains(&nees), "mean NEES {nees}");
+        assert!(within >= 0.95, "{within}");
+        let fix = |est: &mut Estimate, truth: Pose, g: &mut Rng| {
+            let z = truth.pos + Vec2::new(g.normal(), g.normal()) * 0.2;
+            est.update_position(z, 0.2);
+        };
+        let (nees, within) = monte_carlo(200, 400, 0.01, fix);
+        assert!((2.5..3.5).contains(&nees), "fix: mean NEES {nees}");
+        assert!(within >= 0.95, "fix: {within}");
+    }
+
+    #[test]
+    fn covariance_intersection_never_claims_more_than_either_source() {
+        let mut e = Estimate::new(Pose::new(0.0, 0.0, 0.0), 0.3, 0.05);
+        let before = e.cov;
+        let at = Vec2::new(1.0, 0.0);
+        for _ in 0..50 {
+            // The same leader estimate, fused again and again: a plain
+            // update would shrink the variance toward nothing.
+            e.update_range_bearing(at, [[0.04, 0.0], [0.0, 0.04]], 1.0, 0.0, 0.02, 0.01, true);
+        }
+        assert!(e.cov[0][0] <= before[0][0] + 1e-12);
+        assert!(
+            e.cov[0][0] > 0.5 * 0.04,
+            "x variance {} below the leader's",
+            e.cov[0][0]
+        );
+        let mut plain = Estimate::new(Pose::new(0.0, 0.0, 0.0), 0.3, 0.05);
+        for _ in 0..50 {
+            plain.update_range_bearing(at, [[0.04, 0.0], [0.0, 0.04]], 1.0, 0.0, 0.02, 0.01, false);
+        }
+        assert!(
+            plain.cov[0][0] < 0.5 * e.cov[0][0],
+            "{} {}",
+            plain.cov[0][0],
+            e.cov[0][0]
+        );
+    }
+}

@@ -1,0 +1,231 @@
+//! Localization (the paper's objectives D and E): each robot's own
+//! estimate of where it is, from what it senses (issue #18).
+//!
+//! `kind = "truth"` hands every robot its true pose (the paper's
+//! simulation, the default); `"odometry"` dead-reckons from simulated
+//! wheel encoders ([`odometry`]); `"ekf"` filters the odometry with what
+//! the robot measures ([`ekf`]): range and bearing to known beacons in
+//! sensor range, to its squad's leader in neighbour range (with the
+//! leader's own estimate and covariance, fused by covariance
+//! intersection), and an absolute fix now and then. A leader fuses no
+//! follower: the squad's anchor is its leader, and the leader's is the
+//! world (beacons, fixes).
+//!
+//! A robot senses its surroundings relative to itself; the simulation
+//! puts what it senses (surfaces, neighbours, the target) where the
+//! robot believes itself to be, so that the controllers, the gap rule
+//! and the safety layer work in the robot's belief and never see the
+//! truth; the truth stays in the trace for judging.
+
+pub mod ekf;
+pub mod odometry;
+
+use crate::geometry::Vec2;
+use crate::rng::Rng;
+use crate::robot::Pose;
+
+pub use ekf::Estimate;
+pub use odometry::{Encoders, Ticks};
+
+/// Where a robot's pose comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LocalizationKind {
+    /// Its true pose (with `[noise] pose` added if set).
+    #[default]
+    Truth,
+    /// Dead reckoning from its wheel encoders.
+    Odometry,
+    /// An extended Kalman filter: odometry and measurements.
+    Ekf,
+}
+
+/// `[localization]`. The defaults model a small differential-drive
+/// robot (a TurtleBot3 Burger's 0.16 m track) with uncalibrated wheels of
+/// the size Borenstein and Feng's UMBmark (1996) reports: radii 0.5 %
+/// apart, a track 1 % off, and a random error of 1 % of a wheel's travel
+/// over a metre; a laser range-bearing of 2 cm and 1°; no absolute fix.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LocalizationParams {
+    pub kind: LocalizationKind,
+    pub encoders: Encoders,
+    /// Range and bearing measurements' standard deviations, m and rad.
+    pub range_sigma_m: f64,
+    pub bearing_sigma_rad: f64,
+    /// Seconds between absolute fixes (0: none), and their standard
+    /// deviation, m.
+    pub fix_interval_s: f64,
+    pub fix_sigma_m: f64,
+    /// Known landmarks (`[[beacons]]`), measured within the sensor's range.
+    pub beacons: Vec<Vec2>,
+    /// How well each robot knows its start: standard deviations, m, rad.
+    pub start_sigma_m: f64,
+    pub start_sigma_rad: f64,
+}
+
+impl Default for LocalizationParams {
+    fn default() -> Self {
+        LocalizationParams {
+            kind: LocalizationKind::Truth,
+            encoders: Encoders {
+                track_m: 0.16,
+                k: 0.01,
+                wheel_radius_error: 0.005,
+                track_error: 0.01,
+            },
+            range_sigma_m: 0.02,
+            bearing_sigma_rad: 1f64.to_radians(),
+            fix_interval_s: 0.0,
+            fix_sigma_m: 0.5,
+            beacons: Vec::new(),
+            start_sigma_m: 0.01,
+            start_sigma_rad: 0.01,
+        }
+    }
+}
+
+impl LocalizationParams {
+    /// The encoders as the filter models them: the systematic errors,
+    /// which it cannot know, taken as a random error of their size (a
+    /// wheel's travel `d` off by up to `e·|d|`), so that the filter does
+    /// not trust odometry more than it deserves.
+    pub fn filter_encoders(&self) -> Encoders {
+        let e = &self.encoders;
+        let sys = 0.5 * e.wheel_radius_error.abs() + e.track_error.abs();
+        Encoders {
+            // k² |d| + (sys d)² ≤ (k² + sys² · d_max) |d| for steps of
+            // at most 0.1 m.
+            k: (e.k * e.k + sys * sys * 0.1).sqrt(),
+            wheel_radius_error: 0.0,
+            track_error: 0.0,
+            ..*e
+        }
+    }
+}
+
+/// What a robot measures this step besides its encoders.
+#[derive(Clone, Copy, Debug)]
+pub enum Measurement {
+    /// Range and bearing to a point believed at `at` within `cov`;
+    /// `correlated`: the point is a neighbour's estimate.
+    RangeBearing {
+        at: Vec2,
+        cov: [[f64; 2]; 2],
+        range: f64,
+        bearing: f64,
+        correlated: bool,
+    },
+    /// An absolute position fix.
+    Fix(Vec2),
+}
+
+/// One robot's localization: its estimate and the true pose it last
+/// reckoned from (to read the encoders of the motion since).
+#[derive(Clone, Copy, Debug)]
+pub struct Localizer {
+    pub estimate: Estimate,
+    last_truth: Pose,
+}
+
+impl Localizer {
+    /// A robot starting at `truth`, knowing it to within the start's
+    /// standard deviations (its first estimate drawn from them by `g`).
+    pub fn new(p: &LocalizationParams, truth: Pose, g: &mut Rng) -> Localizer {
+        let pose = Pose::new(
+            truth.pos.x + p.start_sigma_m * g.normal(),
+            truth.pos.y + p.start_sigma_m * g.normal(),
+            truth.theta + p.start_sigma_rad * g.normal(),
+        );
+        Localizer {
+            estimate: Estimate::new(pose, p.start_sigma_m, p.start_sigma_rad),
+            last_truth: truth,
+        }
+    }
+
+    /// The robot moved to `truth`: its encoders read the motion since the
+    /// last step (noise from `g`), and the estimate is predicted.
+    pub fn predict(&mut self, p: &LocalizationParams, truth: Pose, g: &mut Rng) {
+        let (ds, dth) = odometry::motion_between(self.last_truth, truth);
+        self.last_truth = truth;
+        let ticks = p.encoders.read(ds, dth, g.normal(), g.normal());
+        self.estimate.predict(&p.filter_encoders(), ticks);
+    }
+
+    /// The estimate updated from `m`.
+    pub fn update(&mut self, p: &LocalizationParams, m: Measurement) {
+        match m {
+            Measurement::RangeBearing {
+                at,
+                cov,
+                range,
+                bearing,
+                correlated,
+            } => self.estimate.update_range_bearing(
+                at,
+                cov,
+                range,
+                bearing,
+                p.range_sigma_m,
+                p.bearing_sigma_rad,
+                correlated,
+            ),
+            Measurement::Fix(z) => self.estimate.update_position(z, p.fix_sigma_m),
+        }
+    }
+
+    /// The range and bearing from `truth` to a point truly at `target`,
+    /// as the robot measures them (noise from `g`).
+    pub fn measure(p: &LocalizationParams, truth: Pose, target: Vec2, g: &mut Rng) -> (f64, f64) {
+        let d = target - truth.pos;
+        let range = d.length() + p.range_sigma_m * g.normal();
+        let bearing = crate::geometry::wrap_angle(
+            d.y.atan2(d.x) - truth.theta + p.bearing_sigma_rad * g.normal(),
+        );
+        (range, bearing)
+    }
+}
+
+/// Where a robot believes what it senses to be: a point sensed relative
+/// to its true pose, put relative to its believed pose instead.
+#[derive(Clone, Copy, Debug)]
+pub struct Frame {
+    truth: Pose,
+    belief: Pose,
+    cos: f64,
+    sin: f64,
+}
+
+impl Frame {
+    pub fn new(truth: Pose, belief: Pose) -> Frame {
+        let (sin, cos) = crate::geometry::wrap_angle(belief.theta - truth.theta).sin_cos();
+        Frame {
+            truth,
+            belief,
+            cos,
+            sin,
+        }
+    }
+
+    /// A direction (a velocity) turned by the heading's error.
+    pub fn vector(&self, v: Vec2) -> Vec2 {
+        Vec2::new(
+            self.cos * v.x - self.sin * v.y,
+            self.sin * v.x + self.cos * v.y,
+        )
+    }
+
+    /// A point where the robot believes it.
+    pub fn point(&self, p: Vec2) -> Vec2 {
+        self.belief.pos + self.vector(p - self.truth.pos)
+    }
+
+    /// A heading as the robot believes it.
+    pub fn angle(&self, a: f64) -> f64 {
+        crate::geometry::wrap_angle(a + self.belief.theta - self.truth.theta)
+    }
+
+    /// A pose as the robot believes it.
+    pub fn pose(&self, p: Pose) -> Pose {
+        let at = self.point(p.pos);
+        Pose::new(at.x, at.y, self.angle(p.theta))
+    }
+}

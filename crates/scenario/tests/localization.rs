@@ -1,0 +1,112 @@
+//! Localization in whole runs (issue #18): odometry alone drifts over
+//! the paper's run, the filter does not and stays consistent, and bad
+//! keys are refused.
+
+use formica_core::metrics::{LocalizationSummary, Summary};
+use formica_core::simulation::Simulation;
+
+/// The paper's six-robot scenario with `[localization]` `extra` added.
+fn paper_with(extra: &str) -> String {
+    formica_scenario::PAPER_SIX_ROBOTS.replacen(
+        "[navigation]",
+        &format!("[localization]\n{extra}\n\n[navigation]"),
+        1,
+    )
+}
+
+fn run(text: &str, threads: usize) -> Summary {
+    let sc = formica_scenario::parse(text, "t.toml", "t").unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut sim = Simulation::new(sc.config);
+        sim.set_rows(false);
+        while !sim.done() {
+            sim.step();
+        }
+        sim.summary()
+    })
+}
+
+fn loc(s: &Summary) -> LocalizationSummary {
+    s.localization.expect("a localization summary")
+}
+
+#[test]
+fn the_truth_has_no_localization_summary() {
+    assert!(run(formica_scenario::PAPER_SIX_ROBOTS, 1)
+        .localization
+        .is_none());
+}
+
+#[test]
+fn odometry_alone_drifts_and_the_filter_with_fixes_does_not() {
+    let odo = run(&paper_with("kind = \"odometry\""), 2);
+    let ekf_text = paper_with("kind = \"ekf\"\nfix_interval = 1.0\nfix_sigma = 0.3");
+    let ekf = run(&ekf_text, 2);
+    let (o, e) = (loc(&odo), loc(&ekf));
+    // The default wheels (radii 0.5 % apart, a track 1 % off) over the
+    // paper's run: metres off.
+    assert!(o.rms_position_error_m > 0.5, "odometry {o:?}");
+    assert!(o.max_position_error_m > 2.0, "odometry {o:?}");
+    // The filter: a fix of 0.3 m once a second, the leader's range and
+    // bearing for the followers.
+    assert!(e.rms_position_error_m < 0.3, "ekf {e:?}");
+    assert!(e.rms_position_error_m * 4.0 < o.rms_position_error_m);
+    assert!(e.within_3_sigma >= 0.95, "ekf {e:?}");
+    // Consistent: the mean NEES of a 3-state filter near 3 (a filter
+    // that claimed too much would be far above; one that claims too
+    // little, the covariance intersection's risk, far below).
+    assert!((1.0..6.0).contains(&e.mean_nees), "ekf {e:?}");
+    assert!(ekf.caught && ekf.collisions == 0, "{ekf:?}");
+    // Whatever the thread count, the same run.
+    assert_eq!(format!("{:?}", run(&ekf_text, 1)), format!("{ekf:?}"));
+}
+
+#[test]
+fn beacons_alone_hold_the_estimate() {
+    let beacons: String = (0..8)
+        .map(|k| {
+            format!(
+                "[[beacons]]\nat = [{}.0, {}.0]\n",
+                2 * k - 4,
+                if k % 2 == 0 { 3 } else { -3 }
+            )
+        })
+        .collect();
+    let text = format!("{}\n{beacons}", paper_with("kind = \"ekf\""));
+    let s = run(&text, 2);
+    let l = loc(&s);
+    assert!(l.rms_position_error_m < 0.3, "{l:?}");
+    assert!(l.within_3_sigma >= 0.95, "{l:?}");
+    assert!(s.caught && s.collisions == 0, "{s:?}");
+}
+
+#[test]
+fn bad_localization_keys_are_refused_with_the_key() {
+    for (extra, key) in [
+        ("kind = \"gps\"", "localization.kind"),
+        ("kind = \"ekf\"\ntrack = 0.0", "localization.track"),
+        (
+            "kind = \"ekf\"\nwheel_radius_error = 2.0",
+            "localization.wheel_radius_error",
+        ),
+        ("kind = \"ekf\"\nfix_sigma = -1.0", "localization.fix_sigma"),
+        ("kind = \"odometry\"\nwheels = 2", "wheels"),
+    ] {
+        let e = formica_scenario::parse(&paper_with(extra), "t.toml", "t").unwrap_err();
+        assert!(e.to_string().contains(key), "{extra}: {e}");
+    }
+    let both =
+        paper_with("kind = \"ekf\"").replacen("[sim]", "[noise]\npose_sigma = 0.1\n\n[sim]", 1);
+    let e = formica_scenario::parse(&both, "t.toml", "t").unwrap_err();
+    assert!(e.to_string().contains("noise.pose_sigma"), "{e}");
+    let nan = format!(
+        "{}\n[[beacons]]\nat = [nan, 0.0]\n",
+        paper_with("kind = \"ekf\"")
+    );
+    let e = formica_scenario::parse(&nan, "t.toml", "t").unwrap_err();
+    assert!(e.to_string().contains("beacons[0]"), "{e}");
+}
