@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::BadInput;
 
 /// The columns of `results.csv`, in order: [`ResultRow`]'s fields.
-pub const COLUMNS: [&str; 24] = [
+pub const COLUMNS: [&str; 26] = [
     "job",
     "method",
     "family",
@@ -35,6 +35,8 @@ pub const COLUMNS: [&str; 24] = [
     "flicker",
     "success",
     "unreachable",
+    "position_rms",
+    "nees",
 ];
 
 /// One run of a sweep. A value that is not a finite number (no catch, no
@@ -74,6 +76,12 @@ pub struct ResultRow {
     pub success: bool,
     /// No route on the map reached a target that was never caught.
     pub unreachable: bool,
+    /// With `[localization]` other than the truth: the RMS of the
+    /// robots' position error, m, and their mean NEES.
+    #[serde(default)]
+    pub position_rms: Option<f64>,
+    #[serde(default)]
+    pub nees: Option<f64>,
 }
 
 /// `x` if it is a finite number.
@@ -120,6 +128,8 @@ impl ResultRow {
             flicker: 0,
             success: false,
             unreachable: s.unreachable,
+            position_rms: s.localization.map(|l| l.rms_position_error_m),
+            nees: s.localization.and_then(|l| finite(l.mean_nees)),
         }
     }
 

@@ -27,6 +27,8 @@ pub struct RunData {
     pub frames: Vec<Frame>,
     pub targets: Vec<TargetRow>,
     pub events: Vec<EventRow>,
+    /// Each robot's estimate of its pose, if the run localized them.
+    pub estimates: Vec<formica_scenario::output::EstimateRow>,
     /// How far a value read back may be from the one computed, m (or
     /// m/s): 0 for `trace.csv` (shortest round-trip decimals), a few f32
     /// ulps of the largest coordinate for `trace.bin`.
@@ -86,6 +88,7 @@ impl RunData {
             frames: files.frames,
             targets: files.targets,
             events: files.events,
+            estimates: files.estimates,
             resolution,
         })
     }

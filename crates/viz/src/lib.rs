@@ -15,6 +15,7 @@ pub mod anim;
 pub mod boxplot;
 pub mod data;
 pub mod html;
+pub mod localization;
 pub mod plots;
 
 use std::path::Path;
@@ -83,6 +84,9 @@ impl Default for Options {
 }
 
 /// The files [`render`] writes, in order.
+/// With `[localization]`: each robot's estimate error in its band.
+pub const LOCALIZATION_PNG: &str = "localization.png";
+
 pub const OUTPUTS: [&str; 8] = [
     "trajectories.png",
     "trajectories.svg",
@@ -117,6 +121,12 @@ pub fn render(
         f()?;
     }
     written.extend(OUTPUTS[..7].iter().map(|s| s.to_string()));
+    if !data.estimates.is_empty() {
+        progress(LOCALIZATION_PNG, 0, 0);
+    }
+    if localization::localization(&data, dir)? {
+        written.push(LOCALIZATION_PNG.into());
+    }
     if opts.gif {
         anim::animation(&data, dir, &opts.anim, |k, n| {
             progress("animation.gif", k, n)

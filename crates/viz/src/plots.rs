@@ -293,7 +293,7 @@ pub fn trajectories(data: &RunData, dir: &Path) -> Result<(), VizError> {
 }
 
 /// Draws one time-series panel: `lines` are (label, colour, points).
-fn panel<DB: DrawingBackend>(
+pub(crate) fn panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     title: &str,
     ylabel: &str,

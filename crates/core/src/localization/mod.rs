@@ -84,21 +84,36 @@ impl Default for LocalizationParams {
 }
 
 impl LocalizationParams {
-    /// The encoders as the filter models them: the systematic errors,
-    /// which it cannot know, taken as a random error of their size (a
-    /// wheel's travel `d` off by up to `e·|d|`), so that the filter does
-    /// not trust odometry more than it deserves.
-    pub fn filter_encoders(&self) -> Encoders {
+    /// The encoders as the filter models them, for steps of at most
+    /// `step_m` m: the systematic errors, which it cannot know, taken as
+    /// a random error that stays coherent over the time between absolute
+    /// corrections (`fix_interval`, or 5 s without fixes), `horizon_steps`
+    /// steps. A wheel off by `e·d` each step is off by `N·e·d` after N:
+    /// a white error of variance `N·(e·d)²` a step gives that spread at
+    /// N steps, so the filter does not trust odometry more than it
+    /// deserves over that horizon (over a longer one, dead reckoning's
+    /// coherent drift still outgrows it).
+    pub fn filter_encoders(&self, step_m: f64, horizon_steps: f64) -> Encoders {
         let e = &self.encoders;
         let sys = 0.5 * e.wheel_radius_error.abs() + e.track_error.abs();
         Encoders {
-            // k² |d| + (sys d)² ≤ (k² + sys² · d_max) |d| for steps of
-            // at most 0.1 m.
-            k: (e.k * e.k + sys * sys * 0.1).sqrt(),
+            // k² |d| + N (sys d)² ≤ (k² + N sys² step) |d|.
+            k: (e.k * e.k + horizon_steps.max(1.0) * sys * sys * step_m).sqrt(),
             wheel_radius_error: 0.0,
             track_error: 0.0,
             ..*e
         }
+    }
+
+    /// The horizon of [`LocalizationParams::filter_encoders`] for steps
+    /// of `dt` s, in steps.
+    pub fn horizon_steps(&self, dt: f64) -> f64 {
+        let horizon_s = if self.fix_interval_s > 0.0 {
+            self.fix_interval_s
+        } else {
+            5.0
+        };
+        (horizon_s / dt).max(1.0)
     }
 }
 
@@ -142,12 +157,13 @@ impl Localizer {
     }
 
     /// The robot moved to `truth`: its encoders read the motion since the
-    /// last step (noise from `g`), and the estimate is predicted.
-    pub fn predict(&mut self, p: &LocalizationParams, truth: Pose, g: &mut Rng) {
+    /// last step (noise from `g`), and the estimate is predicted with the
+    /// filter's model of them (`model`: [`LocalizationParams::filter_encoders`]).
+    pub fn predict(&mut self, p: &LocalizationParams, model: &Encoders, truth: Pose, g: &mut Rng) {
         let (ds, dth) = odometry::motion_between(self.last_truth, truth);
         self.last_truth = truth;
         let ticks = p.encoders.read(ds, dth, g.normal(), g.normal());
-        self.estimate.predict(&p.filter_encoders(), ticks);
+        self.estimate.predict(model, ticks);
     }
 
     /// The estimate updated from `m`.

@@ -56,6 +56,8 @@ impl Simulation {
             self.cfg.robot.neighbour_range_m,
         );
         let anchors = &self.anchors;
+        let step_m = self.cfg.robot.limits.v_max * self.cfg.dt;
+        let model = p.filter_encoders(step_m, p.horizon_steps(self.cfg.dt));
         self.localizers
             .par_iter_mut()
             .zip(self.robots.par_iter())
@@ -67,7 +69,7 @@ impl Simulation {
                 }
                 let truth = r.state.pose;
                 let mut g = Rng::stream(seed ^ 0x10CA, (i as u64) << 32 | step);
-                loc.predict(p, truth, &mut g);
+                loc.predict(p, &model, truth, &mut g);
                 if !ekf {
                     return;
                 }

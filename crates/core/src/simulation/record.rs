@@ -149,6 +149,11 @@ pub trait Recorder {
     /// One sampled time: a row per robot and a state per target.
     fn frame(&mut self, robots: &[RobotSample], targets: &[TargetState]);
     fn event(&mut self, event: &Event);
+    /// With `[localization]` other than the truth, each robot's estimate
+    /// at the frame just given (`robots`, the same rows), by id.
+    fn estimates(&mut self, robots: &[RobotSample], estimates: &[crate::localization::Localizer]) {
+        let _ = (robots, estimates);
+    }
 }
 
 /// Runs to the end, handing every `every`-th step (and the last state) to
@@ -167,6 +172,9 @@ pub fn run(
         sim.step();
         if (sim.steps() - 1).is_multiple_of(every) {
             rec.frame(sim.samples(), sim.target_samples());
+            if !sim.localizers().is_empty() {
+                rec.estimates(sim.samples(), sim.localizers());
+            }
         }
         for e in sim.drain_events() {
             rec.event(&e);
@@ -224,6 +232,12 @@ impl Simulation {
     /// for the time the step started at; none if rows are off.
     pub fn samples(&self) -> &[RobotSample] {
         &self.samples
+    }
+
+    /// Each robot's localization, by id, as the step just made began (the
+    /// time of [`Simulation::samples`]); empty with `kind = "truth"`.
+    pub fn localizers(&self) -> &[crate::localization::Localizer] {
+        &self.localizers
     }
 
     /// Whether the steps to come write their trace rows (on from the

@@ -52,6 +52,10 @@ pub struct SweepFile {
     /// settle, s (`[sim] after_catch`, 60 unless set).
     #[serde(default)]
     pub after_catch: Option<f64>,
+    /// Every run's `[localization]`, as an inline table (`{ kind =
+    /// "ekf", fix_interval = 1.0 }`): its keys as the scenario file's.
+    #[serde(default)]
+    pub localization: Option<toml::Table>,
     pub families: Vec<FamilyDef>,
 }
 
@@ -265,7 +269,10 @@ pub fn check(sweep: &SweepFile) -> Result<(), String> {
             }
         }
         for index in 0..f.instances.unwrap_or(sweep.instances).min(3) {
-            let inst = instance(f, index, sweep.duration);
+            let mut inst = instance(f, index, sweep.duration);
+            if let Some(l) = &sweep.localization {
+                inst.toml += &format!("[localization]\n{l}");
+            }
             if let Err(e) = crate::parse(&inst.toml, &format!("families[{i}]"), "check") {
                 return Err(format!("families[{i}] ({}), world {index}: {e}", f.name));
             }
@@ -354,6 +361,9 @@ pub fn instances(sweep: &SweepFile) -> Vec<Instance> {
                 }
                 if let Some(map) = f.map.as_ref().or(sweep.map.as_ref()) {
                     inst.toml += &format!("[navigation]\nmap = \"{map}\"\n");
+                }
+                if let Some(l) = &sweep.localization {
+                    inst.toml += &format!("[localization]\n{l}");
                 }
                 inst
             })

@@ -31,13 +31,18 @@ pub use read::{read, ReadError, RunFiles};
 pub use record::{
     auto_format, formation_codes, RunRecorder, TraceFormat, TraceOptions, AUTO_BINARY_ROWS,
 };
-pub use rows::{EventRow, Frame, Row, TargetRow};
+pub use rows::{EstimateRow, EventRow, Frame, Row, TargetRow, ESTIMATE_COLUMNS};
 
 /// The files of a run folder.
 pub const TRACE_CSV: &str = "trace.csv";
 pub const TRACE_BIN: &str = "trace.bin";
 pub const TARGET_CSV: &str = "target.csv";
 pub const EVENTS_CSV: &str = "events.csv";
+/// Each robot's estimate of its pose (with `[localization]` other than
+/// the truth): [`EstimateRow`]s.
+pub const ESTIMATE_CSV: &str = "estimate.csv";
+/// Its picture: each robot's estimate error with its 3-sigma band.
+pub const LOCALIZATION_PNG: &str = "localization.png";
 pub const WORLD_JSON: &str = "world.json";
 pub const SUMMARY_JSON: &str = "summary.json";
 
@@ -254,13 +259,15 @@ pub fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall_s: f64) -> Valu
 /// and exports): what an earlier run left there, and the `.tmp` files of
 /// an interrupted one, are removed before a new run begins. Nothing else
 /// in the folder is touched.
-pub const RUN_FILES: [&str; 14] = [
+pub const RUN_FILES: [&str; 16] = [
     SUMMARY_JSON,
     WORLD_JSON,
     TRACE_CSV,
     TRACE_BIN,
     "target.csv",
     "events.csv",
+    ESTIMATE_CSV,
+    LOCALIZATION_PNG,
     "trajectories.png",
     "trajectories.svg",
     "formation_error.png",

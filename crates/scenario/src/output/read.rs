@@ -8,8 +8,10 @@ use std::path::Path;
 use serde::de::DeserializeOwned;
 use serde_json::Value;
 
-use super::rows::{push_row, EventRow, Frame, Row, TargetRow, TraceLine};
-use super::{binary, TraceFormat, EVENTS_CSV, TARGET_CSV, TRACE_BIN, TRACE_CSV, WORLD_JSON};
+use super::rows::{push_row, EstimateRow, EventRow, Frame, Row, TargetRow, TraceLine};
+use super::{
+    binary, TraceFormat, ESTIMATE_CSV, EVENTS_CSV, TARGET_CSV, TRACE_BIN, TRACE_CSV, WORLD_JSON,
+};
 
 /// Why a run folder could not be read.
 #[derive(Debug, thiserror::Error)]
@@ -32,6 +34,9 @@ pub struct RunFiles {
     pub format: TraceFormat,
     pub targets: Vec<TargetRow>,
     pub events: Vec<EventRow>,
+    /// `estimate.csv`'s rows, if the run localized its robots (empty if
+    /// it has none).
+    pub estimates: Vec<EstimateRow>,
 }
 
 /// Reads the run in `dir` (its binary trace if it has one).
@@ -51,6 +56,11 @@ pub fn read(dir: &Path) -> Result<RunFiles, ReadError> {
         format,
         targets: table(&bytes(dir, TARGET_CSV)?, TARGET_CSV)?,
         events: table(&bytes(dir, EVENTS_CSV)?, EVENTS_CSV)?,
+        estimates: if dir.join(ESTIMATE_CSV).exists() {
+            table(&bytes(dir, ESTIMATE_CSV)?, ESTIMATE_CSV)?
+        } else {
+            Vec::new()
+        },
     })
 }
 

@@ -10,8 +10,14 @@ use formica_core::events::Event;
 use formica_core::simulation::{Recorder, RobotSample, Role, Simulation};
 use formica_core::target::TargetState;
 
-use super::rows::{EventRow, TargetRow, TraceLine, EVENT_COLUMNS, TARGET_COLUMNS, TRACE_COLUMNS};
-use super::{binary, context, AtomicFile, Result, EVENTS_CSV, TARGET_CSV, TRACE_BIN, TRACE_CSV};
+use super::rows::{
+    EstimateRow, EventRow, TargetRow, TraceLine, ESTIMATE_COLUMNS, EVENT_COLUMNS, TARGET_COLUMNS,
+    TRACE_COLUMNS,
+};
+use super::{
+    binary, context, AtomicFile, Result, ESTIMATE_CSV, EVENTS_CSV, TARGET_CSV, TRACE_BIN, TRACE_CSV,
+};
+use formica_core::localization::{LocalizationKind, Localizer};
 
 /// How the trace is written: every robot or a subset, as CSV or packed
 /// binary.
@@ -83,6 +89,8 @@ pub struct RunRecorder {
     keep: Option<Vec<bool>>,
     target: CsvFile,
     events: CsvFile,
+    /// `estimate.csv`, with `[localization]` other than the truth.
+    estimate: Option<CsvFile>,
     /// Formation names of each squad, by index.
     names: Vec<Vec<String>>,
     /// Binary formation code of each squad's formations.
@@ -132,6 +140,10 @@ impl RunRecorder {
             keep,
             target: AtomicFile::csv(&dir.join(TARGET_CSV))?,
             events: AtomicFile::csv(&dir.join(EVENTS_CSV))?,
+            estimate: match sim.config().localization.kind {
+                LocalizationKind::Truth => None,
+                _ => Some(AtomicFile::csv(&dir.join(ESTIMATE_CSV))?),
+            },
             names,
             codes,
             error: None,
@@ -148,6 +160,9 @@ impl RunRecorder {
         (self.target.writer())
             .write_record(TARGET_COLUMNS)
             .map_err(csv_io)?;
+        if let Some(f) = &mut self.estimate {
+            f.writer().write_record(ESTIMATE_COLUMNS).map_err(csv_io)?;
+        }
         (self.events.writer())
             .write_record(EVENT_COLUMNS)
             .map_err(csv_io)
@@ -195,6 +210,9 @@ impl RunRecorder {
             Trace::Binary(f) => f.commit()?,
         }
         self.target.commit()?;
+        if let Some(f) = self.estimate {
+            f.commit()?;
+        }
         self.events.commit()
     }
 }
@@ -222,6 +240,26 @@ impl Recorder for RunRecorder {
         }
         if let Err(e) = self.events.writer().serialize(EventRow::of(e)) {
             self.error = Some(csv_io(e));
+        }
+    }
+
+    fn estimates(&mut self, robots: &[RobotSample], estimates: &[Localizer]) {
+        if self.error.is_some() || self.estimate.is_none() {
+            return;
+        }
+        for s in robots {
+            let Some(l) = estimates.get(s.id.index()) else {
+                continue;
+            };
+            if s.role == Role::Lost || !self.kept(s) {
+                continue;
+            }
+            let row = EstimateRow::of(s, &l.estimate);
+            let f = self.estimate.as_mut().expect("checked above");
+            if let Err(e) = f.writer().serialize(row) {
+                self.error = Some(csv_io(e));
+                return;
+            }
         }
     }
 }

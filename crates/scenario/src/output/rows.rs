@@ -206,6 +206,63 @@ impl Frame {
     }
 }
 
+/// The columns of `estimate.csv`: [`EstimateRow`]'s fields.
+pub const ESTIMATE_COLUMNS: [&str; 12] = [
+    "t",
+    "id",
+    "est_x",
+    "est_y",
+    "est_theta",
+    "est_sd_x",
+    "est_sd_y",
+    "est_sd_theta",
+    "err_x",
+    "err_y",
+    "err_theta",
+    "nees",
+];
+
+/// One line of `estimate.csv`: a robot's estimate of its pose at a
+/// sampled time (the truth is its `trace.csv` row), its standard
+/// deviations, its error (estimate less truth) and its normalised
+/// estimation error squared.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EstimateRow {
+    pub t: f64,
+    pub id: u32,
+    pub est_x: f64,
+    pub est_y: f64,
+    pub est_theta: f64,
+    pub est_sd_x: f64,
+    pub est_sd_y: f64,
+    pub est_sd_theta: f64,
+    pub err_x: f64,
+    pub err_y: f64,
+    pub err_theta: f64,
+    pub nees: f64,
+}
+
+impl EstimateRow {
+    /// The row of the robot sampled as `s` whose estimate is `e`.
+    pub fn of(s: &RobotSample, e: &formica_core::localization::Estimate) -> EstimateRow {
+        let sd = e.sd();
+        EstimateRow {
+            t: s.t,
+            id: s.id.0,
+            est_x: e.pose.pos.x,
+            est_y: e.pose.pos.y,
+            est_theta: e.pose.theta,
+            est_sd_x: sd[0],
+            est_sd_y: sd[1],
+            est_sd_theta: sd[2],
+            err_x: e.pose.pos.x - s.pose.pos.x,
+            err_y: e.pose.pos.y - s.pose.pos.y,
+            err_theta: formica_core::geometry::wrap_angle(e.pose.theta - s.pose.theta),
+            nees: e.nees(s.pose).min(1e12),
+        }
+    }
+}
+
 /// One line of `target.csv`: a target at a sampled time.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TargetRow {
