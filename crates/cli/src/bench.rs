@@ -56,6 +56,10 @@ pub struct BenchArgs {
     /// The crowd's planner: drive (formica's drive law), orca, or both.
     #[arg(long, default_value = "both")]
     pub planner: String,
+    /// The squads' localization: truth, odometry or ekf (the filter with
+    /// a fix once a second).
+    #[arg(long, default_value = "truth")]
+    pub localization: String,
     /// One JSON object per line instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -157,14 +161,25 @@ fn paper(json: bool) -> Result<()> {
     Ok(())
 }
 
-fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
+fn squads(n: usize, steps: Option<u64>, localization: &str, json: bool) -> Result<()> {
     let squads = (n / 10).max(1);
     let side = 10.0 * (n as f64).sqrt().max(10.0);
-    let text = format!(
+    let mut text = format!(
         "seed = 1\n[sim]\nduration = 100000.0\nstop_on_catch = false\n[swarm]\nsquads = {squads}\nrobots = 10\nfield = [{side}, {side}]\nobstacles = {}\ntarget_distance = {}\n",
         n / 5,
         side
     );
+    text += &match localization {
+        "truth" => String::new(),
+        "odometry" => "[localization]\nkind = \"odometry\"\n".into(),
+        "ekf" => "[localization]\nkind = \"ekf\"\nfix_interval = 1.0\n".into(),
+        other => {
+            return Err(BadInput(format!(
+                "bench --localization {other:?}: expected truth, odometry or ekf"
+            ))
+            .into())
+        }
+    };
     let sc = formica_scenario::parse(&text, "bench", "squads")
         .map_err(|e| BadInput(format!("bench squads --robots {n}: {e}")))?;
     let before = rss();
@@ -201,7 +216,7 @@ fn squads(n: usize, steps: Option<u64>, json: bool) -> Result<()> {
     let mut v = json!({
         "workload": "squads", "robots": robots as usize, "threads": threads(), "steps": steps,
         "robot_steps_per_s": robots / per, "ns_per_robot_step": per * 1e9 / robots,
-        "bytes_per_robot": bytes, "obstacles": n / 5, "trace_rows": false,
+        "bytes_per_robot": bytes, "obstacles": n / 5, "trace_rows": false, "localization": localization,
         "ns_per_ray_upper_bound": sense_s * 1e9 / (rays * steps as f64),
         "phase_share": total / (steps as f64 * robots),
     });
@@ -714,7 +729,7 @@ fn bench_in_pool(args: &BenchArgs) -> Result<()> {
     for &n in &sizes {
         if all || args.workload == "squads" {
             known = true;
-            squads(n, args.steps, args.json)?;
+            squads(n, args.steps, &args.localization, args.json)?;
         }
         for kind in ["ring", "disk"] {
             if all || args.workload == format!("crowd-{kind}") || args.workload == "crowd" {

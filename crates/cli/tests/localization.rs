@@ -76,6 +76,9 @@ fn a_localized_run_writes_its_estimates_and_their_picture() {
     let x: f64 = first.split(',').nth(4).unwrap().parse().unwrap();
     assert!((rows[0][2] - rows[0][8] - x).abs() < 1e-9, "{first}");
     assert!(out.join("localization.png").exists());
+    // The viewer draws each robot's estimate beside it.
+    let html = std::fs::read_to_string(out.join("viewer.html")).unwrap();
+    assert!(html.contains("\"ex\":[") && html.contains("\"esd\":["));
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(
@@ -96,6 +99,8 @@ fn a_localized_run_writes_its_estimates_and_their_picture() {
         "--no-gif",
     ]);
     assert!(!out.join("estimate.csv").exists() && !out.join("localization.png").exists());
+    let html = std::fs::read_to_string(out.join("viewer.html")).unwrap();
+    assert!(!html.contains("\"ex\":["));
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(s.get("localization").is_none(), "{s}");

@@ -68,11 +68,41 @@ impl Rng {
         let u2 = self.unit();
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
+
+    /// Two independent standard normals from one Box-Muller draw (its
+    /// cosine and its sine), with formica's own `sin_cos`: half the cost
+    /// of two [`Rng::normal`]s, for the localization's noise.
+    pub fn normal_pair(&mut self) -> (f64, f64) {
+        let u1 = 1.0 - self.unit();
+        let u2 = self.unit();
+        let r = (-2.0 * u1.ln()).sqrt();
+        let (s, c) = crate::geometry::sin_cos(std::f64::consts::TAU * u2);
+        (r * c, r * s)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pairs_of_normals_have_the_normals_moments() {
+        let mut g = Rng::new(5);
+        let n = 200_000;
+        let (mut sa, mut sb, mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for _ in 0..n {
+            let (a, b) = g.normal_pair();
+            (sa, sb, saa, sbb, sab) = (sa + a, sb + b, saa + a * a, sbb + b * b, sab + a * b);
+        }
+        let m = n as f64;
+        for (mean, var) in [(sa / m, saa / m), (sb / m, sbb / m)] {
+            assert!(
+                mean.abs() < 0.01 && (var - 1.0).abs() < 0.01,
+                "{mean} {var}"
+            );
+        }
+        assert!((sab / m).abs() < 0.01, "correlated: {}", sab / m);
+    }
 
     #[test]
     fn same_seed_same_numbers_and_streams_differ() {

@@ -58,6 +58,10 @@ pub fn viewer_data(data: &RunData) -> Value {
     let mut robots: BTreeMap<String, BTreeMap<&str, Vec<Value>>> = BTreeMap::new();
     let (mut tx, mut ty, mut tth, mut gx, mut gy, mut ts) =
         (vec![], vec![], vec![], vec![], vec![], vec![]);
+    // Each robot's estimate at each recorded time, if it localized.
+    let estimates: std::collections::HashMap<(u32, u64), _> = (data.estimates.iter())
+        .map(|e| ((e.id, e.t.to_bits()), e))
+        .collect();
     for &fi in &picked {
         let f = &data.frames[fi];
         ts.push(q(f.t));
@@ -91,6 +95,13 @@ pub fn viewer_data(data: &RunData) -> Value {
             e.entry("V")
                 .or_default()
                 .push(r.map_or(Value::Null, |r| json!(r.lyapunov)));
+            if !estimates.is_empty() {
+                let est = estimates.get(&(*id, f.t.to_bits()));
+                e.entry("ex").or_default().push(qo(est.map(|x| x.est_x)));
+                e.entry("ey").or_default().push(qo(est.map(|x| x.est_y)));
+                let sd = est.map(|x| x.est_sd_x.max(x.est_sd_y));
+                e.entry("esd").or_default().push(qo(sd));
+            }
         }
     }
     let ((x0, x1), (y0, y1)) = data.bounds();

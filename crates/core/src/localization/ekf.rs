@@ -12,6 +12,8 @@
 //!   (`R + H_L P_L H_Lᵀ`).
 //! - **Position fix** (GPS-like): `H = [I 0]`.
 //!
+//! The update is `K = P Hᵀ S⁻¹`, `P ← P − K S Kᵀ` (symmetrised).
+//!
 //! An update from a neighbour's estimate is correlated with the robot's
 //! own (the follower has fused that leader's estimate before), so it is
 //! fused by covariance intersection (Julier and Uhlmann 1997): the prior
@@ -20,10 +22,13 @@
 //! whatever the correlation; beacons and fixes, whose errors are
 //! independent, use the plain update.
 
-use crate::geometry::{wrap_angle, Vec2};
+use crate::geometry::{sin_cos, wrap_angle, Vec2};
 use crate::robot::Pose;
 
 use super::odometry::{advance, Encoders, Ticks};
+
+/// The weights covariance intersection chooses among.
+const CI_WEIGHTS: [f64; 5] = [0.1, 0.3, 0.5, 0.7, 0.9];
 
 /// A 3 x 3 matrix, row by row.
 pub type M3 = [[f64; 3]; 3];
@@ -73,9 +78,11 @@ impl Estimate {
     pub fn predict(&mut self, enc: &Encoders, t: Ticks) {
         let (ds, dth) = enc.motion(t);
         let mid = self.pose.theta + 0.5 * dth;
-        let (s, c) = mid.sin_cos();
+        let (s, c) = sin_cos(mid);
         let half = 0.5 / enc.track_m;
-        let f: M3 = [[1.0, 0.0, -ds * s], [0.0, 1.0, ds * c], [0.0, 0.0, 1.0]];
+        // F = I + u e₃ᵀ with u = (−ds sin, ds cos, 0): F P Fᵀ = P + u P₃ᵀ
+        // + P₃ uᵀ + P₃₃ u uᵀ (P₃ the third column).
+        let u = [-ds * s, ds * c, 0.0];
         // d(x, y, θ) / d(right, left).
         let g = [
             [0.5 * c - ds * s * half, 0.5 * c + ds * s * half],
@@ -83,8 +90,13 @@ impl Estimate {
             [1.0 / enc.track_m, -1.0 / enc.track_m],
         ];
         let (vr, vl) = enc.variance(t);
-        let fp = mul(&f, &self.cov);
-        let mut p = mul_t(&fp, &f);
+        let q = &self.cov;
+        let mut p = [[0.0; 3]; 3];
+        for (i, row) in p.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x = q[i][j] + u[i] * q[2][j] + q[i][2] * u[j] + q[2][2] * u[i] * u[j];
+            }
+        }
         for (a, ga) in g.iter().enumerate() {
             for (b, gb) in g.iter().enumerate() {
                 p[a][b] += ga[0] * vr * gb[0] + ga[1] * vl * gb[1];
@@ -150,21 +162,62 @@ impl Estimate {
         *self = self.updated(&m, [z.x, z.y], 1.0, 1.0);
     }
 
-    /// Covariance intersection: of ω in 0.1..0.9, the update whose
-    /// posterior covariance has the least trace.
+    /// Covariance intersection: of ω in {0.1, 0.3, 0.5, 0.7, 0.9} (any
+    /// ω in (0, 1) is consistent; the best of these is within a few per
+    /// cent of the best of all), the update whose
+    /// posterior covariance has the least trace. The trace of each is
+    /// `tr(P)/ω − tr(P Hᵀ S⁻¹ H P)/ω²` with `S = H P Hᵀ/ω + R/(1−ω)`, a
+    /// 2 x 2 inverse a weight; only the chosen one is carried out.
     fn update_ci(&mut self, m: &Model, z: [f64; 2]) {
-        let best = (1..10)
-            .map(|k| {
-                let w = k as f64 * 0.1;
-                self.updated(m, z, 1.0 / w, 1.0 / (1.0 - w))
-            })
-            .min_by(|a, b| trace(&a.cov).total_cmp(&trace(&b.cov)))
-            .expect("nine weights");
-        *self = best;
+        let p = &self.cov;
+        let mut pht = [[0.0; 2]; 3];
+        for (i, row) in pht.iter_mut().enumerate() {
+            for (a, x) in row.iter_mut().enumerate() {
+                *x = (0..3).map(|j| p[i][j] * m.h[a][j]).sum();
+            }
+        }
+        let mut hph = [[0.0; 2]; 2];
+        for (a, row) in hph.iter_mut().enumerate() {
+            for (b, x) in row.iter_mut().enumerate() {
+                *x = (0..3).map(|i| m.h[a][i] * pht[i][b]).sum();
+            }
+        }
+        // G = (P Hᵀ)ᵀ (P Hᵀ): tr(P Hᵀ S⁻¹ H P) = Σ S⁻¹_ab G_ba.
+        let mut g = [[0.0; 2]; 2];
+        for (a, row) in g.iter_mut().enumerate() {
+            for (b, x) in row.iter_mut().enumerate() {
+                *x = (0..3).map(|i| pht[i][a] * pht[i][b]).sum();
+            }
+        }
+        let tr = trace(p);
+        let posterior_trace = |w: f64| {
+            let (iw, iv) = (1.0 / w, 1.0 / (1.0 - w));
+            let s = [0, 1].map(|a| [0, 1].map(|b| hph[a][b] * iw + m.r[a][b] * iv));
+            let det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
+            if !(det.is_finite() && det.abs() > 1e-18) {
+                return f64::INFINITY;
+            }
+            let si = [[s[1][1], -s[0][1]], [-s[1][0], s[0][0]]];
+            let k: f64 = (0..2)
+                .map(|a| (0..2).map(|b| si[a][b] * g[b][a]).sum::<f64>())
+                .sum::<f64>()
+                / det;
+            (tr - k * iw) * iw
+        };
+        // Each weight's trace once; the first of the least.
+        let mut w = 0.1;
+        let mut least = f64::INFINITY;
+        for x in CI_WEIGHTS {
+            let t = posterior_trace(x);
+            if t < least {
+                (least, w) = (t, x);
+            }
+        }
+        *self = self.updated(m, z, 1.0 / w, 1.0 / (1.0 - w));
     }
 
     /// The EKF update with the prior's covariance scaled by `sp` and the
-    /// measurement's by `sr` (1 and 1: the plain update), in Joseph form.
+    /// measurement's by `sr` (1 and 1: the plain update).
     fn updated(&self, m: &Model, z: [f64; 2], sp: f64, sr: f64) -> Estimate {
         let p = self.cov.map(|row| row.map(|x| x * sp));
         let r = m.r.map(|row| row.map(|x| x * sr));
@@ -198,23 +251,16 @@ impl Estimate {
             }
         }
         let dx: [f64; 3] = k.map(|row| row[0] * nu[0] + row[1] * nu[1]);
-        // Joseph form: (I − K H) P (I − K H)ᵀ + K R Kᵀ.
-        let mut ikh = [[0.0; 3]; 3];
-        for (i, row) in ikh.iter_mut().enumerate() {
-            for (j, x) in row.iter_mut().enumerate() {
-                let kh: f64 = (0..2).map(|a| k[i][a] * m.h[a][j]).sum();
-                *x = f64::from(u8::from(i == j)) - kh;
-            }
-        }
-        let mut cov = mul_t(&mul(&ikh, &p), &ikh);
+        // P − K S Kᵀ = P − K (P Hᵀ)ᵀ, made symmetric.
+        let mut cov = p;
         for (i, row) in cov.iter_mut().enumerate() {
             for (j, x) in row.iter_mut().enumerate() {
-                for a in 0..2 {
-                    for b in 0..2 {
-                        *x += k[i][a] * r[a][b] * k[j][b];
-                    }
-                }
+                *x -= k[i][0] * pht[j][0] + k[i][1] * pht[j][1];
             }
+        }
+        for (i, j) in [(1, 0), (2, 0), (2, 1)] {
+            let m = 0.5 * (cov[i][j] + cov[j][i]);
+            (cov[i][j], cov[j][i]) = (m, m);
         }
         Estimate {
             pose: Pose::new(
@@ -235,15 +281,27 @@ impl Estimate {
             self.pose.pos.y - truth.pos.y,
             wrap_angle(self.pose.theta - truth.theta),
         ];
-        match inverse(&self.cov) {
-            Some(pi) => (0..3)
-                .map(|i| (0..3).map(|j| e[i] * pi[i][j] * e[j]).sum::<f64>())
-                .sum(),
-            None => f64::INFINITY,
+        // eᵀ adj(P) e / det(P) for the symmetric P: one division.
+        let a = &self.cov;
+        let c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
+        let c11 = a[0][0] * a[2][2] - a[0][2] * a[2][0];
+        let c22 = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        let c01 = a[0][2] * a[2][1] - a[0][1] * a[2][2];
+        let c02 = a[0][1] * a[1][2] - a[0][2] * a[1][1];
+        let c12 = a[0][2] * a[1][0] - a[0][0] * a[1][2];
+        let det = a[0][0] * c00 + a[1][0] * c01 + a[2][0] * c02;
+        if det.abs() < 1e-30 || !det.is_finite() {
+            return f64::INFINITY;
         }
+        let q = e[0] * e[0] * c00
+            + e[1] * e[1] * c11
+            + e[2] * e[2] * c22
+            + 2.0 * (e[0] * e[1] * c01 + e[0] * e[2] * c02 + e[1] * e[2] * c12);
+        q / det
     }
 }
 
+#[cfg(test)]
 fn mul(a: &M3, b: &M3) -> M3 {
     let mut out = [[0.0; 3]; 3];
     for (i, row) in out.iter_mut().enumerate() {
@@ -254,21 +312,11 @@ fn mul(a: &M3, b: &M3) -> M3 {
     out
 }
 
-/// `a bᵀ`.
-fn mul_t(a: &M3, b: &M3) -> M3 {
-    let mut out = [[0.0; 3]; 3];
-    for (i, row) in out.iter_mut().enumerate() {
-        for (j, x) in row.iter_mut().enumerate() {
-            *x = (0..3).map(|k| a[i][k] * b[j][k]).sum();
-        }
-    }
-    out
-}
-
 fn trace(a: &M3) -> f64 {
     a[0][0] + a[1][1] + a[2][2]
 }
 
+#[cfg(test)]
 fn inverse(a: &M3) -> Option<M3> {
     let c = |i: usize, j: usize| {
         let (r0, r1) = ((i + 1) % 3, (i + 2) % 3);
@@ -316,6 +364,16 @@ mod tests {
         let e = Estimate::new(Pose::new(1.0, 0.0, 0.0), 0.5, 0.1);
         // One standard deviation off in x: NEES 1.
         assert!((e.nees(Pose::new(0.5, 0.0, 0.0)) - 1.0).abs() < 1e-12);
+        // With correlations: eᵀ P⁻¹ e by the inverse.
+        let e = Estimate {
+            pose: Pose::new(0.3, -0.2, 0.1),
+            cov: a,
+        };
+        let d = [0.3, -0.2, 0.1];
+        let want: f64 = (0..3)
+            .map(|i| (0..3).map(|j| d[i] * ai[i][j] * d[j]).sum::<f64>())
+            .sum();
+        assert!((e.nees(Pose::new(0.0, 0.0, 0.0)) - want).abs() < 1e-12);
     }
 
     #[test]
@@ -398,6 +456,37 @@ mod tests {
         let (nees, within) = monte_carlo(200, 400, 0.01, fix);
         assert!((2.5..3.5).contains(&nees), "fix: mean NEES {nees}");
         assert!(within >= 0.95, "fix: {within}");
+    }
+
+    #[test]
+    fn the_weights_trace_is_the_updates_trace() {
+        let mut e = Estimate::new(Pose::new(0.3, -0.2, 0.4), 0.3, 0.05);
+        e.cov[0][1] = 0.01;
+        e.cov[1][0] = 0.01;
+        let at = Vec2::new(1.0, 0.5);
+        let mut best = (f64::INFINITY, 0.0);
+        let m = |e: &Estimate| {
+            let d = at - e.pose.pos;
+            let (q, r) = (d.dot(d), d.length());
+            Model {
+                predicted: [r, wrap_angle(d.y.atan2(d.x) - e.pose.theta)],
+                h: [[-d.x / r, -d.y / r, 0.0], [d.y / q, -d.x / q, -1.0]],
+                r: [[0.01, 0.0], [0.0, 0.002]],
+                angle: [false, true],
+            }
+        };
+        for w in CI_WEIGHTS {
+            let t = trace(&e.updated(&m(&e), [1.0, 0.1], 1.0 / w, 1.0 / (1.0 - w)).cov);
+            if t < best.0 {
+                best = (t, w);
+            }
+        }
+        let mut ci = e;
+        ci.update_ci(&m(&e), [1.0, 0.1]);
+        let w = best.1;
+        let want = e.updated(&m(&e), [1.0, 0.1], 1.0 / w, 1.0 / (1.0 - w));
+        assert!((trace(&ci.cov) - trace(&want.cov)).abs() < 1e-12);
+        assert_eq!(ci.pose, want.pose);
     }
 
     #[test]

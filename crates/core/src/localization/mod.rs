@@ -145,9 +145,10 @@ impl Localizer {
     /// A robot starting at `truth`, knowing it to within the start's
     /// standard deviations (its first estimate drawn from them by `g`).
     pub fn new(p: &LocalizationParams, truth: Pose, g: &mut Rng) -> Localizer {
+        let (nx, ny) = g.normal_pair();
         let pose = Pose::new(
-            truth.pos.x + p.start_sigma_m * g.normal(),
-            truth.pos.y + p.start_sigma_m * g.normal(),
+            truth.pos.x + p.start_sigma_m * nx,
+            truth.pos.y + p.start_sigma_m * ny,
             truth.theta + p.start_sigma_rad * g.normal(),
         );
         Localizer {
@@ -162,7 +163,8 @@ impl Localizer {
     pub fn predict(&mut self, p: &LocalizationParams, model: &Encoders, truth: Pose, g: &mut Rng) {
         let (ds, dth) = odometry::motion_between(self.last_truth, truth);
         self.last_truth = truth;
-        let ticks = p.encoders.read(ds, dth, g.normal(), g.normal());
+        let (n_r, n_l) = g.normal_pair();
+        let ticks = p.encoders.read(ds, dth, n_r, n_l);
         self.estimate.predict(model, ticks);
     }
 
@@ -192,10 +194,10 @@ impl Localizer {
     /// as the robot measures them (noise from `g`).
     pub fn measure(p: &LocalizationParams, truth: Pose, target: Vec2, g: &mut Rng) -> (f64, f64) {
         let d = target - truth.pos;
-        let range = d.length() + p.range_sigma_m * g.normal();
-        let bearing = crate::geometry::wrap_angle(
-            d.y.atan2(d.x) - truth.theta + p.bearing_sigma_rad * g.normal(),
-        );
+        let (n_r, n_b) = g.normal_pair();
+        let range = d.length() + p.range_sigma_m * n_r;
+        let bearing =
+            crate::geometry::wrap_angle(d.y.atan2(d.x) - truth.theta + p.bearing_sigma_rad * n_b);
         (range, bearing)
     }
 }
@@ -212,7 +214,8 @@ pub struct Frame {
 
 impl Frame {
     pub fn new(truth: Pose, belief: Pose) -> Frame {
-        let (sin, cos) = crate::geometry::wrap_angle(belief.theta - truth.theta).sin_cos();
+        let (sin, cos) =
+            crate::geometry::sin_cos(crate::geometry::wrap_angle(belief.theta - truth.theta));
         Frame {
             truth,
             belief,

@@ -12,7 +12,7 @@
 //! track differs from the nominal (`track_error`). Dead reckoning then
 //! takes the nominal track.
 
-use crate::geometry::wrap_angle;
+use crate::geometry::{sin_cos, wrap_angle};
 use crate::robot::Pose;
 
 /// What a robot's encoders are like.
@@ -69,10 +69,10 @@ impl Encoders {
 /// `pose` moved on by `ds` along and `dtheta` round (the arc's midpoint
 /// heading: exact to second order).
 pub fn advance(pose: Pose, ds: f64, dtheta: f64) -> Pose {
-    let mid = pose.theta + 0.5 * dtheta;
+    let (s, c) = sin_cos(pose.theta + 0.5 * dtheta);
     Pose::new(
-        pose.pos.x + ds * mid.cos(),
-        pose.pos.y + ds * mid.sin(),
+        pose.pos.x + ds * c,
+        pose.pos.y + ds * s,
         wrap_angle(pose.theta + dtheta),
     )
 }
@@ -82,8 +82,8 @@ pub fn advance(pose: Pose, ds: f64, dtheta: f64) -> Pose {
 pub fn motion_between(a: Pose, b: Pose) -> (f64, f64) {
     let dtheta = wrap_angle(b.theta - a.theta);
     let d = b.pos - a.pos;
-    let mid = a.theta + 0.5 * dtheta;
-    let along = d.x * mid.cos() + d.y * mid.sin();
+    let (s, c) = sin_cos(a.theta + 0.5 * dtheta);
+    let along = d.x * c + d.y * s;
     (d.length().copysign(along), dtheta)
 }
 

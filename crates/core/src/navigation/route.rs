@@ -276,11 +276,48 @@ impl Planner {
         let Some(start) = map.cell_of(from) else {
             return false;
         };
+        let mut found = self.search_from(map, start, from, to, p, blocked);
+        if !found && map.at(start.0, start.1) < p.min_clearance_m {
+            // Where the robot is (or believes it is: an estimate may lie
+            // a little inside a wall) no robot fits: plan from the
+            // nearest place that has room, within half a metre.
+            if let Some(near) = nearest_room(map, from, 0.5, p, blocked) {
+                found = self.search_from(map, near, from, to, p, blocked);
+            }
+        }
+        if !found {
+            return false;
+        }
+        let end = *self.cells.last().expect("a route has its end");
+        route.cost = f64::from(self.cost[self.last.local(end)]) * map.cell;
+        let mut points = std::mem::take(&mut self.points);
+        points.clear();
+        points.extend(self.cells.iter().map(|&(i, j)| map.center(i, j)));
+        points[0] = from;
+        if map.cell_of(to) == Some(end) {
+            *points.last_mut().expect("a route has its goal") = to;
+        }
+        pull_strings(map, &points, blocked, route);
+        self.points = points;
+        true
+    }
+
+    /// The search of [`Planner::plan_into`] from cell `start` (`from`
+    /// its point) to `to`: whether a route was found into `self.cells`.
+    fn search_from(
+        &mut self,
+        map: &ClearanceMap,
+        start: (usize, usize),
+        from: Vec2,
+        to: Vec2,
+        p: &RouteParams,
+        blocked: &[Blocked],
+    ) -> bool {
         let lo = Vec2::new(from.x.min(to.x), from.y.min(to.y));
         let hi = Vec2::new(from.x.max(to.x), from.y.max(to.y));
         let margin = Vec2::new(WINDOW_MARGIN_M, WINDOW_MARGIN_M);
         let near = Window::around(map, lo - margin, hi + margin);
-        let found = if near.fits() {
+        if near.fits() {
             let Some(goal) = map.cell_of(to) else {
                 return false;
             };
@@ -297,22 +334,7 @@ impl Planner {
             let w = Window::around(map, from - half, from + half);
             let beyond = (to - map.origin) * (1.0 / map.cell) - Vec2::new(0.5, 0.5);
             self.search(map, w, start, Goal::Beyond(beyond), p, blocked)
-        };
-        if !found {
-            return false;
         }
-        let end = *self.cells.last().expect("a route has its end");
-        route.cost = f64::from(self.cost[self.last.local(end)]) * map.cell;
-        let mut points = std::mem::take(&mut self.points);
-        points.clear();
-        points.extend(self.cells.iter().map(|&(i, j)| map.center(i, j)));
-        points[0] = from;
-        if map.cell_of(to) == Some(end) {
-            *points.last_mut().expect("a route has its goal") = to;
-        }
-        pull_strings(map, &points, blocked, route);
-        self.points = points;
-        true
     }
 
     fn reset(&mut self, n: usize) {
@@ -428,6 +450,38 @@ impl Planner {
         }
         self.cells.reverse();
     }
+}
+
+/// The cell nearest `p`, within `reach` m, where a robot fits and that
+/// no blocked place holds (the first of the nearest, row by row).
+fn nearest_room(
+    map: &ClearanceMap,
+    p: Vec2,
+    reach: f64,
+    params: &RouteParams,
+    blocked: &[Blocked],
+) -> Option<(usize, usize)> {
+    let r = (reach / map.cell).ceil() as isize;
+    let (ci, cj) = map.cell_of(p)?;
+    let mut best: Option<(f64, (usize, usize))> = None;
+    for dj in -r..=r {
+        for di in -r..=r {
+            let (Some(i), Some(j)) = (ci.checked_add_signed(di), cj.checked_add_signed(dj)) else {
+                continue;
+            };
+            if i >= map.nx || j >= map.ny {
+                continue;
+            }
+            let c = map.center(i, j);
+            let d = c.distance(p);
+            let room =
+                map.at(i, j) >= params.min_clearance_m && !blocked.iter().any(|b| b.holds(c));
+            if d <= reach && room && best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, (i, j)));
+            }
+        }
+    }
+    best.map(|(_, c)| c)
 }
 
 /// How much a step costs per cell where the clearance is `c`: 1 in the
@@ -663,5 +717,29 @@ mod tests {
         let map = ClearanceMap::lazy(std::sync::Arc::new(World::new(boxed)), region, 2.0);
         let r = Planner::default().plan(&map, from, to, &params());
         assert!(r.is_none(), "{:?}", r.map(|r| r.points));
+    }
+
+    #[test]
+    fn a_start_a_little_inside_a_wall_is_planned_from_the_nearest_room() {
+        // A corridor 1 m wide along y = 0; the start 0.1 m off its wall,
+        // where no robot fits with its margins.
+        let obstacles = vec![wall(0.0, 0.5, 20.0, 2.0), wall(0.0, -2.0, 20.0, -0.5)];
+        let map = map_of(obstacles, 20.0, 6.0);
+        let from = Vec2::new(3.0, 0.38);
+        assert!(map.clearance(from) < params().min_clearance_m);
+        let r = Planner::default()
+            .plan(&map, from, Vec2::new(17.0, 0.0), &params())
+            .expect("a route from the nearest room");
+        assert_eq!(r.points[0], from);
+        assert!(
+            r.points.iter().skip(1).all(|q| q.y.abs() < 0.3),
+            "{:?}",
+            r.points
+        );
+        // Half a metre deep in the wall: no room within reach, no route.
+        let deep = Vec2::new(3.0, 1.2);
+        assert!(Planner::default()
+            .plan(&map, deep, Vec2::new(17.0, 0.0), &params())
+            .is_none());
     }
 }

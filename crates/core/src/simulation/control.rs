@@ -211,11 +211,25 @@ fn follow(
             .sense_round(cx.world, &cx.cfg.robot, i, senses);
         ids.extend(senses.neighbours.iter().map(|nb| nb.id.0));
         let readings = cx.perception.readings(i, &r.state, senses);
+        // A localized follower that sees its leader takes the leader's
+        // place from what it senses (relative to itself, so exact in its
+        // own frame) rather than from the leader's estimate: the
+        // formation is the leader's relative slots, and two robots'
+        // estimates disagree by more than a narrow passage allows.
+        let msg = mind.inbox.map(|mut m| {
+            if cx.perception.localized() {
+                let seen = senses.neighbours.iter().find(|nb| Some(nb.id) == sq.leader);
+                if let Some(nb) = seen {
+                    m.leader.pos = nb.pos;
+                }
+            }
+            m
+        });
         let view = FollowerView {
             t: cx.t,
             body: cx.body,
             readings,
-            msg: mind.inbox.as_ref(),
+            msg: msg.as_ref(),
             formations: &sq.formations,
             slot_index: mind.slot_index,
         };

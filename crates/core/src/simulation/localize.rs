@@ -126,7 +126,8 @@ fn measure(
         }
     }
     if fix_now {
-        let z = truth.pos + Vec2::new(g.normal(), g.normal()) * p.fix_sigma_m;
+        let (nx, ny) = g.normal_pair();
+        let z = truth.pos + Vec2::new(nx, ny) * p.fix_sigma_m;
         loc.update(p, Measurement::Fix(z));
     }
 }
@@ -135,6 +136,7 @@ fn measure(
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Tally {
     err2: f64,
+    /// The largest squared position error, m².
     max_err: f64,
     nees: f64,
     within: u64,
@@ -144,11 +146,13 @@ pub(super) struct Tally {
 impl Tally {
     fn add(&mut self, e: &Estimate, truth: crate::robot::Pose) {
         let d = e.pose.pos - truth.pos;
-        let sd = e.sd();
-        self.err2 += d.dot(d);
-        self.max_err = self.max_err.max(d.length());
+        let d2 = d.dot(d);
+        self.err2 += d2;
+        self.max_err = self.max_err.max(d2);
         self.nees += e.nees(truth).min(1e12);
-        self.within += u64::from(d.x.abs() <= 3.0 * sd[0] && d.y.abs() <= 3.0 * sd[1]);
+        // |dx| <= 3 sd, squared.
+        let within = d.x * d.x <= 9.0 * e.cov[0][0] && d.y * d.y <= 9.0 * e.cov[1][1];
+        self.within += u64::from(within);
         self.samples += 1;
     }
 
@@ -156,7 +160,7 @@ impl Tally {
         let n = self.samples as f64;
         (self.samples > 0).then(|| LocalizationSummary {
             rms_position_error_m: (self.err2 / n).sqrt(),
-            max_position_error_m: self.max_err,
+            max_position_error_m: self.max_err.sqrt(),
             mean_nees: self.nees / n,
             within_3_sigma: self.within as f64 / n,
             samples: self.samples,

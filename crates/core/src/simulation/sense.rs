@@ -124,6 +124,12 @@ impl Perception {
         }
     }
 
+    /// Whether the robots estimate their poses (`[localization]` other
+    /// than the truth): what they sense is put where they believe it.
+    pub(super) fn localized(&self) -> bool {
+        !self.frames.is_empty()
+    }
+
     /// What robot `i` believes of a thing it senses at `pose` (its
     /// target): where it is relative to the robot, put where the robot
     /// believes itself.
