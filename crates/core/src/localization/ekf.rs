@@ -25,7 +25,7 @@
 use crate::geometry::{sin_cos, wrap_angle, Vec2};
 use crate::robot::Pose;
 
-use super::odometry::{advance, Encoders, Ticks};
+use super::odometry::{Encoders, Ticks};
 
 /// The weights covariance intersection chooses among.
 const CI_WEIGHTS: [f64; 5] = [0.1, 0.3, 0.5, 0.7, 0.9];
@@ -103,7 +103,13 @@ impl Estimate {
             }
         }
         self.cov = p;
-        self.pose = advance(self.pose, ds, dth);
+        // The arc of `odometry::advance`, its midpoint's sine and cosine
+        // already at hand.
+        self.pose = Pose::new(
+            self.pose.pos.x + ds * c,
+            self.pose.pos.y + ds * s,
+            wrap_angle(self.pose.theta + dth),
+        );
     }
 
     /// Update from a range `range` m and bearing `bearing` rad (from the
@@ -339,7 +345,7 @@ fn inverse(a: &M3) -> Option<M3> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::localization::odometry::motion_between;
+    use crate::localization::odometry::{advance, motion_between};
     use crate::rng::Rng;
 
     fn enc(k: f64) -> Encoders {

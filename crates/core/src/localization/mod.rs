@@ -43,11 +43,15 @@ pub enum LocalizationKind {
 /// robot (a TurtleBot3 Burger's 0.16 m track) with uncalibrated wheels of
 /// the size Borenstein and Feng's UMBmark (1996) reports: radii 0.5 %
 /// apart, a track 1 % off, and a random error of 1 % of a wheel's travel
-/// over a metre; a laser range-bearing of 2 cm and 1°; no absolute fix.
+/// over a metre; a laser range-bearing of 2 cm and 1° at 10 Hz (an
+/// RPLIDAR's rate); no absolute fix.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LocalizationParams {
     pub kind: LocalizationKind,
     pub encoders: Encoders,
+    /// How often a robot measures ranges and bearings (to beacons and its
+    /// leader), Hz: a laser scanner's rate.
+    pub measure_rate_hz: f64,
     /// Range and bearing measurements' standard deviations, m and rad.
     pub range_sigma_m: f64,
     pub bearing_sigma_rad: f64,
@@ -72,6 +76,7 @@ impl Default for LocalizationParams {
                 wheel_radius_error: 0.005,
                 track_error: 0.01,
             },
+            measure_rate_hz: 10.0,
             range_sigma_m: 0.02,
             bearing_sigma_rad: 1f64.to_radians(),
             fix_interval_s: 0.0,
@@ -157,11 +162,18 @@ impl Localizer {
         }
     }
 
-    /// The robot moved to `truth`: its encoders read the motion since the
-    /// last step (noise from `g`), and the estimate is predicted with the
-    /// filter's model of them (`model`: [`LocalizationParams::filter_encoders`]).
-    pub fn predict(&mut self, p: &LocalizationParams, model: &Encoders, truth: Pose, g: &mut Rng) {
-        let (ds, dth) = odometry::motion_between(self.last_truth, truth);
+    /// The robot moved to `truth` by a command of speed `v`: its encoders
+    /// read the motion since the last step (noise from `g`), and the
+    /// estimate is predicted with the filter's model of them (`model`:
+    /// [`LocalizationParams::filter_encoders`]).
+    pub fn predict(
+        &mut self,
+        p: &LocalizationParams,
+        model: &Encoders,
+        (truth, v): (Pose, f64),
+        g: &mut Rng,
+    ) {
+        let (ds, dth) = odometry::motion_made(self.last_truth, truth, v);
         self.last_truth = truth;
         let (n_r, n_l) = g.normal_pair();
         let ticks = p.encoders.read(ds, dth, n_r, n_l);

@@ -87,6 +87,14 @@ pub fn motion_between(a: Pose, b: Pose) -> (f64, f64) {
     (d.length().copysign(along), dtheta)
 }
 
+/// [`motion_between`] for a step made by a command of speed `v`: the
+/// chord signed as `v` is (an arc never turns its direction of travel
+/// within a step), with no trigonometry.
+pub fn motion_made(a: Pose, b: Pose, v: f64) -> (f64, f64) {
+    let dtheta = wrap_angle(b.theta - a.theta);
+    ((b.pos - a.pos).length().copysign(v), dtheta)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -113,6 +121,9 @@ mod tests {
         // Backwards is negative travel.
         let back = motion_between(b, a);
         assert!(back.0 < 0.0);
+        // The command's sign says the same, with no trigonometry.
+        assert_eq!(motion_made(a, b, 0.5), (ds, dth));
+        assert_eq!(motion_made(b, a, -0.5), back);
     }
 
     #[test]

@@ -51,6 +51,8 @@ impl Simulation {
         let ekf = p.kind == LocalizationKind::Ekf;
         let fix_every = (p.fix_interval_s / self.cfg.dt).round().max(1.0) as u64;
         let fix_now = ekf && p.fix_interval_s > 0.0 && step % fix_every == 0;
+        let scan_every = (1.0 / (p.measure_rate_hz * self.cfg.dt)).round().max(1.0) as u64;
+        let scan_now = step % scan_every == 0;
         let (sensor_range, neighbour_range) = (
             self.cfg.robot.sensor.max_range,
             self.cfg.robot.neighbour_range_m,
@@ -69,14 +71,14 @@ impl Simulation {
                 }
                 let truth = r.state.pose;
                 let mut g = Rng::stream(seed ^ 0x10CA, (i as u64) << 32 | step);
-                loc.predict(p, &model, truth, &mut g);
+                loc.predict(p, &model, (truth, r.state.cmd.v), &mut g);
                 if !ekf {
                     return;
                 }
                 let anchor = anchors.get(r.squad.0 as usize).copied().flatten();
                 let anchor = anchor.filter(|_| r.role == Role::Follower);
                 let ranges = (sensor_range, neighbour_range);
-                measure(p, loc, truth, anchor, ranges, fix_now, &mut g);
+                measure(p, loc, truth, anchor, ranges, (scan_now, fix_now), &mut g);
             });
         let tally = &mut self.loc_tally;
         for (loc, r) in self.localizers.iter().zip(&self.robots) {
@@ -87,19 +89,20 @@ impl Simulation {
     }
 }
 
-/// What robot at `truth` measures this step, fused into `loc`: the
-/// beacons within `sensor` m, its leader (`anchor`) within `neighbour`
-/// m, and a fix if one is due.
+/// What robot at `truth` measures this step, fused into `loc`: if its
+/// scanner reads now, the beacons within `sensor` m and its leader
+/// (`anchor`) within `neighbour` m; a fix if one is due.
 fn measure(
     p: &LocalizationParams,
     loc: &mut Localizer,
     truth: Pose,
     anchor: Option<Anchor>,
     (sensor, neighbour): (f64, f64),
-    fix_now: bool,
+    (scan_now, fix_now): (bool, bool),
     g: &mut Rng,
 ) {
-    for &b in &p.beacons {
+    let beacons = if scan_now { &p.beacons[..] } else { &[] };
+    for &b in beacons {
         if b.distance(truth.pos) <= sensor {
             let (range, bearing) = Localizer::measure(p, truth, b, g);
             let m = Measurement::RangeBearing {
@@ -112,7 +115,7 @@ fn measure(
             loc.update(p, m);
         }
     }
-    if let Some(a) = anchor {
+    if let Some(a) = anchor.filter(|_| scan_now) {
         if a.truth.distance(truth.pos) <= neighbour {
             let (range, bearing) = Localizer::measure(p, truth, a.truth, g);
             let m = Measurement::RangeBearing {

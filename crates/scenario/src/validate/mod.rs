@@ -112,6 +112,7 @@ fn localization(
             wheel_radius_error: relative("localization.wheel_radius_error", l.wheel_radius_error)?,
             track_error: relative("localization.track_error", l.track_error)?,
         },
+        measure_rate_hz: positive("localization.measure_rate", l.measure_rate)?,
         range_sigma_m: positive("localization.range_sigma", l.range_sigma)?,
         bearing_sigma_rad: positive("localization.bearing_sigma_deg", l.bearing_sigma_deg)?
             .to_radians(),
