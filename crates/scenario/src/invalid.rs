@@ -51,6 +51,25 @@ pub(crate) fn number(v: f64) -> String {
     }
 }
 
+/// A point `[x, y]` (or a pose `[x, y, θ]`) as a file writes it, its
+/// numbers as [`number`] shows them.
+pub(crate) fn point_text(p: &[f64]) -> String {
+    let n: Vec<String> = p.iter().map(|&x| number(x)).collect();
+    format!("[{}]", n.join(", "))
+}
+
+/// A list of points as a file writes it, the first eight and a count of
+/// the rest.
+pub(crate) fn points_text(pts: &[[f64; 2]]) -> String {
+    let shown: Vec<String> = pts.iter().take(8).map(|p| point_text(p)).collect();
+    let more = pts.len().saturating_sub(8);
+    if more > 0 {
+        format!("[{}, ... and {more} more]", shown.join(", "))
+    } else {
+        format!("[{}]", shown.join(", "))
+    }
+}
+
 pub(crate) fn positive(key: &str, v: f64) -> Check<f64> {
     ensure(
         v.is_finite() && v > 0.0 && v <= LARGEST,

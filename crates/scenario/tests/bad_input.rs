@@ -220,6 +220,16 @@ fn squad_mistakes_are_refused() {
             &["squads[0].target.formula", "at x = 0", "paper"],
         ),
         ("formula in two variables", squad_with("", r#"{ path = "formula", formula = "x*y", x_range = [0.1, 5.0] }"#, SPAWN), &["one variable x"]),
+        (
+            "formula across a pole (finite at every sample)",
+            squad_with("", r#"{ path = "formula", formula = "tan(x)", x_range = [0.0, 3.0] }"#, SPAWN),
+            &["squads[0].target.formula", "continuous", "near x = 1.5707"],
+        ),
+        (
+            "formula with a step",
+            squad_with("", r#"{ path = "formula", formula = "3*floor(x/2)", x_range = [0.1, 3.0] }"#, SPAWN),
+            &["squads[0].target.formula", "continuous", "near x = 2.0000"],
+        ),
         ("line without end", squad_with("", r#"{ path = "line", from = [0.0, 0.0] }"#, SPAWN), &["squads[0].target.to", "missing"]),
         ("unknown path", squad_with("", r#"{ path = "spiral" }"#, SPAWN), &["squads[0].target.path", "spiral"]),
         ("negative target speed", squad_with("", r#"{ path = "fixed", point = [3.0, 0.0], speed = -1.0 }"#, SPAWN), &["squads[0].target.speed"]),

@@ -21,7 +21,7 @@ mod target;
 use squad::squad;
 
 pub use crate::invalid::Invalid;
-use crate::invalid::{ensure, invalid, non_negative, positive, Check};
+use crate::invalid::{ensure, invalid, non_negative, point_text, points_text, positive, Check};
 
 /// A scenario's `name`, which names its default output folder
 /// (`runs/<name>`): letters, digits, '_', '-' and '.', not a path.
@@ -164,7 +164,7 @@ fn point(key: &str, p: [f64; 2]) -> Check<Vec2> {
     ensure(
         p[0].is_finite() && p[1].is_finite() && p[0].abs() <= FAR && p[1].abs() <= FAR,
         key,
-        format!("{p:?}"),
+        point_text(&p),
         "a point [x, y] of finite numbers within 10^6 m of the origin",
     )?;
     Ok(Vec2::new(p[0], p[1]))
@@ -726,13 +726,13 @@ fn obstacle(key: &str, o: &schema::Obstacle) -> Check<Obstacle> {
             ensure(
                 signed_area2(&pts).abs() > 1e-12,
                 &format!("{key}.points"),
-                format!("{points:?}"),
+                points_text(points),
                 "a polygon with non-zero area",
             )?;
             if let Some((i, j)) = self_crossing(&pts) {
                 return invalid(
                     format!("{key}.points"),
-                    format!("{points:?}"),
+                    points_text(points),
                     format!("a simple polygon (its edges {i} and {j} cross: a bow-tie)"),
                 );
             }
@@ -744,7 +744,7 @@ fn obstacle(key: &str, o: &schema::Obstacle) -> Check<Obstacle> {
             ensure(
                 a != b,
                 &format!("{key}.to"),
-                format!("{to:?}"),
+                point_text(&to[..]),
                 "a point other than `from`",
             )?;
             Obstacle::Segment { a, b }

@@ -14,7 +14,7 @@ use formica_core::world::World;
 
 use super::target::target;
 use super::{finite, point};
-use crate::invalid::{ensure, invalid, non_negative, positive, Check};
+use crate::invalid::{ensure, invalid, non_negative, point_text, positive, Check};
 use crate::schema;
 
 #[allow(clippy::too_many_arguments)]
@@ -240,7 +240,7 @@ fn spawn(
             ensure(
                 hi.x > lo.x && hi.y > lo.y,
                 &format!("{key}.max"),
-                format!("{max:?}"),
+                point_text(&max[..]),
                 "a corner above and right of `min`",
             )?;
             let gap = non_negative(&format!("{key}.gap"), *gap)?;
@@ -249,7 +249,7 @@ fn spawn(
             ensure(
                 need <= area,
                 &format!("{key}.max"),
-                format!("{max:?}"),
+                point_text(&max[..]),
                 &format!("a region of at least {need:.1} m² for {n} robots (it has {area:.1} m²)"),
             )?;
             let region = Region {
@@ -261,7 +261,7 @@ fn spawn(
             random_poses(&mut rng, n, &region, world, taken).or_else(|e| {
                 invalid(
                     key,
-                    format!("{:?} to {:?}", min, max),
+                    format!("{} to {}", point_text(&min[..]), point_text(&max[..])),
                     format!(
                         "room for {} robots clear of obstacles (placed {})",
                         e.wanted, e.placed
@@ -282,14 +282,14 @@ fn spawn(
                 ensure(
                     p.iter().all(|v| v.is_finite()),
                     &kk,
-                    format!("{p:?}"),
+                    point_text(&p[..]),
                     "[x, y, heading_deg] of finite numbers",
                 )?;
                 let pos = Vec2::new(p[0], p[1]);
                 ensure(
                     world.clearance(pos) >= robot.radius,
                     &kk,
-                    format!("{p:?}"),
+                    point_text(&p[..]),
                     "a position clear of every obstacle by the robot radius",
                 )?;
                 let clash = out
@@ -300,7 +300,7 @@ fn spawn(
                 ensure(
                     !clash,
                     &kk,
-                    format!("{p:?}"),
+                    point_text(&p[..]),
                     "a position not overlapping another robot",
                 )?;
                 out.push(Pose::new(p[0], p[1], p[2].to_radians()));

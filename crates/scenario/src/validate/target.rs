@@ -148,16 +148,68 @@ fn formula(key: &str, text: &str, x0: f64, x1: f64) -> Check<GraphFn> {
         expr.eval(args).unwrap_or(f64::NAN)
     };
     let samples = 1000;
-    for i in 0..=samples {
-        let x = x0 + (x1 - x0) * i as f64 / samples as f64;
-        let y = f(x);
+    let undefined = |x: f64, y: f64| {
+        invalid(
+            key,
+            format!("{text:?}"),
+            format!("an expression defined on all of x_range (it gives {y} at x = {x}; start x_range just after a singular point, or use path = \"paper\" for the paper's curve)"),
+        )
+    };
+    let at = |i: usize| x0 + (x1 - x0) * i as f64 / samples as f64;
+    let mut last = f(x0);
+    if !last.is_finite() {
+        return undefined(x0, last);
+    }
+    for i in 1..=samples {
+        let (a, b) = (at(i - 1), at(i));
+        let y = f(b);
         if !y.is_finite() {
-            return invalid(
-                key,
-                format!("{text:?}"),
-                format!("an expression defined on all of x_range (it gives {y} at x = {x}; start x_range just after a singular point, or use path = \"paper\" for the paper's curve)"),
-            );
+            return undefined(b, y);
         }
+        // Between two samples the curve may cross a pole (tan x at π/2)
+        // or step: the jump then stays as the interval is halved, where a
+        // continuous curve's shrinks.
+        if (y - last).abs() > JUMP_M {
+            if let Some((x, jump)) = discontinuity(&f, (a, last), (b, y)) {
+                return invalid(
+                    key,
+                    format!("{text:?}"),
+                    format!("an expression continuous on all of x_range (it jumps by {jump:.3e} m near x = {x:.6}: a pole or a step; the target would leap)"),
+                );
+            }
+        }
+        last = y;
     }
     Ok(Arc::new(f))
+}
+
+/// A jump between two samples of a formula's curve bigger than this, m,
+/// is looked at more closely ([`discontinuity`]).
+const JUMP_M: f64 = 0.5;
+
+/// Where `f` jumps between `(a, fa)` and `(b, fb)`: the interval halved
+/// 60 times toward the bigger jump (or an undefined value); the place
+/// and the jump if it is still more than a tenth of [`JUMP_M`] there.
+fn discontinuity(
+    f: &impl Fn(f64) -> f64,
+    (mut a, mut fa): (f64, f64),
+    (mut b, mut fb): (f64, f64),
+) -> Option<(f64, f64)> {
+    for _ in 0..60 {
+        let m = 0.5 * (a + b);
+        if m <= a || m >= b {
+            break;
+        }
+        let fm = f(m);
+        if !fm.is_finite() {
+            return Some((m, f64::INFINITY));
+        }
+        if (fm - fa).abs() >= (fb - fm).abs() {
+            (b, fb) = (m, fm);
+        } else {
+            (a, fa) = (m, fm);
+        }
+    }
+    let jump = (fb - fa).abs();
+    (jump > 0.1 * JUMP_M).then_some((0.5 * (a + b), jump))
 }
