@@ -5,11 +5,13 @@
 //! - `squads`: many squads of 10 with obstacles, range sensing and the
 //!   safety layer on (a `[swarm]` at constant density: N/10 squads, N/5
 //!   obstacles, field side 10·√N m);
-//! - `crowd`: the safety layer alone on RVO2's workloads, `ring` (N robots
+//! - `crowd`: robots among robots on RVO2's workloads, `ring` (N robots
 //!   on a circle of radius 0.8·N heading for the antipodes) and `disk` (a
 //!   square lattice of spacing 4 filling a disk, each heading for −p);
 //!   radius 1.5, speed 2, step 0.25, neighbour distance 15, at most 10
-//!   neighbours, as RVO2's examples set them;
+//!   neighbours, as RVO2's examples set them; each planner of
+//!   [`PLANNERS`] before the safety layer, and `rvo2`, RVO2's own
+//!   algorithm on holonomic discs without the layer, the reference;
 //! - `kernel`: the formation update (eqs 11-15) and tracking alone, struct
 //!   of arrays, against the bare unicycle-and-tracking loop.
 //!
@@ -22,6 +24,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use formica_core::avoidance::orca;
+use formica_core::avoidance::reciprocal::{self, Reciprocal, Traffic};
 use formica_core::avoidance::safety::{self, SafetyParams, Situation};
 use formica_core::columns::{FollowerColumns, KernelParams};
 use formica_core::config::{MethodSpec, SimConfig};
@@ -53,7 +56,11 @@ pub struct BenchArgs {
     /// Steps to time [default: chosen per size].
     #[arg(long)]
     pub steps: Option<u64>,
-    /// The crowd's planner: drive (formica's drive law), orca, or both.
+    /// The crowd's planner: reciprocal (ORCA on the robot's disc with a
+    /// passing side), orca (through a point ahead of the axle), drive
+    /// (formica's drive law), rvo2 (holonomic discs without the safety
+    /// layer: RVO2's algorithm, the reference); a comma list, both
+    /// (reciprocal and drive) or all.
     #[arg(long, default_value = "both")]
     pub planner: String,
     /// The squads' localization: truth, odometry or ekf (the filter with
@@ -379,9 +386,10 @@ const ORCA_JITTER: f64 = 0.2;
 /// ORCA's time horizon for other robots, s (RVO2's example).
 const ORCA_HORIZON: f64 = 10.0;
 
-/// `planner`: "drive" (formica's drive law, then the safety layer) or
-/// "orca" (reciprocal velocity obstacles through a point ahead of the
-/// axle, then the safety layer).
+/// The crowd's planners; all but `rvo2` end in the safety layer.
+const PLANNERS: [&str; 4] = ["reciprocal", "orca", "drive", "rvo2"];
+
+/// `planner`: one of [`PLANNERS`].
 fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) -> Result<()> {
     let (start, goal): (Vec<Vec2>, Vec<Vec2>) = match kind {
         "ring" => (0..n)
@@ -420,7 +428,7 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
     let params = SafetyParams {
         enabled: true,
         margin_m: 0.05,
-        orca: None,
+        robots: safety::AmongRobots::Filter,
     };
     let mut pose: Vec<Pose> = start
         .iter()
@@ -429,10 +437,13 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
         .collect();
     let mut prev = vec![Command::STOP; n];
     let mut modes = vec![DriveMode::default(); n];
+    // The velocity each robot shows its neighbours (reciprocal, rvo2).
+    let mut vel = vec![Vec2::ZERO; n];
+    let reciprocal = Reciprocal::default();
     // Each robot's ten nearest of the last step.
     type Near = ([u32; MAX_NEIGHBOURS], u8);
     let mut near: Vec<Near> = vec![([0; MAX_NEIGHBOURS], 0); n];
-    let mut cmds: Vec<(Command, DriveMode, Near)> = Vec::with_capacity(n);
+    let mut cmds: Vec<(Command, DriveMode, Near, Vec2)> = Vec::with_capacity(n);
     // Contact gap above the safety margin plus the arc's bulge at this step.
     let drive_params = DriveParams {
         slide_range_m: 2.0,
@@ -463,9 +474,10 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                             Vec::with_capacity(MAX_NEIGHBOURS + 1),
                             Vec::with_capacity(MAX_NEIGHBOURS),
                             Vec::with_capacity(MAX_NEIGHBOURS),
+                            Vec::with_capacity(MAX_NEIGHBOURS),
                         )
                     },
-                    |(best, nbs, others), i| {
+                    |(best, nbs, others, ranks), i| {
                         let p = pose[i];
                         // The ten nearest within range, as RVO2 keeps them,
                         // the search bounded by last step's ten.
@@ -490,6 +502,7 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                             pos: positions[k as usize],
                             active: true,
                             vel: Vec2::ZERO,
+                            squad: formica_core::robot::SquadId(0),
                         }));
                         let nbs: &[Neighbour] = nbs;
                         let at = Situation {
@@ -501,6 +514,61 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                             near: &[],
                             neighbours: nbs,
                         };
+                        if planner == "reciprocal" || planner == "rvo2" {
+                            others.clear();
+                            others.extend(best.iter().map(|&(_, k)| orca::Agent {
+                                pos: positions[k as usize],
+                                vel: vel[k as usize],
+                            }));
+                            ranks.clear();
+                            ranks.extend(best.iter().map(|&(_, k)| Some(k)));
+                            let ranks: &[Option<u32>] = ranks;
+                            // RVO2's example: toward the goal at 1 m/s
+                            // (less within 1 m).
+                            let to = goal[i] - p.pos;
+                            let pref = if to.length() > 1.0 {
+                                to.normalized_or_zero()
+                            } else {
+                                to
+                            };
+                            if planner == "rvo2" {
+                                // RVO2 itself: a disc that moves any way,
+                                // no passing side, no perturbation.
+                                let me = orca::Agent {
+                                    pos: p.pos,
+                                    vel: vel[i],
+                                };
+                                let u = orca::velocity(
+                                    me,
+                                    pref,
+                                    others,
+                                    2.0 * RADIUS,
+                                    ORCA_HORIZON,
+                                    DT,
+                                    SPEED,
+                                );
+                                return (Command::STOP, modes[i], found, u);
+                            }
+                            let traffic = Traffic {
+                                pose: p,
+                                vel: vel[i],
+                                prev: prev[i],
+                                radius: RADIUS,
+                                margin_m: params.margin_m,
+                                limits: &limits,
+                                dt: DT,
+                                neighbours: others,
+                                radii: &[],
+                                rank: i as u32,
+                                ranks,
+                            };
+                            let (want, u) = reciprocal::command(&reciprocal, &traffic, pref)
+                                .unwrap_or_else(|| {
+                                    let cmd = reciprocal::track(p, pref, prev[i].v, &limits, DT);
+                                    (limits.clamp(cmd, prev[i], DT), pref)
+                                });
+                            return (safety::filter(&params, &at, want).cmd, modes[i], found, u);
+                        }
                         if planner == "orca" {
                             // RVO2's example: toward the goal at 1 m/s (less
                             // within 1 m), ten neighbours, horizon 10 s.
@@ -528,7 +596,12 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                                 orca::velocity(me, pref, others, reach, ORCA_HORIZON, DT, SPEED);
                             let want =
                                 limits.clamp(orca::command_for(p, u, ORCA_AHEAD), prev[i], DT);
-                            return (safety::filter(&params, &at, want).cmd, modes[i], found);
+                            return (
+                                safety::filter(&params, &at, want).cmd,
+                                modes[i],
+                                found,
+                                Vec2::ZERO,
+                            );
                         }
                         // formica's own drive law toward a still goal (it slides
                         // round neighbours), then the safety layer.
@@ -548,7 +621,12 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                         let mut mode = modes[i];
                         let (want, _) = drive(&mut mode, p, &reference, SPEED, &env, &drive_params);
                         let want = limits.clamp(want, prev[i], DT);
-                        (safety::filter(&params, &at, want).cmd, mode, found)
+                        (
+                            safety::filter(&params, &at, want).cmd,
+                            mode,
+                            found,
+                            Vec2::ZERO,
+                        )
                     },
                 )
                 .collect_into_vec(&mut cmds);
@@ -557,14 +635,22 @@ fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) ->
                 .zip(&mut prev)
                 .zip(&mut modes)
                 .zip(&mut near)
+                .zip(&mut vel)
                 .zip(&cmds)
                 .with_min_len(256)
-                .for_each(|((((pose, prev), mode), near), &(cmd, m, found))| {
-                    *pose = integrate(*pose, cmd, DT);
-                    *prev = cmd;
-                    *mode = m;
-                    *near = found;
-                });
+                .for_each(
+                    |(((((pose, prev), mode), near), vel), &(cmd, m, found, u))| {
+                        *vel = u;
+                        if planner == "rvo2" {
+                            pose.pos += u * DT;
+                        } else {
+                            *pose = integrate(*pose, cmd, DT);
+                        }
+                        *prev = cmd;
+                        *mode = m;
+                        *near = found;
+                    },
+                );
         }
         laps.push(t.elapsed().as_secs_f64());
         if n <= 20_000 {
@@ -697,15 +783,19 @@ fn bench_in_pool(args: &BenchArgs) -> Result<()> {
         Some(n) => vec![n],
         None => vec![100, 1_000, 10_000, 100_000],
     };
-    let planners: &[&str] = match args.planner.as_str() {
-        "both" => &["drive", "orca"],
-        "drive" => &["drive"],
-        "orca" => &["orca"],
-        other => {
-            return Err(BadInput(format!(
-                "bench --planner {other:?}: expected drive, orca or both"
-            ))
-            .into())
+    let planners: Vec<&str> = match args.planner.as_str() {
+        "both" => vec!["reciprocal", "drive"],
+        "all" => PLANNERS.to_vec(),
+        list => {
+            let picked: Vec<&str> = list.split(',').map(str::trim).collect();
+            if let Some(bad) = picked.iter().find(|p| !PLANNERS.contains(p)) {
+                return Err(BadInput(format!(
+                    "bench --planner {bad:?}: expected {}, a list of them (comma separated), both (reciprocal and drive) or all",
+                    PLANNERS.join(", ")
+                ))
+                .into());
+            }
+            picked
         }
     };
     if let Some(n) = args.steps {
@@ -734,7 +824,7 @@ fn bench_in_pool(args: &BenchArgs) -> Result<()> {
         for kind in ["ring", "disk"] {
             if all || args.workload == format!("crowd-{kind}") || args.workload == "crowd" {
                 known = true;
-                for &planner in planners {
+                for &planner in &planners {
                     crowd(kind, planner, n, args.steps, args.json)?;
                 }
             }

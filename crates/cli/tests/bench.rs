@@ -44,7 +44,7 @@ fn every_workload_reports_its_fields() {
         .iter()
         .map(|r| r["planner"].as_str().unwrap())
         .collect();
-    assert_eq!(planners, ["drive", "orca", "drive", "orca"]);
+    assert_eq!(planners, ["reciprocal", "drive", "reciprocal", "drive"]);
     for r in &rows {
         for k in [
             "workload",
@@ -73,7 +73,11 @@ fn every_workload_reports_its_fields() {
     assert!((0.0..=1.0).contains(&share), "{share}");
     assert!(rows[1]["instructions"].as_str().unwrap().contains("lanes"));
     assert!(rows[6]["real_time_factor"].as_f64().unwrap() > 1.0);
-    for bad in [&["warp"][..], &["crowd", "--planner", "rvo"]] {
+    for bad in [
+        &["warp"][..],
+        &["crowd", "--planner", "rvo"],
+        &["crowd", "--planner", "orca,x"],
+    ] {
         let o = Command::new(env!("CARGO_BIN_EXE_formica"))
             .arg("bench")
             .args(bad)
@@ -96,4 +100,41 @@ fn one_planner_of_the_crowd() {
     ]);
     assert_eq!(rows.len(), 1);
     assert_eq!(rows[0]["planner"], "orca");
+    let rows = bench(&[
+        "crowd-disk",
+        "--robots",
+        "20",
+        "--steps",
+        "3",
+        "--planner",
+        "all",
+    ]);
+    let planners: Vec<&str> = rows
+        .iter()
+        .map(|r| r["planner"].as_str().unwrap())
+        .collect();
+    assert_eq!(planners, ["reciprocal", "orca", "drive", "rvo2"]);
+}
+
+/// The claim of issue #16's crowds, small enough for every test run:
+/// with reciprocal avoidance, every robot of the symmetric ring and of
+/// the packed disk arrives, and no two ever overlap (the sizes where
+/// ORCA through a point ahead, or the drive law, jam: rings of 8 to 12
+/// froze before right of way).
+#[test]
+fn reciprocal_crowds_arrive_without_overlap() {
+    for (kind, n) in [
+        ("crowd-ring", 8),
+        ("crowd-ring", 12),
+        ("crowd-ring", 50),
+        ("crowd-disk", 30),
+    ] {
+        let rows = bench(&[kind, "--robots", &n.to_string(), "--planner", "reciprocal"]);
+        let r = &rows[0];
+        assert!(
+            r["steps_until_all_arrived"].as_u64().is_some(),
+            "{kind} {n}: {r}"
+        );
+        assert_eq!(r["overlap"], false, "{kind} {n}: {r}");
+    }
 }

@@ -167,6 +167,7 @@ fn crowd_control(c: &mut Criterion) {
                     pos: pts[k as usize],
                     active: true,
                     vel: Vec2::ZERO,
+                    squad: formica_core::robot::SquadId(0),
                 })
                 .collect()
         })
@@ -230,6 +231,7 @@ fn control(c: &mut Criterion) {
             pos: Vec2::from_polar(i as f64 * 0.8, 0.6),
             active: true,
             vel: Vec2::ZERO,
+            squad: formica_core::robot::SquadId(0),
         })
         .collect();
     let at = Situation {

@@ -13,14 +13,15 @@
 //! (eqs 16-21) with the formation switch of section 4.2.2.
 
 use crate::avoidance::crossing::{Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput};
-use crate::avoidance::safety::{self, SafetyParams};
+use crate::avoidance::meeting::{self, Meeting};
+use crate::avoidance::safety::{self, AmongRobots, SafetyParams};
 use crate::drive::{drive, DriveMode, DriveParams, Surroundings};
 use crate::formation::fit::RestFit;
 use crate::formation::gradient;
 use crate::formation::trail::{Trail, TrailMode};
 use crate::formation::{Formation, Slot};
 use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
-use crate::robot::{Command, Limits, Pose};
+use crate::robot::{Command, Limits, Pose, RobotId, SquadId};
 use crate::sensing::{Beam, Neighbour};
 use crate::target::TargetState;
 use crate::tracking::{lyapunov, Gains, PostureError, Reference};
@@ -44,6 +45,11 @@ pub struct Readings<'a> {
 /// The robot's own body, as its controller knows it.
 #[derive(Clone, Copy, Debug)]
 pub struct Body {
+    /// Which robot it is (its right of way among robots, see
+    /// [`crate::avoidance::reciprocal`]).
+    pub id: RobotId,
+    /// Its squad.
+    pub squad: SquadId,
     /// m
     pub radius: f64,
     pub limits: Limits,
@@ -132,6 +138,9 @@ pub struct LeaderView<'a> {
     /// it has one.
     pub route: Option<RouteAhead<'a>>,
     pub reports: &'a [Report],
+    /// The squads its own meets, as the leaders hear each other (with
+    /// `[safety] robots = "reciprocal"`).
+    pub meeting: Option<Meeting<'a>>,
     pub plan: FormationPlan<'a>,
 }
 
@@ -576,9 +585,13 @@ impl<M> Safe<M> {
             near: r.near,
             neighbours: r.neighbours,
         };
-        let cmd = match &self.params.orca {
-            Some(o) if self.params.enabled => safety::orca_command(&self.params, o, &at, cmd),
-            _ => cmd,
+        let cmd = match &self.params.robots {
+            _ if !self.params.enabled => cmd,
+            AmongRobots::Filter => cmd,
+            AmongRobots::Orca(o) => safety::orca_command(&self.params, o, &at, cmd),
+            AmongRobots::Reciprocal(r) => {
+                safety::reciprocal_command(&self.params, r, (body.id, body.squad), &at, cmd)
+            }
         };
         safety::filter(&self.params, &at, cmd).cmd
     }
@@ -591,6 +604,27 @@ impl<M: Method> Method for Safe<M> {
 
     fn lead(&self, mem: &mut LeaderMemory, view: &LeaderView) -> LeaderDecision {
         let mut d = self.inner.lead(mem, view);
+        if let (AmongRobots::Reciprocal(r), Some(m), true) =
+            (&self.params.robots, &view.meeting, self.params.enabled)
+        {
+            // The squad would go where the leader steers, at its speed
+            // (even while the leader turns on the spot), slowing for the
+            // last metre.
+            let (at, b) = (&view.readings, &view.body);
+            let to = view.aim().unwrap_or(view.target.pose.pos) - at.pose.pos;
+            let speed = d.cmd.v.abs().max(0.5 * b.limits.v_max).min(to.length());
+            let preferred = to.normalized_or_zero() * speed;
+            d.cmd = meeting::give_way(
+                r,
+                m,
+                at.pose,
+                at.prev_cmd,
+                preferred,
+                d.cmd,
+                &b.limits,
+                b.dt,
+            );
+        }
         d.cmd = self.filter(d.cmd, &view.body, &view.readings);
         d
     }

@@ -329,6 +329,7 @@ mod tests {
             pos: Vec2::new(14.01, -2.27),
             active: true,
             vel: Vec2::ZERO,
+            squad: crate::robot::SquadId(0),
         }];
         let env = Surroundings {
             radius: 0.15,

@@ -32,6 +32,7 @@ fn robots_swapping_places_slide_past_each_other() {
                 pos: pose[1 - i].pos,
                 active: true,
                 vel: Vec2::ZERO,
+                squad: formica_core::robot::SquadId(0),
             };
             let nb = [other];
             let env = Surroundings {

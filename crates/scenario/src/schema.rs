@@ -415,9 +415,11 @@ impl Default for Crossing {
 pub struct Safety {
     pub enabled: bool,
     pub margin: f64,
-    /// "filter" (the default) or "orca".
+    /// "filter" (the default), "reciprocal" or "orca".
     pub robots: String,
     pub orca_horizon: f64,
+    /// "reciprocal": how far a robot with another ahead turns right, deg.
+    pub passing_side_deg: f64,
     /// m; default half the robot radius.
     pub orca_ahead: Option<f64>,
 }
@@ -430,6 +432,8 @@ impl Default for Safety {
             margin: core.margin_m,
             robots: "filter".into(),
             orca_horizon: 3.0,
+            passing_side_deg: formica_core::avoidance::reciprocal::Reciprocal::default()
+                .passing_deg,
             orca_ahead: None,
         }
     }

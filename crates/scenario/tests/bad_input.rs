@@ -88,7 +88,7 @@ fn each_mistake_names_its_key_and_the_problem() {
         (
             "unknown robot avoidance",
             "[safety]\nrobots = \"rvo\"\n",
-            &["safety.robots", "\"rvo\"", "\"orca\""],
+            &["safety.robots", "\"rvo\"", "\"orca\"", "\"reciprocal\""],
         ),
         (
             "orca point behind the axle",
@@ -98,6 +98,16 @@ fn each_mistake_names_its_key_and_the_problem() {
         (
             "orca horizon of zero",
             "[safety]\nrobots = \"orca\"\norca_horizon = 0.0\n",
+            &["safety.orca_horizon", "> 0"],
+        ),
+        (
+            "passing side past 60 degrees",
+            "[safety]\nrobots = \"reciprocal\"\npassing_side_deg = 90.0\n",
+            &["safety.passing_side_deg", "90", "0 (no passing side) to 60"],
+        ),
+        (
+            "reciprocal horizon of zero",
+            "[safety]\nrobots = \"reciprocal\"\norca_horizon = 0.0\n",
             &["safety.orca_horizon", "> 0"],
         ),
         (

@@ -3,12 +3,15 @@
 //! cases the paper leaves open ([`crossing`], going round with
 //! [`detour`]), and the safety layer every
 //! robot wears ([`safety`]); [`orca`], reciprocal velocity obstacles for
-//! crowds, through a point ahead of the axle; [`recall`], the hits a leader
-//! saw and its field of view has turned from.
+//! crowds, through a point ahead of the axle, and [`reciprocal`], ORCA on
+//! the robot's own disc with a passing side, for crowds that must finish;
+//! [`recall`], the hits a leader saw and its field of view has turned from.
 
 pub mod crossing;
 pub mod detour;
 pub mod gap;
+pub mod meeting;
 pub mod orca;
 pub mod recall;
+pub mod reciprocal;
 pub mod safety;

@@ -42,8 +42,22 @@ const EPS: f64 = 1e-9;
 
 /// The ORCA half-plane of `me` (velocity `vel`) against `other`, for
 /// discs whose radii add up to `reach`, over `horizon` s; `dt` is the step
-/// (the horizon used when the discs already overlap).
+/// (the horizon used when the discs already overlap). `me` takes half of
+/// the avoidance.
 pub fn half_plane(me: Agent, other: Agent, reach: f64, horizon: f64, dt: f64) -> Line {
+    half_plane_shared(me, other, reach, horizon, dt, 0.5)
+}
+
+/// [`half_plane`] with `me` taking the share `share` of the avoidance (0.5
+/// reciprocal; more toward a neighbour that has right of way).
+pub fn half_plane_shared(
+    me: Agent,
+    other: Agent,
+    reach: f64,
+    horizon: f64,
+    dt: f64,
+    share: f64,
+) -> Line {
     let rel_pos = other.pos - me.pos;
     let rel_vel = me.vel - other.vel;
     let dist_sq = rel_pos.length_squared();
@@ -91,7 +105,7 @@ pub fn half_plane(me: Agent, other: Agent, reach: f64, horizon: f64, dt: f64) ->
         u = unit * (reach / dt - w_len);
     }
     Line {
-        point: me.vel + u * 0.5,
+        point: me.vel + u * share,
         dir,
     }
 }
@@ -204,6 +218,29 @@ pub fn velocity(
     dt: f64,
     max_speed: f64,
 ) -> Vec2 {
+    velocity_shared(
+        me,
+        preferred,
+        neighbours,
+        |_| (reach, 0.5),
+        horizon,
+        dt,
+        max_speed,
+    )
+}
+
+/// [`velocity`] with the discs of `me` and neighbour `k` reaching
+/// `pair(k).0` together and `me` taking the share `pair(k).1` of their
+/// avoidance (see [`half_plane_shared`]).
+pub fn velocity_shared(
+    me: Agent,
+    preferred: Vec2,
+    neighbours: &[Agent],
+    pair: impl Fn(usize) -> (f64, f64),
+    horizon: f64,
+    dt: f64,
+    max_speed: f64,
+) -> Vec2 {
     // The half-planes in a buffer of this thread's, kept between calls:
     // no allocation a robot a step.
     thread_local! {
@@ -212,15 +249,30 @@ pub fn velocity(
     LINES.with(|cell| {
         let mut lines = cell.borrow_mut();
         lines.clear();
-        lines.extend(
-            neighbours
-                .iter()
-                .map(|&o| half_plane(me, o, reach, horizon, dt)),
-        );
+        lines.extend(neighbours.iter().enumerate().map(|(k, &o)| {
+            let (reach, share) = pair(k);
+            half_plane_shared(me, o, reach, horizon, dt, share)
+        }));
         match solve(&lines, max_speed, preferred, false) {
             Ok(v) => v,
             Err((k, v)) => least_bad(&lines, k, max_speed, v),
         }
+    })
+}
+
+/// Whether velocity `v` keeps clear of every neighbour (the half-planes
+/// of [`velocity_shared`], same arguments): if so, ORCA would keep it.
+pub fn admits(
+    me: Agent,
+    v: Vec2,
+    neighbours: &[Agent],
+    pair: impl Fn(usize) -> (f64, f64),
+    horizon: f64,
+    dt: f64,
+) -> bool {
+    neighbours.iter().enumerate().all(|(k, &o)| {
+        let (reach, share) = pair(k);
+        half_plane_shared(me, o, reach, horizon, dt, share).violation(v) <= 0.0
     })
 }
 
@@ -352,6 +404,39 @@ mod tests {
         for i in 0..2 {
             assert!(a[i].pos.distance(goal[i]) < 0.1, "{:?}", a[i].pos);
         }
+    }
+
+    #[test]
+    fn a_share_moves_the_half_plane_from_the_own_velocity_to_the_whole_avoidance() {
+        // Head on and closing: share 0 leaves the line through the own
+        // velocity, share 1 moves it the whole way u, 0.5 half of it.
+        let me = Agent {
+            pos: Vec2::ZERO,
+            vel: Vec2::new(1.0, 0.0),
+        };
+        let other = Agent {
+            pos: Vec2::new(5.0, 0.3),
+            vel: Vec2::new(-1.0, 0.0),
+        };
+        let at = |s| half_plane_shared(me, other, 3.0, 10.0, 0.25, s);
+        let (none, half, all) = (at(0.0), at(0.5), at(1.0));
+        assert_eq!(none.point, me.vel);
+        assert_eq!(half, half_plane(me, other, 3.0, 10.0, 0.25));
+        let u = all.point - me.vel;
+        assert!(u.length() > 0.1);
+        assert!(((half.point - me.vel) - u * 0.5).length() < 1e-12);
+        // The own velocity breaks the whole-avoidance line, not the none.
+        assert!(all.violation(me.vel) > 0.0 && none.violation(me.vel).abs() < 1e-12);
+        // admits agrees with the lines.
+        assert!(!admits(me, me.vel, &[other], |_| (3.0, 1.0), 10.0, 0.25));
+        assert!(admits(
+            me,
+            Vec2::new(0.0, -2.0),
+            &[],
+            |_| (3.0, 0.5),
+            10.0,
+            0.25
+        ));
     }
 
     #[test]

@@ -22,8 +22,9 @@
 //! commanded arc: the result is the feasible speed nearest to the one asked
 //! for, and it is always feasible.
 
+use crate::avoidance::reciprocal::{self, Others, Reciprocal, Traffic};
 use crate::geometry::Vec2;
-use crate::robot::{arc_displacement, Command, Limits, Pose};
+use crate::robot::{arc_displacement, Command, Limits, Pose, RobotId, SquadId};
 use crate::sensing::Neighbour;
 use crate::world::SurfacePoint;
 
@@ -33,9 +34,20 @@ pub struct SafetyParams {
     pub enabled: bool,
     /// The gap kept to obstacles and, split in two, to other robots, m.
     pub margin_m: f64,
-    /// Reciprocal velocity obstacles among robots before the filter
-    /// (`None`: the filter alone).
-    pub orca: Option<OrcaParams>,
+    /// How robots keep clear of robots before the filter.
+    pub robots: AmongRobots,
+}
+
+/// How a robot keeps clear of other robots before the filter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AmongRobots {
+    /// The filter alone (it slows a robot along the arc it chose).
+    Filter,
+    /// ORCA through a point ahead of the axle ([`orca_command`]).
+    Orca(OrcaParams),
+    /// ORCA on the robot's own disc with a passing side and right of way
+    /// ([`crate::avoidance::reciprocal`], [`reciprocal_command`]).
+    Reciprocal(Reciprocal),
 }
 
 /// How a robot runs ORCA ([`crate::avoidance::orca`]) in front of the filter.
@@ -52,7 +64,7 @@ impl Default for SafetyParams {
         SafetyParams {
             enabled: true,
             margin_m: 0.02,
-            orca: None,
+            robots: AmongRobots::Filter,
         }
     }
 }
@@ -94,6 +106,50 @@ pub fn orca_command(
     );
     at.limits
         .clamp(orca::command_for(at.pose, u, o.ahead_m), at.prev, at.dt)
+}
+
+/// The command reciprocal avoidance gives robot `id` of squad `squad`
+/// that wants `want`: its chord velocity under `want` is the preferred
+/// velocity; the other squads' robots are where it senses them, moving as
+/// it senses them (its squad-mates keep their slots, and the filter keeps
+/// them apart; a lost robot, which keeps clear of nothing, is avoided
+/// wholly by this one). [`filter`] still follows.
+pub fn reciprocal_command(
+    params: &SafetyParams,
+    r: &Reciprocal,
+    (id, squad): (RobotId, SquadId),
+    at: &Situation,
+    want: Command,
+) -> Command {
+    use crate::avoidance::orca::Agent;
+    let other = |nb: &&Neighbour| nb.squad != squad || !nb.active;
+    if !at.neighbours.iter().any(|nb| other(&nb)) {
+        return want;
+    }
+    reciprocal::with_others(|Others { agents, ranks, .. }| {
+        for nb in at.neighbours.iter().filter(other) {
+            agents.push(Agent {
+                pos: nb.pos,
+                vel: nb.vel,
+            });
+            ranks.push(nb.active.then_some(nb.id.0));
+        }
+        let traffic = Traffic {
+            pose: at.pose,
+            vel: arc_displacement(at.pose.theta, at.prev, at.dt) * (1.0 / at.dt),
+            prev: at.prev,
+            radius: at.radius,
+            margin_m: params.margin_m,
+            limits: at.limits,
+            dt: at.dt,
+            neighbours: agents,
+            radii: &[],
+            rank: id.0,
+            ranks,
+        };
+        let preferred = arc_displacement(at.pose.theta, want, at.dt) * (1.0 / at.dt);
+        reciprocal::command(r, &traffic, preferred).map_or(want, |(cmd, _)| cmd)
+    })
 }
 
 /// What the filter did to a command.
@@ -278,6 +334,7 @@ mod tests {
                     pos: Vec2::from_polar(g.uniform(-3.2, 3.2), g.uniform(0.3, 1.2)),
                     active: g.unit() < 0.9,
                     vel: Vec2::new(g.uniform(-0.5, 0.5), g.uniform(-0.5, 0.5)),
+                    squad: crate::robot::SquadId(0),
                 })
                 .collect();
             let cmd = Command::new(g.uniform(-1.0, 1.0), g.uniform(-2.0, 2.0));
@@ -367,12 +424,14 @@ mod tests {
                     pos: b.pos,
                     active: true,
                     vel: Vec2::ZERO,
+                    squad: crate::robot::SquadId(0),
                 }];
                 let nb = [Neighbour {
                     id: crate::robot::RobotId(0),
                     pos: a.pos,
                     active: true,
                     vel: Vec2::ZERO,
+                    squad: crate::robot::SquadId(0),
                 }];
                 let fa = filter(
                     &params,

@@ -12,7 +12,7 @@
 mod nearest;
 
 use crate::geometry::Vec2;
-use crate::robot::{Pose, RobotId};
+use crate::robot::{Pose, RobotId, SquadId};
 use crate::world::{ObstacleId, World};
 
 /// A fan of `rays` rays over `fov` rad centred on the heading, reaching
@@ -162,6 +162,8 @@ pub struct Neighbour {
     pub active: bool,
     /// Its velocity as the sensor estimates it, m/s.
     pub vel: Vec2,
+    /// The squad it flies with (robots tell squad-mates from others).
+    pub squad: SquadId,
 }
 
 /// A uniform grid over robot positions for fixed-radius neighbour queries,

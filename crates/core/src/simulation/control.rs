@@ -227,7 +227,11 @@ fn follow(
         });
         let view = FollowerView {
             t: cx.t,
-            body: cx.body,
+            body: Body {
+                id: RobotId(i as u32),
+                squad: r.squad,
+                ..cx.body
+            },
             readings,
             msg: msg.as_ref(),
             formations: &sq.formations,

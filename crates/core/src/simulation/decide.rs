@@ -7,7 +7,8 @@
 use rayon::prelude::*;
 
 use crate::avoidance::crossing::CrossingEvent;
-use crate::avoidance::safety::SafetyParams;
+use crate::avoidance::meeting::Meeting;
+use crate::avoidance::safety::{AmongRobots, SafetyParams};
 use crate::config::SimConfig;
 use crate::controller::{
     Body, FormationPlan, LeaderDecision, LeaderMsg, LeaderView, Method, RouteAhead,
@@ -137,6 +138,17 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
             .sense_round(cx.world, &cx.cfg.robot, i, senses);
         sq.lead_ids.clear();
         (sq.lead_ids).extend(senses.neighbours.iter().map(|nb| nb.id.0));
+        let meeting = match cx.cfg.safety.robots {
+            AmongRobots::Reciprocal(r) if cx.cfg.safety.enabled => {
+                cx.perception.heard(sq.id.index(), &r, &mut senses.heard);
+                let own = cx.perception.discs[sq.id.index()];
+                Some(Meeting {
+                    own,
+                    others: &senses.heard,
+                })
+            }
+            _ => None,
+        };
         let readings = cx.perception.readings(i, state, senses);
         let unreachable = cx.navigator.is_some_and(|nav| {
             let f = &sq.formations[sq.cruise];
@@ -145,7 +157,11 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
         });
         let view = LeaderView {
             t: cx.t,
-            body: cx.body,
+            body: Body {
+                id: leader,
+                squad: cx.robots[i].squad,
+                ..cx.body
+            },
             readings,
             target: TargetState {
                 pose: cx.perception.believed(i, sq.target_now.pose),
@@ -156,6 +172,7 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
                 lookahead_m: cx.cfg.navigation.lookahead_m,
             }),
             reports: &sq.reports,
+            meeting,
             plan: FormationPlan {
                 table: &sq.formations,
                 cruise: sq.cruise,

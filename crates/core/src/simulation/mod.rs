@@ -332,9 +332,12 @@ impl Simulation {
         });
     }
 
-    /// The body every controller knows itself by.
+    /// The body every controller knows itself by (robot 0's id: each
+    /// robot's view sets its own).
     fn ctl_body(&self) -> Body {
         Body {
+            id: RobotId(0),
+            squad: SquadId(0),
             radius: self.cfg.robot.radius,
             limits: self.cfg.robot.limits,
             dt: self.cfg.dt,

@@ -14,12 +14,15 @@
 
 use rayon::prelude::*;
 
+use crate::avoidance::meeting::SquadDisc;
+use crate::avoidance::reciprocal::Reciprocal;
+use crate::avoidance::safety::AmongRobots;
 use crate::config::{RobotSpec, SimConfig};
 use crate::controller::Readings;
 use crate::geometry::Vec2;
 use crate::localization::Frame;
 use crate::rng::Rng;
-use crate::robot::{Pose, RobotId, State};
+use crate::robot::{Pose, RobotId, SquadId, State};
 use crate::sensing::{Beam, Neighbour, RobotGrid};
 use crate::world::{Primitive, SurfacePoint, World};
 
@@ -43,9 +46,19 @@ pub(super) struct Perception {
     /// Each robot's role as the step began (whether it keeps clear on its
     /// own), so that sensing need not read the robots.
     roles: Vec<Role>,
+    squads: Vec<SquadId>,
     /// Where each robot believes what it senses (with `[localization]`
     /// other than the truth; empty otherwise).
     frames: Vec<Frame>,
+    /// Each squad's disc as its leader broadcasts it to the others, by
+    /// squad (with `[safety] robots = "reciprocal"`; empty otherwise;
+    /// radius 0: a squad with no robot left), and the grid of their
+    /// centres.
+    pub(super) discs: Vec<SquadDisc>,
+    pub(super) disc_grid: RobotGrid,
+    /// How far a leader hears the farthest squad that could meet its own
+    /// within the horizon, m.
+    pub(super) disc_hearing: f64,
 }
 
 /// What one robot senses, as its decision is taken: a buffer a thread,
@@ -55,6 +68,8 @@ pub(super) struct Senses {
     pub(super) scan: Vec<Beam>,
     pub(super) near: Vec<SurfacePoint>,
     pub(super) neighbours: Vec<Neighbour>,
+    /// The other squads its leader hears.
+    pub(super) heard: Vec<SquadDisc>,
 }
 
 thread_local! {
@@ -64,6 +79,7 @@ thread_local! {
             scan: Vec::new(),
             near: Vec::new(),
             neighbours: Vec::new(),
+            heard: Vec::new(),
         })
     };
 }
@@ -75,6 +91,26 @@ pub(super) fn with_senses<R>(f: impl FnOnce(&mut Senses) -> R) -> R {
 }
 
 impl Perception {
+    /// The other squads the leader of squad `s` hears, into `out` (cleared).
+    pub(super) fn heard(&self, s: usize, r: &Reciprocal, out: &mut Vec<SquadDisc>) {
+        out.clear();
+        let p = self;
+        let Some(own) = p.discs.get(s) else {
+            return;
+        };
+        if own.radius == 0.0 {
+            return;
+        }
+        let blank = *own;
+        p.disc_grid
+            .gather_near(own.centre, p.disc_hearing, s, out, blank, |k, _| p.discs[k]);
+        out.retain(|o| {
+            let closing = (own.vel - o.vel).length() + 1e-9;
+            o.radius > 0.0
+                && o.centre.distance(own.centre)
+                    < own.hearing(o.radius, closing.max(own.vel.length()), r)
+        });
+    }
     /// Robot `i` senses round it, from where the step found every robot:
     /// the obstacle surfaces within the proximity range, and the robots
     /// within the neighbour range (not itself), into `out`.
@@ -88,6 +124,7 @@ impl Perception {
             pos: Vec2::ZERO,
             active: false,
             vel: Vec2::ZERO,
+            squad: SquadId(0),
         };
         self.grid.gather_near(
             at,
@@ -100,6 +137,7 @@ impl Perception {
                 pos,
                 active: self.roles[k] != Role::Lost,
                 vel: self.velocities[k],
+                squad: self.squads[k],
             },
         );
         if let Some(f) = self.frames.get(i) {
@@ -200,7 +238,9 @@ impl Simulation {
             estimates,
             velocities,
             roles,
+            squads,
             frames,
+            ..
         } = &mut self.perception;
         let localized = &self.localizers;
         frames.clear();
@@ -216,15 +256,17 @@ impl Simulation {
         positions.resize(n, Vec2::ZERO);
         velocities.resize(n, Vec2::ZERO);
         roles.resize(n, Role::Lost);
+        squads.resize(n, SquadId(0));
         estimates
             .par_iter_mut()
             .zip(positions.par_iter_mut())
             .zip(velocities.par_iter_mut())
             .zip(roles.par_iter_mut())
+            .zip(squads.par_iter_mut())
             .zip(self.robots.par_iter())
             .enumerate()
             .with_min_len(512)
-            .for_each(|(i, ((((est, pos), vel), role), r))| {
+            .for_each(|(i, (((((est, pos), vel), role), squad), r))| {
                 let p = r.state.pose;
                 *est = if let Some(l) = localized.get(i) {
                     l.estimate.pose
@@ -241,10 +283,40 @@ impl Simulation {
                 *pos = p.pos;
                 *vel = p.heading() * r.state.cmd.v;
                 *role = r.role;
+                *squad = r.squad;
             });
         if !*grid_fresh {
             grid.rebuild(positions, self.cfg.robot.neighbour_range_m);
         }
         *grid_fresh = false;
+        self.hear_squads();
+    }
+
+    /// Every leader broadcasts its squad's disc (see
+    /// [`crate::avoidance::meeting`]), when squads give way as squads.
+    fn hear_squads(&mut self) {
+        let (enabled, AmongRobots::Reciprocal(r)) =
+            (self.cfg.safety.enabled, self.cfg.safety.robots)
+        else {
+            return;
+        };
+        if !enabled {
+            return;
+        }
+        let p = &mut self.perception;
+        let body = self.cfg.robot.radius;
+        let (positions, velocities, roles) = (&p.positions, &p.velocities, &p.roles);
+        p.discs.clear();
+        p.discs.par_extend(self.squads.par_iter().map(|sq| {
+            let active = (sq.members.iter().map(|m| m.index()))
+                .filter(|&k| roles[k] != Role::Lost)
+                .map(|k| (positions[k], velocities[k]));
+            SquadDisc::round(sq.id, active, body)
+        }));
+        let widest = p.discs.iter().map(|d| d.radius).fold(0.0, f64::max);
+        let v_max = self.cfg.robot.limits.v_max;
+        p.disc_hearing = 2.0 * widest + 2.0 * v_max * r.horizon_s;
+        let centres: Vec<Vec2> = p.discs.iter().map(|d| d.centre).collect();
+        p.disc_grid.rebuild(&centres, p.disc_hearing.max(1e-3));
     }
 }

@@ -3,7 +3,8 @@
 //! spawn, schedule) is `squad.rs`, its target `target.rs`.
 
 use formica_core::avoidance::crossing::CrossingParams;
-use formica_core::avoidance::safety::SafetyParams;
+use formica_core::avoidance::reciprocal::Reciprocal;
+use formica_core::avoidance::safety::{AmongRobots, OrcaParams, SafetyParams};
 use formica_core::config::{MethodSpec, RobotSpec, SimConfig, SquadSpec};
 use formica_core::controller::PaperParams;
 use formica_core::drive::DriveParams;
@@ -124,13 +125,12 @@ fn localization(
     })
 }
 
-/// `[safety] robots`: the filter alone, or ORCA in front of it.
-fn orca(
-    s: &crate::schema::Safety,
-    radius: f64,
-) -> Check<Option<formica_core::avoidance::safety::OrcaParams>> {
+/// `[safety] robots`: the filter alone, or ORCA (through a point ahead,
+/// or reciprocal on the robot's disc) in front of it.
+fn among_robots(s: &crate::schema::Safety, robot: &RobotSpec, dt: f64) -> Check<AmongRobots> {
+    let radius = robot.radius;
     match s.robots.as_str() {
-        "filter" => Ok(None),
+        "filter" => Ok(AmongRobots::Filter),
         "orca" => {
             let ahead = s.orca_ahead.unwrap_or(0.5 * radius);
             ensure(
@@ -139,15 +139,33 @@ fn orca(
                 ahead,
                 &format!("a distance > 0 and at most robot.radius = {radius} m"),
             )?;
-            Ok(Some(formica_core::avoidance::safety::OrcaParams {
+            Ok(AmongRobots::Orca(OrcaParams {
                 horizon_s: positive("safety.orca_horizon", s.orca_horizon)?,
                 ahead_m: ahead,
+            }))
+        }
+        "reciprocal" => {
+            let side = s.passing_side_deg;
+            ensure(
+                side.is_finite() && (0.0..=60.0).contains(&side),
+                "safety.passing_side_deg",
+                side,
+                "an angle from 0 (no passing side) to 60 degrees",
+            )?;
+            let v_max = robot.limits.v_max;
+            Ok(AmongRobots::Reciprocal(Reciprocal {
+                horizon_s: positive("safety.orca_horizon", s.orca_horizon)?,
+                passing_deg: side,
+                // The sideways room of a turn and the perturbation scale
+                // with how far a robot goes in a step and how fast.
+                tracking_m: v_max * dt / 10.0,
+                ..Reciprocal::default()
             }))
         }
         other => invalid(
             "safety.robots",
             format!("{other:?}"),
-            "\"filter\" (the safety layer alone) or \"orca\" (reciprocal velocity obstacles, then the layer)",
+            "\"filter\" (the safety layer alone), \"reciprocal\" (reciprocal avoidance with a passing side, then the layer) or \"orca\" (reciprocal velocity obstacles through a point ahead of the axle, then the layer)",
         ),
     }
 }
@@ -250,7 +268,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
     }
     let robots_total: usize = squads.iter().map(|s| s.start.len()).sum();
     let squads_total = squads.len();
-    let orca_params = orca(&file.safety, robot.radius)?;
+    let robots_among = among_robots(&file.safety, &robot, dt)?;
     let v_max = robot.limits.v_max;
     let config = SimConfig {
         dt,
@@ -263,7 +281,7 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         safety: SafetyParams {
             enabled: file.safety.enabled,
             margin_m: non_negative("safety.margin", file.safety.margin)?,
-            orca: orca_params,
+            robots: robots_among,
         },
         catch_radius: positive("sim.catch_radius", file.sim.catch_radius)?,
         stop_on_catch: file.sim.stop_on_catch,
