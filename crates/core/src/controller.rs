@@ -604,9 +604,12 @@ impl<M: Method> Method for Safe<M> {
 
     fn lead(&self, mem: &mut LeaderMemory, view: &LeaderView) -> LeaderDecision {
         let mut d = self.inner.lead(mem, view);
-        if let (AmongRobots::Reciprocal(r), Some(m), true) =
-            (&self.params.robots, &view.meeting, self.params.enabled)
-        {
+        if let (AmongRobots::Reciprocal(r), Some(m), true, None) = (
+            &self.params.robots,
+            &view.meeting,
+            self.params.enabled,
+            d.gap,
+        ) {
             // The squad would go where the leader steers, at its speed
             // (even while the leader turns on the spot), slowing for the
             // last metre.
