@@ -7,7 +7,10 @@
 //!   obstacles, field side 10·√N m);
 //! - `crowd`: robots among robots on RVO2's workloads, `ring` (N robots
 //!   on a circle of radius 0.8·N heading for the antipodes) and `disk` (a
-//!   square lattice of spacing 4 filling a disk, each heading for −p);
+//!   square lattice of spacing 4 filling a disk, each heading for −p),
+//!   and `random` (robots on random sites of a lattice of spacing 4 with
+//!   twice the sites, half bound for another's start, half for a free
+//!   site, drawn from `--seed`);
 //!   radius 1.5, speed 2, step 0.25, neighbour distance 15, at most 10
 //!   neighbours, as RVO2's examples set them; each planner of
 //!   [`PLANNERS`] before the safety layer, and `rvo2`, RVO2's own
@@ -45,7 +48,7 @@ use crate::BadInput;
 
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// paper, squads, crowd-ring, crowd-disk (each with the drive law and with ORCA), kernel (or all)
+    /// paper, squads, crowd-ring, crowd-disk, crowd-random (or crowd: the three), kernel (or all)
     pub workload: String,
     /// Robots [default: 10², 10³, 10⁴, 10⁵ in turn; the paper has six].
     #[arg(long)]
@@ -67,6 +70,9 @@ pub struct BenchArgs {
     /// a fix once a second).
     #[arg(long, default_value = "truth")]
     pub localization: String,
+    /// The seed of `crowd-random`'s sites and goals.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
     /// One JSON object per line instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -390,8 +396,37 @@ const ORCA_HORIZON: f64 = 10.0;
 const PLANNERS: [&str; 4] = ["reciprocal", "orca", "drive", "rvo2"];
 
 /// `planner`: one of [`PLANNERS`].
-fn crowd(kind: &str, planner: &str, n: usize, steps: Option<u64>, json: bool) -> Result<()> {
+fn crowd(
+    kind: &str,
+    planner: &str,
+    n: usize,
+    steps: Option<u64>,
+    seed: u64,
+    json: bool,
+) -> Result<()> {
     let (start, goal): (Vec<Vec2>, Vec<Vec2>) = match kind {
+        "random" => {
+            // A square lattice of spacing 4 (as packed as the disk), twice
+            // the sites the robots need: each robot starts on one and is
+            // bound for another, both drawn at random (seeded).
+            let k = ((2 * n) as f64).sqrt().ceil() as usize;
+            let mut sites: Vec<Vec2> = (0..k * k)
+                .map(|i| Vec2::new(4.0 * (i % k) as f64, 4.0 * (i / k) as f64))
+                .collect();
+            let mut g = formica_core::rng::Rng::new(seed);
+            for i in (1..sites.len()).rev() {
+                let j = (g.unit() * (i + 1) as f64) as usize;
+                sites.swap(i, j.min(i));
+            }
+            let start = sites[..n].to_vec();
+            let mut goal = sites[n..2 * n].to_vec();
+            // Half of them bound for another's start: crossings, not only
+            // moves into free room.
+            for i in (0..n).step_by(2) {
+                goal[i] = start[(i + n / 2) % n];
+            }
+            (start, goal)
+        }
         "ring" => (0..n)
             .map(|i| {
                 let p =
@@ -821,11 +856,11 @@ fn bench_in_pool(args: &BenchArgs) -> Result<()> {
             known = true;
             squads(n, args.steps, &args.localization, args.json)?;
         }
-        for kind in ["ring", "disk"] {
+        for kind in ["ring", "disk", "random"] {
             if all || args.workload == format!("crowd-{kind}") || args.workload == "crowd" {
                 known = true;
                 for &planner in &planners {
-                    crowd(kind, planner, n, args.steps, args.json)?;
+                    crowd(kind, planner, n, args.steps, args.seed, args.json)?;
                 }
             }
         }
@@ -836,7 +871,7 @@ fn bench_in_pool(args: &BenchArgs) -> Result<()> {
     }
     if !known {
         return Err(BadInput(format!(
-            "bench {:?}: expected paper, squads, crowd, crowd-ring, crowd-disk, kernel or all",
+            "bench {:?}: expected paper, squads, crowd, crowd-ring, crowd-disk, crowd-random, kernel or all",
             args.workload
         ))
         .into());

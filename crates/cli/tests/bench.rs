@@ -37,6 +37,8 @@ fn every_workload_reports_its_fields() {
             "crowd-ring",
             "crowd-disk",
             "crowd-disk",
+            "crowd-random",
+            "crowd-random",
             "paper"
         ]
     );
@@ -72,7 +74,7 @@ fn every_workload_reports_its_fields() {
     let share = rows[1]["share_in_lanes"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&share), "{share}");
     assert!(rows[1]["instructions"].as_str().unwrap().contains("lanes"));
-    assert!(rows[6]["real_time_factor"].as_f64().unwrap() > 1.0);
+    assert!(rows[8]["real_time_factor"].as_f64().unwrap() > 1.0);
     for bad in [
         &["warp"][..],
         &["crowd", "--planner", "rvo"],

@@ -226,6 +226,7 @@ fn case(d: &mut Draw, f: &Files, k: usize) -> Vec<String> {
                     "kernel",
                     "crowd-ring",
                     "crowd-disk",
+                    "crowd-random",
                     "squads",
                     "paper",
                     "nonsense",
@@ -237,7 +238,13 @@ fn case(d: &mut Draw, f: &Files, k: usize) -> Vec<String> {
                 d.pick(&["0", "20", "50", "10000000000", "x"]).into(),
             ]);
             a.extend(["--steps".into(), d.pick(&["1", "3", "0", "x"]).into()]);
-            flag(d, &mut a, "--planner", &["drive", "orca", "both", "x"]);
+            flag(
+                d,
+                &mut a,
+                "--planner",
+                &["drive", "orca", "both", "reciprocal,rvo2", "all", "x", "orca,"],
+            );
+            flag(d, &mut a, "--seed", &["0", "7", "-1", "x"]);
             flag(d, &mut a, "--threads", &["0", "1", "100000"]);
             if d.chance(50) {
                 a.push("--json".into());
