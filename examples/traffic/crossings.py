@@ -48,7 +48,7 @@ points = [[{x0:.3f}, {y0:.3f}], [{x1:.3f}, {y0:.3f}], [{x1:.3f}, {y1:.3f}], [{x0
 """
 
 
-def header(name, seed, duration, mode):
+def header(name, seed, duration, mode, safety=""):
     return f"""name = "{name}"
 seed = {seed}
 [sim]
@@ -57,7 +57,7 @@ duration = {duration:.1f}
 after_catch = 30.0
 [safety]
 robots = "{mode}"
-"""
+{safety}"""
 
 
 def worlds(count, seed):
@@ -106,17 +106,22 @@ def main():
     ap.add_argument("--out", default="runs/crossings")
     ap.add_argument("--formica", default=os.path.join("target", "release", "formica"))
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--safety", default="", help='more [safety] keys, e.g. "passing_side_deg = 15"')
+    ap.add_argument("--families", default="headon,right,many,gap", help="which families, comma separated")
     a = ap.parse_args()
     for mode in a.robots.split(","):
         folder = os.path.join(a.out, mode)
         os.makedirs(folder, exist_ok=True)
         jobs = []
+        chosen = a.families.split(",")
         for name, seed, duration, obstacles, squads in worlds(a.worlds, a.seed):
+            if name.split("-")[0] not in chosen:
+                continue
             files = []
             for tag, members in [("all", squads)] + [(f"alone{j}", [s]) for j, s in enumerate(squads)]:
                 path = os.path.join(folder, f"{name}.{tag}.toml")
                 with open(path, "w") as f:
-                    f.write(header(f"{name}-{tag}", seed, duration, mode) + obstacles + "".join(members))
+                    f.write(header(f"{name}-{tag}", seed, duration, mode, a.safety) + obstacles + "".join(members))
                 files.append(path)
             jobs.append((name, files))
         with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
