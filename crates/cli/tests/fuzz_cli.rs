@@ -242,7 +242,15 @@ fn case(d: &mut Draw, f: &Files, k: usize) -> Vec<String> {
                 d,
                 &mut a,
                 "--planner",
-                &["drive", "orca", "both", "reciprocal,rvo2", "all", "x", "orca,"],
+                &[
+                    "drive",
+                    "orca",
+                    "both",
+                    "reciprocal,rvo2",
+                    "all",
+                    "x",
+                    "orca,",
+                ],
             );
             flag(d, &mut a, "--seed", &["0", "7", "-1", "x"]);
             flag(d, &mut a, "--threads", &["0", "1", "100000"]);

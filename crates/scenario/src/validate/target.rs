@@ -122,7 +122,7 @@ fn formula(key: &str, text: &str, x0: f64, x1: f64) -> Check<GraphFn> {
             format!("at most {most} characters"),
         );
     }
-    let expr = match exmex::parse::<f64>(text) {
+    let expr = match exmex::parse::<f64>(&plain_numbers(text)) {
         Ok(e) => e,
         Err(e) => {
             return invalid(
@@ -212,4 +212,83 @@ fn discontinuity(
     }
     let jump = (fb - fa).abs();
     (jump > 0.1 * JUMP_M).then_some((0.5 * (a + b), jump))
+}
+
+/// `text` with every number in scientific notation (`1e-3`, `2.5E+2`)
+/// written out in decimals, which the formula parser reads (it takes the
+/// `e` for a name). A number is one that starts after no letter, digit,
+/// `_` or `.`; its exponent needs a digit.
+fn plain_numbers(text: &str) -> std::borrow::Cow<'_, str> {
+    let b = text.as_bytes();
+    let mut out = String::new();
+    let (mut i, mut copied) = (0, 0);
+    while i < b.len() {
+        let starts = (b[i].is_ascii_digit() || b[i] == b'.')
+            && (i == 0
+                || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_' || b[i - 1] == b'.'));
+        if !starts {
+            i += 1;
+            continue;
+        }
+        let mut j = i;
+        while j < b.len() && (b[j].is_ascii_digit() || b[j] == b'.') {
+            j += 1;
+        }
+        let mut k = j;
+        if k < b.len() && (b[k] == b'e' || b[k] == b'E') {
+            k += 1;
+            if k < b.len() && (b[k] == b'+' || b[k] == b'-') {
+                k += 1;
+            }
+            let digits = k;
+            while k < b.len() && b[k].is_ascii_digit() {
+                k += 1;
+            }
+            if k > digits {
+                if let Ok(v) = text[i..k].parse::<f64>() {
+                    out.push_str(&text[copied..i]);
+                    // Display writes every digit, never an exponent.
+                    out.push_str(&format!("({v})"));
+                    copied = k;
+                }
+                i = k;
+                continue;
+            }
+        }
+        i = j;
+    }
+    if copied == 0 {
+        return std::borrow::Cow::Borrowed(text);
+    }
+    out.push_str(&text[copied..]);
+    std::borrow::Cow::Owned(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{formula, plain_numbers};
+
+    #[test]
+    fn a_formula_in_scientific_notation_is_the_same_curve() {
+        let Ok(a) = formula("f", "1e-3*x+sin(x)", 0.0, 5.0) else {
+            panic!("1e-3 refused")
+        };
+        let Ok(b) = formula("f", "0.001*x+sin(x)", 0.0, 5.0) else {
+            panic!("0.001 refused")
+        };
+        for x in [0.0, 0.7, 2.5, 5.0] {
+            assert_eq!(a(x).to_bits(), b(x).to_bits(), "{x}");
+        }
+    }
+
+    #[test]
+    fn scientific_numbers_are_written_out_and_names_left_alone() {
+        assert_eq!(plain_numbers("1e-3*x"), "(0.001)*x");
+        assert_eq!(plain_numbers("x*2.5E+2-3e2"), "x*(250)-(300)");
+        assert_eq!(plain_numbers(".5e1+x"), "(5)+x");
+        // Not numbers in scientific notation: left as they are.
+        for same in ["exp(x)", "2*exp(x/1e)", "x", "3.5*x", "sin(x)^2e", "1e*x"] {
+            assert_eq!(plain_numbers(same), same);
+        }
+    }
 }
