@@ -13,7 +13,8 @@ squad (by its time together over its time alone) is within 1.5x.
 
 writes the worlds and runs under --out (default runs/crossings) and prints
 one line per family and mode. Needs only the standard library and the
-`formica` binary (--formica, default target/release/formica).
+`formica` binary (--formica; default this checkout's target/release/formica,
+else formica on PATH).
 """
 import argparse
 import concurrent.futures
@@ -91,7 +92,10 @@ def worlds(count, seed):
 
 def run(formica, path):
     out = path[: -len(".toml")]
-    r = subprocess.run([formica, "run", path, "--out", out, "-q"], capture_output=True, text=True)
+    try:
+        r = subprocess.run([formica, "run", path, "--out", out, "-q"], capture_output=True, text=True)
+    except FileNotFoundError:
+        sys.exit(f"no formica binary at {formica!r}: build it (cargo build --release) or pass --formica")
     if r.returncode not in (0, 1):
         sys.exit(f"{path}: formica exited {r.returncode}: {r.stderr.strip()}")
     with open(os.path.join(out, "summary.json")) as f:
@@ -104,11 +108,17 @@ def main():
     ap.add_argument("--worlds", type=int, default=10, help="worlds of each family")
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--out", default="runs/crossings")
-    ap.add_argument("--formica", default=os.path.join("target", "release", "formica"))
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    built = os.path.join(root, "target", "release", "formica")
+    ap.add_argument("--formica", default=built if os.path.exists(built) else "formica",
+                    help="the formica binary (default: this checkout's release build, else formica on PATH)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--safety", default="", help='more [safety] keys, e.g. "passing_side_deg = 15"')
     ap.add_argument("--families", default="headon,right,many,gap", help="which families, comma separated")
     a = ap.parse_args()
+    unknown = set(a.families.split(",")) - {"headon", "right", "many", "gap"}
+    if unknown:
+        sys.exit(f"--families {a.families}: expected headon, right, many and gap, comma separated (not {', '.join(sorted(unknown))})")
     for mode in a.robots.split(","):
         folder = os.path.join(a.out, mode)
         os.makedirs(folder, exist_ok=True)
