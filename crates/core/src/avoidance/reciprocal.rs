@@ -2,8 +2,8 @@
 //! ([`crate::avoidance::orca`]) on the robot's own disc, grown by a
 //! tracking allowance, as in NH-ORCA (Alonso-Mora, Breitenmoser, Rufli,
 //! Beardsley and Siegwart, "Optimal reciprocal collision avoidance for
-//! multiple non-holonomic robots", 2010), plus the two things a symmetric
-//! crowd needs that ORCA alone lacks:
+//! multiple non-holonomic robots", 2010), plus the three things a
+//! symmetric crowd needs that ORCA alone lacks:
 //!
 //! - **a consistent passing side**: a robot with another close ahead
 //!   turns its preferred velocity by `passing_deg` to the right, so that
@@ -11,7 +11,11 @@
 //!   in the middle turns into a roundabout instead of a stand-off;
 //! - **a small random perturbation** of the preferred velocity (as RVO2's
 //!   own examples add), drawn from the robot's pose, so that exact
-//!   symmetry cannot hold it still.
+//!   symmetry cannot hold it still;
+//! - **right of way** between two blocked robots: the one of lower rank
+//!   (id) takes less of the avoidance and goes first, so that a ring of
+//!   robots jammed shoulder to shoulder, which no perturbation breaks,
+//!   unwinds one robot at a time.
 //!
 //! The holonomic velocity `u` is tracked by turning toward it (or toward
 //! its reverse, driving backwards, when that is nearer) and driving at its
