@@ -418,8 +418,9 @@ pub struct Safety {
     /// "filter" (the default), "reciprocal" or "orca".
     pub robots: String,
     pub orca_horizon: f64,
-    /// "reciprocal": how far a robot with another ahead turns right, deg.
-    pub passing_side_deg: f64,
+    /// "reciprocal": how far a robot with another ahead turns right, deg;
+    /// default the core's.
+    pub passing_side_deg: Option<f64>,
     /// m; default half the robot radius.
     pub orca_ahead: Option<f64>,
 }
@@ -432,8 +433,7 @@ impl Default for Safety {
             margin: core.margin_m,
             robots: "filter".into(),
             orca_horizon: 3.0,
-            passing_side_deg: formica_core::avoidance::reciprocal::Reciprocal::default()
-                .passing_deg,
+            passing_side_deg: None,
             orca_ahead: None,
         }
     }

@@ -106,6 +106,16 @@ fn each_mistake_names_its_key_and_the_problem() {
             &["safety.passing_side_deg", "90", "0 (no passing side) to 60"],
         ),
         (
+            "passing side without reciprocal avoidance",
+            "[safety]\npassing_side_deg = 15.0\n",
+            &["safety.passing_side_deg", "\"filter\"", "only with safety.robots = \"reciprocal\""],
+        ),
+        (
+            "orca point without orca",
+            "[safety]\nrobots = \"reciprocal\"\norca_ahead = 0.05\n",
+            &["safety.orca_ahead", "\"reciprocal\"", "only with safety.robots = \"orca\""],
+        ),
+        (
             "reciprocal horizon of zero",
             "[safety]\nrobots = \"reciprocal\"\norca_horizon = 0.0\n",
             &["safety.orca_horizon", "> 0"],

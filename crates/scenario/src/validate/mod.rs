@@ -129,6 +129,24 @@ fn localization(
 /// or reciprocal on the robot's disc) in front of it.
 fn among_robots(s: &crate::schema::Safety, robot: &RobotSpec, dt: f64) -> Check<AmongRobots> {
     let radius = robot.radius;
+    // A key of one way of avoiding robots, given with another, would be
+    // silently unused.
+    for (key, set, mode) in [
+        ("safety.orca_ahead", s.orca_ahead.is_some(), "orca"),
+        (
+            "safety.passing_side_deg",
+            s.passing_side_deg.is_some(),
+            "reciprocal",
+        ),
+    ] {
+        if set && s.robots != mode {
+            return invalid(
+                key,
+                format!("given with safety.robots = {:?}", s.robots),
+                format!("it only with safety.robots = \"{mode}\" (or the key left out)"),
+            );
+        }
+    }
     match s.robots.as_str() {
         "filter" => Ok(AmongRobots::Filter),
         "orca" => {
@@ -145,7 +163,7 @@ fn among_robots(s: &crate::schema::Safety, robot: &RobotSpec, dt: f64) -> Check<
             }))
         }
         "reciprocal" => {
-            let side = s.passing_side_deg;
+            let side = s.passing_side_deg.unwrap_or(Reciprocal::default().passing_deg);
             ensure(
                 side.is_finite() && (0.0..=60.0).contains(&side),
                 "safety.passing_side_deg",
