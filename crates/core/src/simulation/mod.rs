@@ -33,6 +33,7 @@ mod localize;
 mod manual;
 mod measure;
 mod navigate;
+mod observe;
 mod outcome;
 mod record;
 mod schedule;
@@ -52,6 +53,7 @@ use crate::target::TargetState;
 use crate::world::World;
 
 pub use manual::{CommandError, Manual};
+pub use observe::Observation;
 pub use record::{run, Recorder, RobotSample};
 pub use state::{Role, Squad};
 

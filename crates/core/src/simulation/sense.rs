@@ -23,7 +23,7 @@ use crate::geometry::Vec2;
 use crate::localization::Frame;
 use crate::rng::Rng;
 use crate::robot::{Pose, RobotId, SquadId, State};
-use crate::sensing::{Beam, Neighbour, RobotGrid};
+use crate::sensing::{Beam, Neighbour, RangeSensor, RobotGrid};
 use crate::world::{Primitive, SurfacePoint, World};
 
 use super::state::Role;
@@ -208,7 +208,21 @@ pub(super) fn scan(
     step: u64,
     out: &mut Vec<Beam>,
 ) {
-    let (sensor, noise) = (&cfg.robot.sensor, &cfg.noise);
+    scan_with(&cfg.robot.sensor, cfg, world, i, pose, step, out);
+}
+
+/// [`scan`] with a sensor other than the robot's own (an observer's,
+/// see [`Simulation::observe`]), under the same noise.
+pub(super) fn scan_with(
+    sensor: &RangeSensor,
+    cfg: &SimConfig,
+    world: &World,
+    i: usize,
+    pose: Pose,
+    step: u64,
+    out: &mut Vec<Beam>,
+) {
+    let noise = &cfg.noise;
     sensor.scan(world, pose, out);
     if noise.range_sigma_m > 0.0 || noise.ray_dropout > 0.0 {
         let mut g = Rng::stream(cfg.seed ^ 0x5CA4, (i as u64) << 32 | step);

@@ -29,7 +29,7 @@ from typing import Any, Dict, Iterable, List, Optional, Tuple, Union
 import numpy as np
 
 from . import _formica
-from ._formica import CommandError, ScenarioError, __version__
+from ._formica import CommandError, ScenarioError, SnapshotError, __version__
 
 __all__ = [
     "CommandError",
@@ -37,6 +37,8 @@ __all__ = [
     "ROLES",
     "ScenarioError",
     "Simulation",
+    "SnapshotError",
+    "VecEnv",
     "__version__",
     "run",
 ]
@@ -59,6 +61,9 @@ def _columns(raw: Dict[str, Any], formations: List[str]) -> Dict[str, Any]:
                 arr = np.asarray(ROLES, dtype=str)[arr]
             elif key == "formation":
                 arr = np.asarray(formations, dtype=str)[arr]
+            # A copy of the run's state: writing it would change nothing,
+            # so it cannot be written (np.array(a) gives one that can).
+            arr.flags.writeable = False
             out[key] = arr
         elif isinstance(value, dict):
             out[key] = _columns(value, formations)
@@ -272,14 +277,55 @@ class Simulation:
     # -- looking ------------------------------------------------------------
 
     def state(self) -> Dict[str, Any]:
-        """Every robot now, as numpy arrays indexed by robot id: ``id,
-        squad, role, x, y, theta`` (rad), ``v, omega`` (last command),
-        ``formation, scale, rotation``, ``slot_x, slot_y`` (the desired
-        point of eq 15; NaN for leaders), ``goal_x, goal_y`` (the commanded
-        slot point), ``lyapunov``; ``leaders`` (each squad's leader id, -1
-        for none) and ``targets`` (each squad's target ``x, y, theta, v,
-        omega``)."""
+        """Every robot now, as read-only numpy arrays indexed by robot id:
+        ``id, squad, role, x, y, theta`` (rad), ``v, omega`` (last
+        command), ``formation, scale, rotation``, ``slot_x, slot_y`` (the
+        desired point of eq 15; NaN for leaders), ``goal_x, goal_y`` (the
+        commanded slot point), ``xe, ye, thetae`` (the posture error of eqs
+        4-6), ``lyapunov``; ``leaders`` (each squad's leader id, -1 for
+        none) and ``targets`` (each squad's target ``x, y, theta, v,
+        omega``). The true state: what robots sense is :meth:`readings`."""
         return _columns(self._sim.state(), self._formations)
+
+    def readings(self, robot_id: int) -> Dict[str, Any]:
+        """What robot ``robot_id`` senses now, as its next decision will
+        begin (where it believes things, with ``[localization]``):
+        ``pose`` (its estimate x, y, theta), ``prev_cmd`` (v, omega),
+        ``role``, ``squad``; ``scan`` (rows of bearing rad, distance m,
+        obstacle index or -1, from its range sensor), ``near`` (obstacle
+        surface points x, y, obstacle), ``neighbours`` (rows of id, x, y,
+        vx, vy, active, squad, nearest first); ``msg`` (its leader's last
+        broadcast heard, a leader's own: ``leader`` pose, ``leader_cmd``,
+        ``formation``, ``scale``, ``rotation``, ``t``; None if none yet),
+        ``target`` (x, y, theta, v, omega), ``goal`` (its slot point, or
+        None) and ``error`` (its posture error x_e, y_e, theta_e)."""
+        r = self._sim.readings(int(robot_id))
+        for key, width in (("scan", 3), ("near", 3), ("neighbours", 7)):
+            r[key] = np.asarray(r[key], dtype=float).reshape(-1, width)
+        return r
+
+    # -- snapshots -----------------------------------------------------------
+
+    def snapshot(self) -> bytes:
+        """The simulation as bytes: :meth:`restore` continues from them bit
+        for bit as this one does. They hold the scenario, the seed and the
+        commands given so far (a restore replays them, so it costs the
+        steps taken)."""
+        return self._sim.snapshot()
+
+    @classmethod
+    def restore(cls, snapshot: bytes) -> "Simulation":
+        """The simulation :meth:`snapshot` saved, at the step it was taken;
+        :class:`SnapshotError` for bytes that are not one (or were made by
+        another version of formica)."""
+        return cls(_formica._Simulation.restore(bytes(snapshot)))
+
+    def __reduce__(self):
+        return (Simulation.restore, (self.snapshot(),))
+
+    def copy(self) -> "Simulation":
+        """An independent simulation in the same state."""
+        return Simulation.restore(self.snapshot())
 
     def trace(self) -> Columns:
         """The trace recorded so far, ending with the state now."""
@@ -377,3 +423,13 @@ def run(
     else:
         sim = Simulation.from_file(scenario, seed=seed, record_every=record_every)
     return sim.run(out)
+
+
+def __getattr__(name: str) -> Any:
+    # The environments need gymnasium, which the simulation does not:
+    # imported when first asked for.
+    if name == "VecEnv":
+        from .env import VecEnv
+
+        return VecEnv
+    raise AttributeError(f"module 'formica' has no attribute {name!r}")
