@@ -4,11 +4,11 @@
 //! resets. `formica.env` (Python) gives it the PettingZoo, Gymnasium and
 //! vector APIs; one path serves all three.
 
+use formica_core::config::SimConfig;
 use formica_core::geometry::Vec2;
 use formica_core::robot::{Command, Pose, RobotId};
 use formica_core::sensing::RangeSensor;
 use formica_core::simulation::{Observation, Role, Simulation};
-use formica_scenario::Scenario;
 use rayon::prelude::*;
 
 /// The reward's weights (see `formica.env`'s documentation).
@@ -100,55 +100,70 @@ impl Layout {
             let (s, c) = me.theta.sin_cos();
             [c * v.x + s * v.y, -s * v.x + c * v.y]
         };
-        let mut v: Vec<f64> = Vec::with_capacity(out.len());
+        let mut v = Cursor { out, at: 0 };
         let role = match o.role {
             Role::Leader => [1.0, 0.0, 0.0],
             Role::Follower => [0.0, 1.0, 0.0],
             Role::Lost => [0.0, 0.0, 1.0],
         };
-        v.extend(role);
-        v.extend([me.pos.x, me.pos.y, me.theta.cos(), me.theta.sin()]);
-        v.extend([o.prev_cmd.v, o.prev_cmd.omega]);
+        v.put(&role);
+        v.put(&[me.pos.x, me.pos.y, me.theta.cos(), me.theta.sin()]);
+        v.put(&[o.prev_cmd.v, o.prev_cmd.omega]);
         let t = rel(o.target.pose.pos);
         let heading = formica_core::geometry::wrap_angle(o.target.pose.theta - me.theta);
-        v.extend([t[0], t[1], o.target.v, heading]);
+        v.put(&[t[0], t[1], o.target.v, heading]);
         match o.goal {
             Some(g) => {
                 let g = rel(g);
-                v.extend([1.0, g[0], g[1]]);
+                v.put(&[1.0, g[0], g[1]]);
             }
-            None => v.extend([0.0; 3]),
+            None => v.put(&[0.0; 3]),
         }
-        v.extend([o.error.x, o.error.y, o.error.theta]);
+        v.put(&[o.error.x, o.error.y, o.error.theta]);
         match o.msg {
             Some(m) => {
                 let l = rel(m.leader.pos);
                 let dth = formica_core::geometry::wrap_angle(m.leader.theta - me.theta);
                 let c = m.leader_cmd;
-                v.extend([1.0, l[0], l[1], dth, c.v, c.omega, m.scale, m.rotation]);
+                v.put(&[1.0, l[0], l[1], dth, c.v, c.omega, m.scale, m.rotation]);
             }
-            None => v.extend([0.0; 8]),
+            None => v.put(&[0.0; 8]),
         }
-        v.extend(o.scan.iter().map(|b| b.distance / self.sensor.max_range));
-        v.resize(
-            v.len() + self.sensor.rays - o.scan.len().min(self.sensor.rays),
-            1.0,
-        );
+        for k in 0..self.sensor.rays {
+            // A ray missing (no scan) reads nothing: its whole range.
+            let d = o
+                .scan
+                .get(k)
+                .map_or(1.0, |b| b.distance / self.sensor.max_range);
+            v.put(&[d]);
+        }
         for k in 0..self.neighbours {
             match o.neighbours.get(k) {
                 Some(nb) => {
                     let p = rel(nb.pos);
                     let w = turn(nb.vel);
                     let same = f64::from(u8::from(nb.squad == o.squad));
-                    v.extend([1.0, same, p[0], p[1], w[0], w[1]]);
+                    v.put(&[1.0, same, p[0], p[1], w[0], w[1]]);
                 }
-                None => v.extend([0.0; PER_NEIGHBOUR]),
+                None => v.put(&[0.0; PER_NEIGHBOUR]),
             }
         }
-        debug_assert_eq!(v.len(), out.len());
-        for (o, x) in out.iter_mut().zip(v) {
+        debug_assert_eq!(v.at, v.out.len());
+    }
+}
+
+/// Where [`Layout::write`] has got to in a row.
+struct Cursor<'a> {
+    out: &'a mut [f32],
+    at: usize,
+}
+
+impl Cursor<'_> {
+    fn put(&mut self, xs: &[f64]) {
+        for (o, &x) in self.out[self.at..].iter_mut().zip(xs) {
             *o = x as f32;
         }
+        self.at += xs.len();
     }
 }
 
@@ -166,8 +181,12 @@ pub(crate) struct Episode {
     pub sim: Simulation,
     pub seed: u64,
     obs: Vec<Observation>,
-    /// Each squad's centre's distance to its target, m.
+    /// Each squad's centre's distance to its target, m, as the last step
+    /// left it, and now.
     dist: Vec<f64>,
+    dist_now: Vec<f64>,
+    /// The commands of a step (a buffer).
+    commands: Vec<(RobotId, Command)>,
     collisions: u64,
     caught: Vec<bool>,
     /// Whether it ended (caught, or out of time) at the last step.
@@ -175,46 +194,52 @@ pub(crate) struct Episode {
 }
 
 /// What one world's step gives back.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Default)]
 pub(crate) struct Outcome {
     pub terminated: bool,
     pub truncated: bool,
     /// Whether it was reset instead of stepped (it had ended).
     pub reset: bool,
+    /// Why it could not be reset (its scenario refused the next seed).
+    pub error: Option<String>,
 }
 
 /// Each squad's centre (its robots in action) and its distance to the
-/// squad's target.
-fn distances(sim: &Simulation) -> Vec<f64> {
-    let poses = sim.poses();
-    let roles = sim.roles();
-    let targets = sim.target_states();
-    (sim.squads().iter().zip(&targets))
-        .map(|(sq, t)| {
-            let active: Vec<Vec2> = (sq.members.iter())
-                .filter(|m| roles[m.index()] != Role::Lost)
-                .map(|m| poses[m.index()].pos)
-                .collect();
-            if active.is_empty() {
-                return 0.0;
+/// squad's target, into `out`.
+fn distances(sim: &Simulation, out: &mut Vec<f64>) {
+    out.clear();
+    out.extend(sim.squads().iter().map(|sq| {
+        let (mut sum, mut n) = (Vec2::ZERO, 0usize);
+        for &m in &sq.members {
+            if let Some((p, role)) = sim.robot(m) {
+                if role != Role::Lost {
+                    sum = sum + p.pos;
+                    n += 1;
+                }
             }
-            let c = active.iter().fold(Vec2::ZERO, |a, &p| a + p) * (1.0 / active.len() as f64);
-            c.distance(t.pose.pos)
-        })
-        .collect()
+        }
+        match sim.target_state(sq.id) {
+            Some(t) if n > 0 => (sum * (1.0 / n as f64)).distance(t.pose.pos),
+            _ => 0.0,
+        }
+    }));
 }
 
 impl Episode {
-    /// Scenario `sc` set up afresh.
-    pub fn new(sc: &Scenario, seed: u64) -> Episode {
-        let sim = Simulation::new(sc.config.clone());
+    /// A world of configuration `cfg`, set up afresh.
+    pub fn new(cfg: SimConfig) -> Episode {
+        let seed = cfg.seed;
+        let sim = Simulation::new(cfg);
         let n = sim.squads().len();
-        let dist = distances(&sim);
+        let mut dist = Vec::new();
+        distances(&sim, &mut dist);
         Episode {
             sim,
             seed,
             obs: Vec::new(),
             dist,
+            dist_now: Vec::new(),
+            commands: Vec::new(),
             collisions: 0,
             caught: vec![false; n],
             over: false,
@@ -241,48 +266,54 @@ impl Episode {
         obs: &mut [f32],
     ) -> Outcome {
         let (w, layout) = (&rules.weights, &rules.layout);
-        let roles = self.sim.roles();
-        let commands: Vec<(RobotId, Command)> = (actions.chunks_exact(2).enumerate())
-            .filter(|(i, a)| a[0].is_finite() && a[1].is_finite() && roles[*i] != Role::Lost)
-            .map(|(i, a)| (RobotId(i as u32), Command::new(a[0], a[1])))
-            .collect();
+        let sim = &self.sim;
+        self.commands.clear();
+        self.commands.extend(
+            (actions.chunks_exact(2).enumerate())
+                .map(|(i, a)| (RobotId(i as u32), Command::new(a[0], a[1])))
+                .filter(|(id, c)| {
+                    let active = sim.robot(*id).is_some_and(|(_, role)| role != Role::Lost);
+                    active && c.v.is_finite() && c.omega.is_finite()
+                }),
+        );
         let mut taken = 0.0;
         for _ in 0..rules.repeat.max(1) {
             if self.sim.done() {
                 break;
             }
             // Each is a robot in action with finite values: none is refused.
-            let _ = self.sim.command_all(&commands, rules.safety);
+            let _ = self.sim.command_all(&self.commands, rules.safety);
             self.sim.step();
             taken += self.sim.config().dt;
         }
         self.observe(layout, obs);
-        let dist = distances(&self.sim);
+        distances(&self.sim, &mut self.dist_now);
         let collisions = self.sim.metrics().collisions;
         let contacts = (collisions - self.collisions) as f64;
         let squads = self.sim.squads();
-        let caught_now: Vec<bool> = squads.iter().map(|s| s.caught_at.is_some()).collect();
         for (r, o) in reward.iter_mut().zip(&self.obs) {
             let s = o.squad.index();
-            let progress = self.dist[s] - dist[s];
+            let progress = self.dist[s] - self.dist_now[s];
             let slot_error = match (o.role, o.goal) {
                 (Role::Follower, Some(g)) => g.distance(o.pose.pos),
                 _ => 0.0,
             };
-            let bonus = f64::from(u8::from(caught_now[s] && !self.caught[s]));
+            let caught = squads[s].caught_at.is_some() && !self.caught[s];
             *r = w.progress * progress - w.formation * slot_error * taken - w.contact * contacts
-                + w.catch * bonus;
+                + w.catch * f64::from(u8::from(caught));
         }
-        self.dist = dist;
+        std::mem::swap(&mut self.dist, &mut self.dist_now);
         self.collisions = collisions;
-        self.caught = caught_now;
+        for (c, sq) in self.caught.iter_mut().zip(squads) {
+            *c = sq.caught_at.is_some();
+        }
         let terminated = self.caught.iter().all(|&c| c);
         let truncated = !terminated && self.sim.done();
         self.over = terminated || truncated;
         Outcome {
             terminated,
             truncated,
-            reset: false,
+            ..Outcome::default()
         }
     }
 }
@@ -296,7 +327,7 @@ pub(crate) fn step_all(
     rules: &Rules,
     rewards: &mut [f64],
     obs: &mut [f32],
-    reset: &(dyn Fn(u64) -> Episode + Sync),
+    reset: &(dyn Fn(u64) -> Result<Episode, String> + Sync),
 ) -> Vec<Outcome> {
     let n = worlds.first().map_or(0, |e| e.sim.robot_count());
     let d = rules.layout.dim();
@@ -309,7 +340,10 @@ pub(crate) fn step_all(
         .zip(out.par_iter_mut())
         .for_each(|((((e, a), r), o), res)| {
             if e.over {
-                *e = reset(next_seed(e.seed));
+                match reset(next_seed(e.seed)) {
+                    Ok(fresh) => *e = fresh,
+                    Err(why) => res.error = Some(why),
+                }
                 e.observe(&rules.layout, o);
                 r.fill(0.0);
                 res.reset = true;

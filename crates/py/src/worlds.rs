@@ -7,34 +7,49 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use rayon::prelude::*;
 
+use formica_core::config::SimConfig;
 use formica_core::sensing::RangeSensor;
 use formica_core::simulation::Role;
 use formica_scenario::output;
-use formica_scenario::Scenario;
+use formica_scenario::{Reseedable, Scenario};
 
 use crate::env::{self, Episode, Layout, Rules, Weights};
-use crate::python::{load_text, ScenarioError};
+use crate::python::{scenario_error, ScenarioError};
 
 /// Many worlds of one scenario, stepped together.
 #[pyclass(name = "_Worlds", module = "formica._formica")]
 pub(crate) struct Worlds {
+    /// The scenario's text (its hash names it in summaries).
     text: String,
-    name: String,
     worlds: Vec<Episode>,
     rules: Rules,
     autoreset: bool,
     pool: rayon::ThreadPool,
     robots: usize,
+    /// The scenario as read, set up again at each reset (its random
+    /// spawns drawn from the world's seed) without reading the text.
+    reseed: Reseedable,
+    /// The scenario as the constructor read it (names and claims).
+    base: Scenario,
+    /// The configuration itself, when the seed places nothing (no random
+    /// spawn, no swarm): a reset then copies it.
+    template: Option<SimConfig>,
 }
 
 impl Worlds {
-    fn scenario(&self, seed: u64) -> PyResult<Scenario> {
-        load_text(
-            &self.text,
-            &format!("<{}>", self.name),
-            &self.name,
-            Some(seed),
-        )
+    /// The configuration a world with `seed` runs.
+    fn config(&self, seed: u64) -> PyResult<SimConfig> {
+        match &self.template {
+            Some(t) => Ok(SimConfig { seed, ..t.clone() }),
+            None => self.reseed.config(seed).map_err(scenario_error),
+        }
+    }
+
+    /// The scenario world `e` runs.
+    fn scenario_of(&self, e: &Episode) -> Scenario {
+        let mut sc = self.base.clone();
+        sc.config.seed = e.seed;
+        sc
     }
 
     fn world(&self, k: usize) -> PyResult<&Episode> {
@@ -80,7 +95,8 @@ impl Worlds {
         catch: f64,
         threads: usize,
     ) -> PyResult<Worlds> {
-        let sc = load_text(&text, &format!("<{name}>"), &name, None)?;
+        let (reseed, sc) =
+            Reseedable::parse(&text, &format!("<{name}>"), &name).map_err(scenario_error)?;
         let check = |what: &str, v: f64, ok: bool, expected: &str| {
             if ok && v.is_finite() {
                 Ok(())
@@ -126,9 +142,9 @@ impl Worlds {
             .build()
             .map_err(|e| PyValueError::new_err(format!("threads = {threads}: {e}")))?;
         let robots = formica_core::simulation::Simulation::new(sc.config.clone()).robot_count();
+        let template = (!sc.seed_places).then(|| sc.config.clone());
         Ok(Worlds {
             text,
-            name,
             worlds: Vec::new(),
             rules: Rules {
                 layout: Layout { sensor, neighbours },
@@ -144,6 +160,9 @@ impl Worlds {
             autoreset,
             pool,
             robots,
+            reseed,
+            base: sc,
+            template,
         })
     }
 
@@ -160,13 +179,13 @@ impl Worlds {
                 i64::MAX
             )));
         }
-        // Parse once a seed, in parallel.
-        let scenarios: Vec<PyResult<Scenario>> = self
+        // A configuration a seed (parsed in parallel, unless copied).
+        let configs: Vec<PyResult<SimConfig>> = self
             .pool
-            .install(|| seeds.par_iter().map(|&s| self.scenario(s)).collect());
+            .install(|| seeds.par_iter().map(|&s| self.config(s)).collect());
         let mut worlds = Vec::with_capacity(seeds.len());
-        for (sc, &s) in scenarios.into_iter().zip(&seeds) {
-            worlds.push((sc?, s));
+        for c in configs {
+            worlds.push(c?);
         }
         let (layout, n) = (self.rules.layout, self.robots);
         let d = layout.dim();
@@ -174,10 +193,10 @@ impl Worlds {
         let episodes: Vec<Episode> = py.detach(|| {
             self.pool.install(|| {
                 worlds
-                    .par_iter()
+                    .into_par_iter()
                     .zip(obs.par_chunks_mut((n * d).max(1)))
-                    .map(|((sc, s), o)| {
-                        let mut e = Episode::new(sc, *s);
+                    .map(|(cfg, o)| {
+                        let mut e = Episode::new(cfg);
                         e.observe(&layout, o);
                         e
                     })
@@ -225,24 +244,24 @@ impl Worlds {
         }
         let mut rewards = vec![0f64; m * n];
         let mut obs = vec![0f32; m * n * d];
-        let Worlds {
-            worlds,
-            rules,
-            pool,
-            text,
-            name,
-            ..
-        } = self;
-        let file = format!("<{name}>");
-        let fresh = |seed: u64| -> Episode {
-            // The scenario parsed with this seed before (reset, or the
-            // constructor), so it parses again.
-            let sc = load_text(text, &file, name, Some(seed)).expect("a valid scenario");
-            Episode::new(&sc, seed)
+        let mut worlds = std::mem::take(&mut self.worlds);
+        let this = &*self;
+        let fresh = |seed: u64| -> Result<Episode, String> {
+            let cfg = this.config(seed).map_err(|e| format!("seed {seed}: {e}"))?;
+            Ok(Episode::new(cfg))
         };
+        let (rules, pool) = (&self.rules, &self.pool);
         let outcomes = py.detach(|| {
-            pool.install(|| env::step_all(worlds, &a, rules, &mut rewards, &mut obs, &fresh))
+            pool.install(|| env::step_all(&mut worlds, &a, rules, &mut rewards, &mut obs, &fresh))
         });
+        self.worlds = worlds;
+        if let Some((k, why)) =
+            (outcomes.iter().enumerate()).find_map(|(k, o)| o.error.as_ref().map(|e| (k, e)))
+        {
+            return Err(ScenarioError::new_err(format!(
+                "world {k} cannot reset: {why} (it stays ended; reset() with other seeds)"
+            )));
+        }
         let obs = Worlds::shaped(py, obs, &[m, n, d])?;
         let rewards = PyArray1::from_vec(py, rewards).reshape(vec![m, n])?;
         Ok((
@@ -276,8 +295,7 @@ impl Worlds {
 
     /// v_max, omega_max, dt, duration of the scenario.
     fn limits(&self) -> PyResult<(f64, f64, f64, f64)> {
-        let sc = self.scenario(0)?;
-        let c = &sc.config;
+        let c = &self.base.config;
         Ok((
             c.robot.limits.v_max,
             c.robot.limits.omega_max,
@@ -335,15 +353,14 @@ impl Worlds {
     /// World `k`'s world as `world.json` has it (JSON text).
     fn world_json(&self, k: usize) -> PyResult<String> {
         let e = self.world(k)?;
-        let sc = self.scenario(e.seed)?;
-        Ok(output::world_json(&e.sim, &sc).to_string())
+        Ok(output::world_json(&e.sim, &self.scenario_of(e)).to_string())
     }
 
     /// World `k`'s outcome so far, as `summary.json` has it (JSON text).
     fn summary_json(&self, k: usize) -> PyResult<String> {
         let e = self.world(k)?;
-        let sc = self.scenario(e.seed)?;
         let hash = output::scenario_hash(&self.text);
+        let sc = self.scenario_of(e);
         Ok(output::summary_json(&e.sim.summary(), &sc, &hash, 0.0).to_string())
     }
 }

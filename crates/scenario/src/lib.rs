@@ -80,20 +80,78 @@ pub fn parse_with_seed(
 /// Validates scenario `text`; `file` names it in messages, `name` is the
 /// scenario's name when the text gives none.
 pub fn parse(text: &str, file: &str, name: &str) -> Result<Scenario, ScenarioError> {
+    let raw = read(text, file)?;
+    validate::validate(raw, name).map_err(|invalid| ScenarioError::Invalid {
+        file: file.to_string(),
+        invalid,
+    })
+}
+
+/// `text` as written ([`schema`]), its types checked.
+fn read(text: &str, file: &str) -> Result<schema::File, ScenarioError> {
     if let Ok(doc) = text.parse::<toml::Table>() {
         tables_are_tables(&doc).map_err(|invalid| ScenarioError::Invalid {
             file: file.to_string(),
             invalid,
         })?;
     }
-    let raw: schema::File = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+    toml::from_str(text).map_err(|e| ScenarioError::Parse {
         file: file.to_string(),
         message: with_suggestion(e.to_string().trim_end()),
-    })?;
-    validate::validate(raw, name).map_err(|invalid| ScenarioError::Invalid {
-        file: file.to_string(),
-        invalid,
     })
+}
+
+/// A scenario read once and set up again for any seed (its random spawns
+/// drawn afresh) without reading its text again: what a batch of
+/// learning environments resets from. [`Reseedable::config`] with seed
+/// `s` is `parse_with_seed(text, …, s)`'s configuration.
+#[derive(Clone, Debug)]
+pub struct Reseedable {
+    raw: schema::File,
+    file: String,
+    name: String,
+}
+
+impl Reseedable {
+    /// Reads and validates `text` (as [`parse`]), and keeps what it read.
+    pub fn parse(
+        text: &str,
+        file: &str,
+        name: &str,
+    ) -> Result<(Reseedable, Scenario), ScenarioError> {
+        let raw = read(text, file)?;
+        let sc =
+            validate::validate(raw.clone(), name).map_err(|invalid| ScenarioError::Invalid {
+                file: file.to_string(),
+                invalid,
+            })?;
+        let me = Reseedable {
+            raw,
+            file: file.to_string(),
+            name: name.to_string(),
+        };
+        Ok((me, sc))
+    }
+
+    /// The scenario's configuration with `seed`.
+    pub fn config(&self, seed: u64) -> Result<formica_core::config::SimConfig, ScenarioError> {
+        let invalid = |invalid| ScenarioError::Invalid {
+            file: self.file.clone(),
+            invalid,
+        };
+        if i64::try_from(seed).is_err() {
+            return Err(invalid(Invalid {
+                key: "seed".into(),
+                value: seed.to_string(),
+                expected: format!("an integer from 0 to {}", i64::MAX),
+            }));
+        }
+        let mut raw = self.raw.clone();
+        raw.seed = seed;
+        validate::build(raw, &self.name)
+            .map(|sc| sc.config)
+            .map_err(invalid)
+    }
 }
 
 /// Every key whose schema is a table holds a table (and every list of

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct File {
     pub name: Option<String>,
@@ -45,7 +45,7 @@ pub struct File {
 }
 
 /// `[localization]`: where each robot's pose comes from.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Localization {
     /// "truth", "odometry" or "ekf".
@@ -84,14 +84,14 @@ impl Default for Localization {
 }
 
 /// `[[beacons]]`: a landmark at a known place.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Beacon {
     pub at: [f64; 2],
 }
 
 /// `[navigation]`: the leaders' map and route.
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Navigation {
     /// "known" (the default), "sensed" or "none".
@@ -247,7 +247,7 @@ fn default_seed() -> u64 {
     1
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Sim {
     pub dt: f64,
@@ -279,7 +279,7 @@ impl Default for Sim {
     }
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Robot {
     pub radius: f64,
@@ -308,7 +308,7 @@ impl Default for Robot {
     }
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Sensor {
     pub rays: u32,
@@ -327,7 +327,7 @@ impl Default for Sensor {
     }
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Method {
     pub kind: String,
@@ -362,7 +362,7 @@ impl Default for Method {
     }
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Gains {
     pub kx: f64,
@@ -381,7 +381,7 @@ impl Default for Gains {
     }
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Crossing {
     pub trigger_range: f64,
@@ -410,7 +410,7 @@ impl Default for Crossing {
     }
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Safety {
     pub enabled: bool,
@@ -439,7 +439,7 @@ impl Default for Safety {
     }
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Obstacle {
     Circle { center: [f64; 2], radius: f64 },
@@ -447,7 +447,7 @@ pub enum Obstacle {
     Segment { from: [f64; 2], to: [f64; 2] },
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Squad {
     pub name: Option<String>,
@@ -481,7 +481,7 @@ fn default_crossing_formation() -> String {
     "line".into()
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Spawn {
     Random {
@@ -500,7 +500,7 @@ fn default_spawn_gap() -> f64 {
     0.3
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Target {
     pub path: String,
@@ -533,7 +533,7 @@ fn default_target_speed() -> f64 {
     0.4
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FormationDef {
     pub name: String,
@@ -544,7 +544,7 @@ pub struct FormationDef {
     pub slots: Option<Vec<[f64; 2]>>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Keyframe {
     pub t: f64,

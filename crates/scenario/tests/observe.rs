@@ -133,3 +133,47 @@ fn a_noisy_robot_observes_its_estimate_not_the_truth() {
         assert!(o.pose.pos.distance(poses[o.id.index()].pos) < 0.2);
     }
 }
+
+/// Poses of `cfg`'s run over `steps` steps, bit for bit.
+fn run_bits(cfg: formica_core::config::SimConfig, steps: usize) -> Vec<u64> {
+    let mut sim = Simulation::new(cfg);
+    for _ in 0..steps {
+        sim.step();
+    }
+    (sim.poses().iter())
+        .flat_map(|p| [p.pos.x.to_bits(), p.pos.y.to_bits(), p.theta.to_bits()])
+        .collect()
+}
+
+#[test]
+fn a_scenario_set_up_again_with_a_seed_is_the_one_parsed_with_it() {
+    // The paper's random spawn: another seed, other starts, the same as
+    // parsing the text with that seed.
+    let text = formica_scenario::PAPER_SIX_ROBOTS;
+    let (again, sc) = formica_scenario::Reseedable::parse(text, "p.toml", "p").unwrap();
+    assert!(sc.seed_places);
+    assert_eq!(
+        run_bits(again.config(sc.config.seed).unwrap(), 0),
+        run_bits(sc.config.clone(), 0)
+    );
+    for seed in [0, 3, 99, i64::MAX as u64] {
+        let parsed = formica_scenario::parse_with_seed(text, "p.toml", "p", seed).unwrap();
+        let cfg = again.config(seed).unwrap();
+        assert_eq!(cfg.seed, seed);
+        assert_eq!(run_bits(cfg, 200), run_bits(parsed.config, 200));
+    }
+    let starts = |s| run_bits(again.config(s).unwrap(), 0);
+    assert_ne!(starts(3), starts(4));
+    let e = again.config(u64::MAX).unwrap_err().to_string();
+    assert!(
+        e.contains("seed") && e.contains("expected an integer"),
+        "{e}"
+    );
+    // Fixed poses: the seed places nothing.
+    let fixed = text.replace(
+        "spawn = { kind = \"random\", min = [-6.0, -2.0], max = [-2.0, 2.0] }",
+        "spawn = { kind = \"poses\", poses = [[-6, 0, 0], [-5, 1, 0], [-5, -1, 0], [-4, 0, 0], [-4, 1.5, 0], [-4, -1.5, 0]] }",
+    );
+    let (_, sc) = formica_scenario::Reseedable::parse(&fixed, "f.toml", "f").unwrap();
+    assert!(!sc.seed_places);
+}

@@ -395,6 +395,17 @@ impl Simulation {
         self.robots.iter().map(|r| r.role).collect()
     }
 
+    /// Robot `id`'s true pose and role now (`None`: no such robot), for a
+    /// caller that reads a few robots a step without allocating.
+    pub fn robot(&self, id: RobotId) -> Option<(Pose, Role)> {
+        (self.robots.get(id.index())).map(|r| (r.state.pose, r.role))
+    }
+
+    /// Squad `s`'s target's state now.
+    pub fn target_state(&self, s: SquadId) -> Option<TargetState> {
+        self.squads.get(s.index()).map(|sq| sq.target_now)
+    }
+
     pub fn metrics(&self) -> &Metrics {
         &self.metrics
     }

@@ -78,8 +78,12 @@ impl Simulation {
     /// fan; `None` for no scan).
     pub fn observe(&mut self, sensor: Option<&RangeSensor>, out: &mut Vec<Observation>) {
         // The perception the next step will begin from (the same again
-        // then: it is a function of the state and the step).
+        // then: it is a function of the state and the step). Its grid
+        // indexes the positions as they are, which nothing moves before
+        // the next step's sense phase: that one need not rebuild it
+        // (`set_pose` marks it stale again).
         self.sense();
+        self.perception.grid_fresh = true;
         let n = self.robots.len();
         out.resize_with(n, Observation::default);
         let rows = self.samples.len() == n;

@@ -217,10 +217,23 @@ pub struct Scenario {
     /// Things that are allowed but probably not meant, e.g. a target path
     /// through an obstacle.
     pub warnings: Vec<String>,
+    /// Whether the seed placed anything (a `[swarm]`, a random spawn):
+    /// if not, the same scenario with another seed differs only in
+    /// `config.seed` (what a batch of learning environments relies on to
+    /// reset without parsing).
+    pub seed_places: bool,
 }
 
-/// Checks `file` and builds the run it describes.
+/// Checks `file` and builds the run it describes, with the warnings.
 pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
+    let mut sc = build(file, fallback_name)?;
+    sc.warnings = path_warnings(&sc.config);
+    Ok(sc)
+}
+
+/// [`validate`] without the warnings (which trace the targets' paths: a
+/// scenario set up again with another seed has them already).
+pub(crate) fn build(file: schema::File, fallback_name: &str) -> Check<Scenario> {
     let dt = positive("sim.dt", file.sim.dt)?;
     ensure(dt <= 1.0, "sim.dt", dt, "a step of at most 1 s")?;
     let duration = positive("sim.duration", file.sim.duration)?;
@@ -321,7 +334,8 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         localization: localization(&file.localization, &file.beacons, file.noise.pose_sigma)?,
     };
     expect(&file.expect, &config)?;
-    let warnings = path_warnings(&config);
+    let seed_places = file.swarm.is_some()
+        || (file.squads.iter()).any(|s| matches!(s.spawn, schema::Spawn::Random { .. }));
     Ok(Scenario {
         name: match file.name {
             Some(n) => safe_name(n)?,
@@ -330,7 +344,8 @@ pub fn validate(file: schema::File, fallback_name: &str) -> Check<Scenario> {
         description: file.description.unwrap_or_default(),
         config,
         expect: file.expect,
-        warnings,
+        warnings: Vec::new(),
+        seed_places,
     })
 }
 
