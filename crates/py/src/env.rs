@@ -213,7 +213,7 @@ fn distances(sim: &Simulation, out: &mut Vec<f64>) {
         for &m in &sq.members {
             if let Some((p, role)) = sim.robot(m) {
                 if role != Role::Lost {
-                    sum = sum + p.pos;
+                    sum += p.pos;
                     n += 1;
                 }
             }
