@@ -38,6 +38,39 @@ pub struct RenderArgs {
 }
 
 pub fn render(dir: &Path, o: &RenderOptions, quiet: bool) -> Result<()> {
+    let tty = !quiet && std::io::stderr().is_terminal();
+    let start = Instant::now();
+    let written = render_files(dir, o, |name, k, n| {
+        if tty {
+            if n > 0 {
+                eprint!("\rrendering {name}: frame {k}/{n} ");
+            } else {
+                eprint!("\rrendering {name}...{}", " ".repeat(20));
+            }
+        }
+    })?;
+    if tty {
+        eprint!("\r{}\r", " ".repeat(60));
+    }
+    if !quiet {
+        println!(
+            "  pictures in {:.1} s: {}",
+            start.elapsed().as_secs_f64(),
+            written.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// The pictures of the finished run in `dir`, into `dir`: the names of
+/// the files written. `progress` is told each picture as it starts (and
+/// the GIF's frames). A folder that is not a finished run is refused
+/// ([`BadInput`]).
+pub fn render_files(
+    dir: &Path,
+    o: &RenderOptions,
+    progress: impl FnMut(&str, usize, usize),
+) -> Result<Vec<String>> {
     if !(o.gif_seconds.is_finite() && o.gif_seconds > 0.0 && o.gif_seconds <= 600.0) {
         return Err(BadInput(format!(
             "--gif-seconds {}: expected a length in (0, 600] s",
@@ -71,27 +104,6 @@ pub fn render(dir: &Path, o: &RenderOptions, quiet: bool) -> Result<()> {
             ..AnimOptions::default()
         },
     };
-    let tty = !quiet && std::io::stderr().is_terminal();
-    let start = Instant::now();
-    let written = formica_viz::render(dir, &opts, |name, k, n| {
-        if tty {
-            if n > 0 {
-                eprint!("\rrendering {name}: frame {k}/{n} ");
-            } else {
-                eprint!("\rrendering {name}...{}", " ".repeat(20));
-            }
-        }
-    })
-    .with_context(|| format!("cannot render {}", dir.display()))?;
-    if tty {
-        eprint!("\r{}\r", " ".repeat(60));
-    }
-    if !quiet {
-        println!(
-            "  pictures in {:.1} s: {}",
-            start.elapsed().as_secs_f64(),
-            written.join(", ")
-        );
-    }
-    Ok(())
+    formica_viz::render(dir, &opts, progress)
+        .with_context(|| format!("cannot render {}", dir.display()))
 }

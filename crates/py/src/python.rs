@@ -708,6 +708,45 @@ impl Sim {
         pyo3::types::PyBytes::new(py, &bytes)
     }
 
+    /// The run so far written as a run folder in `dir` (as `formica run
+    /// --no-render` writes it): the scenario set up afresh and replayed to
+    /// this step with its commands, recorded as it goes.
+    fn write_run(&self, py: Python<'_>, dir: PathBuf) -> PyResult<()> {
+        let sc = load_text(
+            &self.source.text,
+            &self.source.file,
+            &self.source.name,
+            self.source.seed,
+        )?;
+        let mut again = Sim::new(
+            sc,
+            snapshot::Source {
+                record_every: 1,
+                ..self.source.clone()
+            },
+        );
+        let files = (|| -> std::io::Result<RunRecorder> {
+            output::begin(&dir, &again.sim, &again.scenario)?;
+            RunRecorder::create(&dir, &again.sim)
+        })()
+        .map_err(|e| PyOSError::new_err(format!("{}: {e}", dir.display())))?;
+        let mut files = files;
+        for e in &again.memory.events {
+            files.event(e);
+        }
+        again.memory.every = 0;
+        let (log, steps) = (self.log.clone(), self.sim.steps());
+        py.detach(|| again.replay_into(&log, steps, &mut files))
+            .map_err(SnapshotError::new_err)?;
+        files.frame(&again.sim.final_samples(), &again.sim.target_states());
+        files
+            .finish()
+            .map_err(|e| PyOSError::new_err(e.to_string()))?;
+        let summary = again.summary_value();
+        output::write_json(&dir.join("summary.json"), &summary)
+            .map_err(|e| PyOSError::new_err(e.to_string()))
+    }
+
     /// A simulation from [`Sim::snapshot`]'s bytes: set up afresh and
     /// replayed to the step the snapshot was taken at (the GIL released).
     #[staticmethod]
@@ -742,6 +781,25 @@ impl Sim {
 impl Sim {
     /// Steps to `steps`, giving the commands of `log` at their steps.
     fn replay(&mut self, log: &[snapshot::Logged], steps: u64) -> Result<(), String> {
+        self.replay_with(log, steps, None)
+    }
+
+    /// [`Sim::replay`], every step's rows and events to `files` as well.
+    fn replay_into(
+        &mut self,
+        log: &[snapshot::Logged],
+        steps: u64,
+        files: &mut RunRecorder,
+    ) -> Result<(), String> {
+        self.replay_with(log, steps, Some(files))
+    }
+
+    fn replay_with(
+        &mut self,
+        log: &[snapshot::Logged],
+        steps: u64,
+        mut files: Option<&mut RunRecorder>,
+    ) -> Result<(), String> {
         let every = self.memory.every;
         let mut next = 0;
         formica_core::on_pool(|| {
@@ -774,7 +832,16 @@ impl Sim {
                     (self.sim.command_all(&commands, safety))
                         .map_err(|(_, e)| format!("snapshot: step {at}: {e}"))?;
                 }
-                Sim::step_into(&mut self.sim, every, &mut self.memory);
+                match files.as_deref_mut() {
+                    Some(f) => {
+                        let mut both = Both {
+                            memory: &mut self.memory,
+                            files: f,
+                        };
+                        Sim::step_into(&mut self.sim, every.max(1), &mut both);
+                    }
+                    None => Sim::step_into(&mut self.sim, every, &mut self.memory),
+                }
             }
             Ok(())
         })
@@ -843,6 +910,51 @@ impl Sim {
     }
 }
 
+/// The command line with `argv` (the program's name first), the GIL
+/// released: its exit code (what the wheel's `formica` command runs).
+#[pyfunction]
+fn cli(py: Python<'_>, argv: Vec<String>) -> u8 {
+    py.detach(|| formica_cli::main_with(argv))
+}
+
+/// The pictures of the finished run in `dir` (as `formica render`): the
+/// names of the files written. A folder that is not a finished run raises
+/// ValueError; a failure to draw or write, OSError.
+#[pyfunction]
+#[pyo3(signature = (dir, gif=true, gif_fps=10, gif_seconds=10.0, gif_width=800))]
+fn render(
+    py: Python<'_>,
+    dir: PathBuf,
+    gif: bool,
+    gif_fps: u32,
+    gif_seconds: f64,
+    gif_width: u32,
+) -> PyResult<Vec<String>> {
+    if !(1..=50).contains(&gif_fps) || !(200..=4000).contains(&gif_width) {
+        return Err(PyValueError::new_err(format!(
+            "gif_fps = {gif_fps}, gif_width = {gif_width}: expected 1 to 50 frames a second and 200 to 4000 pixels"
+        )));
+    }
+    let o = formica_cli::render::RenderOptions {
+        no_gif: !gif,
+        gif_fps,
+        gif_seconds,
+        gif_width,
+    };
+    py.detach(|| formica_cli::render::render_files(&dir, &o, |_, _, _| {}))
+        .map_err(|e| match e.downcast_ref::<formica_cli::BadInput>() {
+            Some(b) => PyValueError::new_err(b.to_string()),
+            None => PyOSError::new_err(format!("{e:#}")),
+        })
+}
+
+/// The replay viewer of the finished run in `dir`, as one HTML page.
+#[pyfunction]
+fn viewer_html(py: Python<'_>, dir: PathBuf) -> PyResult<String> {
+    py.detach(|| formica_viz::RunData::read(&dir).map(|d| formica_viz::html::viewer_page(&d)))
+        .map_err(|e| PyValueError::new_err(format!("{}: {e}", dir.display())))
+}
+
 /// The package's native half.
 #[pymodule]
 fn _formica(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -850,6 +962,9 @@ fn _formica(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<worlds::Worlds>()?;
     m.add_function(wrap_pyfunction!(worlds::next_seed, m)?)?;
     m.add_function(wrap_pyfunction!(toml_text, m)?)?;
+    m.add_function(wrap_pyfunction!(cli, m)?)?;
+    m.add_function(wrap_pyfunction!(render, m)?)?;
+    m.add_function(wrap_pyfunction!(viewer_html, m)?)?;
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
     m.add("CommandError", m.py().get_type::<CommandError>())?;
     m.add("SnapshotError", m.py().get_type::<SnapshotError>())?;

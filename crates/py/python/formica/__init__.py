@@ -40,6 +40,7 @@ __all__ = [
     "SnapshotError",
     "VecEnv",
     "__version__",
+    "render",
     "run",
 ]
 
@@ -102,12 +103,54 @@ class Result:
         targets: Columns,
         events: List[Tuple[float, int, int, str, str]],
         world: Dict[str, Any],
+        snapshot: Optional[bytes] = None,
+        run_dir: Optional[str] = None,
     ) -> None:
         self.summary = summary
         self.trace = trace
         self.targets = targets
         self.events = events
         self.world = world
+        #: The run folder, if it was written (``run(out=...)``).
+        self.run_dir = run_dir
+        self._snapshot = snapshot
+
+    def viewer_html(self) -> str:
+        """The replay viewer of this run, as one self-contained HTML page
+        (what ``formica render`` writes as viewer.html). Without a run
+        folder, the run is replayed into a temporary one first."""
+        if self.run_dir is not None:
+            return _formica.viewer_html(self.run_dir)
+        if self._snapshot is None:
+            raise ValueError("this Result has neither a run folder nor a snapshot to replay")
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="formica-") as tmp:
+            _formica._Simulation.restore(self._snapshot).write_run(tmp)
+            return _formica.viewer_html(tmp)
+
+    def _repr_html_(self) -> str:
+        """The replay viewer, inline in a notebook."""
+        import html
+
+        page = html.escape(self.viewer_html(), quote=True)
+        return (
+            f'<iframe srcdoc="{page}" style="width:100%;height:600px;border:0" '
+            f'title="formica replay: {html.escape(str(self.summary.get("scenario", "")))}"></iframe>'
+        )
+
+    def render(self, out: Optional[PathLike] = None, *, gif: bool = True) -> List[str]:
+        """The paper's figures, the GIF and the viewer of this run, as
+        ``formica render`` draws them, into its run folder (or ``out``,
+        written first when the run has none): the paths written."""
+        if self.run_dir is None:
+            if out is None:
+                raise ValueError("render(out=...): this run has no folder yet; name one to write")
+            if self._snapshot is None:
+                raise ValueError("this Result has no snapshot to write a run folder from")
+            _formica._Simulation.restore(self._snapshot).write_run(os.fspath(out))
+            self.run_dir = os.fspath(out)
+        return render(self.run_dir, gif=gif)
 
     def __repr__(self) -> str:
         s = self.summary
@@ -242,9 +285,11 @@ class Simulation:
     def run(self, out: Optional[PathLike] = None) -> Result:
         """Steps to the end and returns the :class:`Result`. With ``out``,
         also writes the run folder as ``formica run --no-render`` does
-        (``formica render OUT`` then draws it)."""
+        (``formica.render(out)`` then draws it)."""
         self._sim.run(None if out is None else os.fspath(out))
-        return self.result()
+        r = self.result()
+        r.run_dir = None if out is None else os.fspath(out)
+        return r
 
     def set_commands(
         self,
@@ -356,6 +401,7 @@ class Simulation:
             _columns(targets, self._formations),
             self.events(),
             self.world(),
+            snapshot=self.snapshot(),
         )
 
     @property
@@ -423,6 +469,18 @@ def run(
     else:
         sim = Simulation.from_file(scenario, seed=seed, record_every=record_every)
     return sim.run(out)
+
+
+def render(run_dir: PathLike, *, gif: bool = True, gif_fps: int = 10,
+           gif_seconds: float = 10.0, gif_width: int = 800) -> List[str]:
+    """The pictures of the finished run in ``run_dir``, as ``formica
+    render`` draws them: the paper's figures (PNG and SVG), the animated
+    GIF (``gif=False`` skips it, the slowest) and the HTML replay viewer.
+    Returns the paths written; ValueError for a folder that is not a
+    finished run."""
+    d = os.fspath(run_dir)
+    names = _formica.render(d, gif, gif_fps, gif_seconds, gif_width)
+    return [os.path.join(d, n) for n in names]
 
 
 def __getattr__(name: str) -> Any:
