@@ -226,6 +226,10 @@ def test_render_gives_an_rgb_picture():
     colours = {tuple(c) for c in img.reshape(-1, 3)[::7]}
     assert (255, 255, 255) in colours and (150, 150, 150) in colours
     assert any(c[2] > 150 and c[0] < 60 for c in colours)  # a follower
+    # One frame for the episode: every picture the same size.
+    for _ in range(100):
+        env.step({a: np.array([0.5, 0.0]) for a in env.agents})
+    assert env.render().shape == img.shape
     with pytest.raises(ValueError, match="render_mode"):
         fe.parallel_env(render_mode="human")
 

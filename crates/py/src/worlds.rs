@@ -344,6 +344,29 @@ impl Worlds {
         Ok(out)
     }
 
+    /// World `k`'s targets' paths over the run from now: `n` points each,
+    /// squad by squad (what a picture's frame takes in).
+    fn target_paths(&self, k: usize, n: usize) -> PyResult<Vec<Vec<[f64; 2]>>> {
+        let sim = &self.world(k)?.sim;
+        let n = n.clamp(2, 10_000);
+        let left = (sim.config().duration - sim.time()).max(0.0);
+        let dt = left / (n - 1) as f64;
+        Ok((sim.squads().iter())
+            .map(|sq| {
+                let mut t = sq.target.clone();
+                (0..n)
+                    .map(|j| {
+                        if j > 0 {
+                            t.advance(dt);
+                        }
+                        let p = t.state().pose.pos;
+                        [p.x, p.y]
+                    })
+                    .collect()
+            })
+            .collect())
+    }
+
     /// World `k`'s targets: `(x, y, theta)` each.
     fn targets(&self, k: usize) -> PyResult<Vec<[f64; 3]>> {
         let states = self.world(k)?.sim.target_states();

@@ -68,7 +68,9 @@ __all__ = [
     "OBSERVATION",
     "ParallelEnv",
     "VecEnv",
+    "frame_bounds",
     "parallel_env",
+    "rgb_frame",
 ]
 
 #: The options every environment takes, and their defaults.
@@ -183,12 +185,11 @@ _COLOURS = {
 }
 
 
-def rgb_frame(world: Dict[str, Any], poses: np.ndarray, roles: Sequence[int],
-              targets: np.ndarray, width: int = 480) -> np.ndarray:
-    """A picture of one world now, ``(height, width, 3)`` uint8: obstacles
-    grey, the leader red, followers blue, the lost dark grey, each robot's
-    heading a white tick, the targets black crosses."""
-    radius = float(world.get("robot_radius", 0.15))
+def frame_bounds(world: Dict[str, Any], poses: np.ndarray, targets: np.ndarray,
+                 within: Optional[Tuple[np.ndarray, np.ndarray]] = None
+                 ) -> Tuple[np.ndarray, np.ndarray]:
+    """The corners of a picture that shows the obstacles, the robots and the
+    targets (1 m round them), and all of ``within``."""
     pts = [poses[:, :2], targets[:, :2]]
     for ob in world.get("obstacles", []):
         if ob["kind"] == "circle":
@@ -200,6 +201,20 @@ def rgb_frame(world: Dict[str, Any], poses: np.ndarray, roles: Sequence[int],
             pts.append(np.array([ob["from"], ob["to"]], dtype=float))
     allp = np.concatenate(pts)
     lo, hi = allp.min(axis=0) - 1.0, allp.max(axis=0) + 1.0
+    if within is not None:
+        lo, hi = np.minimum(lo, within[0]), np.maximum(hi, within[1])
+    return lo, hi
+
+
+def rgb_frame(world: Dict[str, Any], poses: np.ndarray, roles: Sequence[int],
+              targets: np.ndarray, width: int = 480,
+              bounds: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> np.ndarray:
+    """A picture of one world now, ``(height, width, 3)`` uint8: obstacles
+    grey, the leader red, followers blue, the lost dark grey, each robot's
+    heading a white tick, the targets black crosses; over ``bounds``
+    (:func:`frame_bounds` by default)."""
+    radius = float(world.get("robot_radius", 0.15))
+    lo, hi = bounds if bounds is not None else frame_bounds(world, poses, targets)
     span = np.maximum(hi - lo, 1e-6)
     height = max(int(round(width * span[1] / span[0])), 16)
     px = span[0] / width
@@ -246,13 +261,28 @@ def rgb_frame(world: Dict[str, Any], poses: np.ndarray, roles: Sequence[int],
     return img
 
 
-def _frame_of(native: Any, k: int, world: Dict[str, Any]) -> np.ndarray:
-    return rgb_frame(
-        world,
-        np.asarray(native.poses(k), dtype=float).reshape(-1, 3),
-        native.roles(k),
-        np.asarray(native.targets(k), dtype=float).reshape(-1, 3),
-    )
+class _Pictures:
+    """One world's pictures over an episode: its world read once, one frame
+    for them all (what leaves it is not drawn)."""
+
+    def __init__(self) -> None:
+        self.world: Optional[Dict[str, Any]] = None
+        self.bounds: Optional[Tuple[np.ndarray, np.ndarray]] = None
+
+    def reset(self) -> None:
+        self.world, self.bounds = None, None
+
+    def frame(self, native: Any, k: int) -> np.ndarray:
+        poses = np.asarray(native.poses(k), dtype=float).reshape(-1, 3)
+        targets = np.asarray(native.targets(k), dtype=float).reshape(-1, 3)
+        if self.world is None:
+            # One frame for the episode (pictures of one size): the
+            # obstacles, the robots now and the targets' paths to the end.
+            self.world = _world(native, k)
+            paths = np.asarray(native.target_paths(k, 200), dtype=float).reshape(-1, 2)
+            ahead = np.column_stack([paths, np.zeros(len(paths))])
+            self.bounds = frame_bounds(self.world, poses, np.vstack([targets, ahead]))
+        return rgb_frame(self.world, poses, native.roles(k), targets, bounds=self.bounds)
 
 
 def _world(native: Any, k: int) -> Dict[str, Any]:
@@ -301,7 +331,7 @@ class ParallelEnv(_PZParallelEnv):  # type: ignore[misc,valid-type]
         self.layout = _layout(self._w)
         self._obs_space = _observation_box(self._w)
         self._act_space = _action_box(self._w)
-        self._world_json: Optional[Dict[str, Any]] = None
+        self._pictures = _Pictures()
         self.seed_now: Optional[int] = None
 
     def observation_space(self, agent: str) -> spaces.Box:
@@ -318,7 +348,7 @@ class ParallelEnv(_PZParallelEnv):  # type: ignore[misc,valid-type]
         self._first_seed = None
         self.seed_now = s
         obs = self._w.reset([s])[0]
-        self._world_json = None
+        self._pictures.reset()
         self.agents = list(self.possible_agents)
         return ({a: obs[i] for i, a in enumerate(self.agents)},
                 {a: {} for a in self.agents})
@@ -350,9 +380,7 @@ class ParallelEnv(_PZParallelEnv):  # type: ignore[misc,valid-type]
         if self.render_mode is None:
             gymnasium.logger.warn("render() without a render_mode: pass render_mode='rgb_array'")
             return None
-        if self._world_json is None:
-            self._world_json = _world(self._w, 0)
-        return _frame_of(self._w, 0, self._world_json)
+        return self._pictures.frame(self._w, 0)
 
     def summary(self) -> Dict[str, Any]:
         """The run's outcome so far, as ``summary.json`` has it."""
@@ -398,7 +426,7 @@ class FormationEnv(gymnasium.Env):
         self.observation_space = _observation_box(self._w, shape)
         self.action_space = _action_box(self._w, shape)
         self._obs: Optional[np.ndarray] = None
-        self._world_json: Optional[Dict[str, Any]] = None
+        self._pictures = _Pictures()
         self.seed_now: Optional[int] = None
 
     def _leader(self) -> int:
@@ -424,7 +452,7 @@ class FormationEnv(gymnasium.Env):
         self._first_seed = None
         self.seed_now = s
         self._obs = self._w.reset([s])[0]
-        self._world_json = None
+        self._pictures.reset()
         self._squads = [int(x) for x in self._w.squads_of(0)]
         return self._pick(self._obs), {"seed": s, "leader": self._leader()}
 
@@ -448,9 +476,7 @@ class FormationEnv(gymnasium.Env):
     def render(self) -> Optional[np.ndarray]:
         if self.render_mode is None:
             return None
-        if self._world_json is None:
-            self._world_json = _world(self._w, 0)
-        return _frame_of(self._w, 0, self._world_json)
+        return self._pictures.frame(self._w, 0)
 
     def summary(self) -> Dict[str, Any]:
         import json
@@ -494,7 +520,7 @@ class VecEnv(gymnasium.vector.VectorEnv):
         self.single_action_space = _action_box(self._w, (n,))
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._world_json: Optional[Dict[str, Any]] = None
+        self._pictures = _Pictures()
 
     def reset(self, *, seed: Union[None, int, Sequence[int]] = None,
               options: Optional[Dict[str, Any]] = None):
@@ -503,7 +529,7 @@ class VecEnv(gymnasium.vector.VectorEnv):
         seeds = _seeds(seed, self.num_envs, self._rng, self._first_seed)
         self._first_seed = None
         obs = self._w.reset(seeds)
-        self._world_json = None
+        self._pictures.reset()
         return obs, {"seed": np.asarray(seeds)}
 
     def step(self, actions: Any):
@@ -522,9 +548,7 @@ class VecEnv(gymnasium.vector.VectorEnv):
         """World 0 now, as an RGB array."""
         if self.render_mode is None:
             return None
-        if self._world_json is None:
-            self._world_json = _world(self._w, 0)
-        return _frame_of(self._w, 0, self._world_json)
+        return self._pictures.frame(self._w, 0)
 
     def summary(self, k: int = 0) -> Dict[str, Any]:
         """World ``k``'s outcome so far, as ``summary.json`` has it."""
