@@ -41,6 +41,24 @@ def test_pettingzoo_parallel_api_test_passes():
     parallel_api_test(fe.parallel_env(SHORT, rays=8, neighbours=1), num_cycles=500)
 
 
+def test_pettingzoo_seed_and_aec_tests_pass():
+    from pettingzoo.test import api_test, parallel_seed_test
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    parallel_seed_test(lambda: fe.parallel_env({**SHORT, "noise": {"pose_sigma": 0.02}}))
+    api_test(parallel_to_aec(fe.parallel_env()), num_cycles=50)
+
+
+def test_gymnasiums_own_vectorisation_runs_the_registered_environment():
+    v = gymnasium.make_vec("formica/Formation-v0", num_envs=3, vectorization_mode="sync")
+    obs, _ = v.reset(seed=1)
+    assert obs.shape == (3, fe.OBSERVATION["neighbours"].stop)
+    for _ in range(5):
+        obs, reward, *_ = v.step(v.action_space.sample())
+    assert reward.shape == (3,) and np.all(np.isfinite(reward))
+    v.close()
+
+
 def test_gymnasium_check_env_passes_for_the_leader_and_the_centralised_agent():
     check_env(gymnasium.make("formica/Formation-v0", render_mode="rgb_array").unwrapped)
     check_env(fe.FormationEnv(centralised=True))
