@@ -1,16 +1,32 @@
 """run.mcap read back with the `mcap` Python package (FORMICA_RUN: a run
-folder written with `formica run --mcap`)."""
+folder written with `formica run --mcap`; without it, the test writes one
+with the command line, FORMICA_BIN or target/release/formica)."""
 import json
 import os
+import subprocess
 from collections import Counter
+from pathlib import Path
 
+import pytest
 from mcap.reader import make_reader
 
-RUN = os.environ.get("FORMICA_RUN", "runs/browser-test")
+ROOT = Path(__file__).resolve().parents[2]
+BIN = os.environ.get("FORMICA_BIN", str(ROOT / "target" / "release" / "formica"))
 
 
-def test_topics_schemas_and_counts():
-    with open(os.path.join(RUN, "run.mcap"), "rb") as f:
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    given = os.environ.get("FORMICA_RUN")
+    if given:
+        return given
+    out = tmp_path_factory.mktemp("mcap") / "run"
+    subprocess.run([BIN, "run", "--out", str(out), "-q", "--no-render", "--mcap"], check=True)
+    return str(out)
+
+
+def test_topics_schemas_and_counts(run_dir):
+    run = run_dir
+    with open(os.path.join(run, "run.mcap"), "rb") as f:
         reader = make_reader(f)
         counts = Counter()
         schemas = {}
@@ -21,7 +37,7 @@ def test_topics_schemas_and_counts():
             assert message.log_time >= last.get(channel.topic, 0)
             last[channel.topic] = message.log_time
             json.loads(message.data)
-    with open(os.path.join(RUN, "trace.csv")) as f:
+    with open(os.path.join(run, "trace.csv")) as f:
         frames = len({line.split(",")[0] for line in list(f)[1:]})
     assert counts["/metrics"] == frames
     assert schemas["/scene"] == "foxglove.SceneUpdate"
