@@ -77,6 +77,36 @@ fn header(path: &Path) -> String {
         .to_string()
 }
 
+/// Decimals of a number as written.
+fn decimals(text: &str) -> usize {
+    text.split('.').nth(1).map_or(0, str::len)
+}
+
+#[test]
+fn times_print_at_the_steps_precision() {
+    // dt = 0.05: every time in the files has at most two decimals (946
+    // steps of 0.05 s are 47.300000000000004 in binary, written 47.3).
+    let out = scratch("times");
+    let o = run(&["run", "--out", out.to_str().unwrap(), "--no-render", "-q"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    for key in ["catch_time", "sim_time"] {
+        let t = v[key].to_string();
+        assert!(decimals(&t) <= 2, "{key} = {t}");
+    }
+    for t in v["squad_catch_times"].as_array().unwrap() {
+        assert!(decimals(&t.to_string()) <= 2, "squad_catch_times: {t}");
+    }
+    for file in ["events.csv", "trace.csv", "target.csv"] {
+        let body = std::fs::read_to_string(out.join(file)).unwrap();
+        for line in body.lines().skip(1) {
+            let t = line.split(',').next().unwrap();
+            assert!(decimals(t) <= 2, "{file}: t = {t} in {line}");
+        }
+    }
+}
+
 #[test]
 fn run_without_a_file_runs_the_paper_scenario_and_writes_the_contract() {
     let out = scratch("builtin");

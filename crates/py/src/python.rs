@@ -151,8 +151,8 @@ impl Trace {
         )
     }
 
-    fn push(&mut self, s: &RobotSample, formation: u32) {
-        self.t.push(s.t);
+    fn push(&mut self, s: &RobotSample, formation: u32, clock: &output::StepClock) {
+        self.t.push(clock.time(s.t));
         self.squad.push(s.squad.0);
         self.id.push(s.id.0);
         self.role.push(output::role_code(s.role));
@@ -238,7 +238,8 @@ impl Targets {
         )
     }
 
-    fn push(&mut self, t: f64, states: &[TargetState]) {
+    fn push(&mut self, t: f64, states: &[TargetState], clock: &output::StepClock) {
+        let t = clock.time(t);
         for (k, s) in states.iter().enumerate() {
             self.t.push(t);
             self.squad.push(k as u32);
@@ -272,6 +273,8 @@ impl Targets {
 /// step; none when `every` is 0), the targets and the events.
 struct Memory {
     every: u64,
+    /// Times as the files print them.
+    clock: output::StepClock,
     /// Formation index of each squad's table -> index into `names`.
     codes: Vec<Vec<u32>>,
     trace: Trace,
@@ -284,6 +287,7 @@ impl Memory {
         let (names, codes) = output::formation_codes(sim);
         let memory = Memory {
             every,
+            clock: output::StepClock::new(sim.config().dt),
             codes: codes
                 .into_iter()
                 .map(|c| c.into_iter().map(u32::from).collect())
@@ -303,10 +307,10 @@ impl Recorder for Memory {
         }
         for s in robots {
             let code = self.codes[s.squad.index()][s.formation];
-            self.trace.push(s, code);
+            self.trace.push(s, code, &self.clock);
         }
-        self.targets
-            .push(robots.first().map_or(0.0, |s| s.t), targets);
+        let t = robots.first().map_or(0.0, |s| s.t);
+        self.targets.push(t, targets, &self.clock);
     }
 
     fn event(&mut self, e: &Event) {
@@ -577,7 +581,11 @@ impl Sim {
         let rows = self.sim.final_samples();
         let mut tr = Trace::default();
         for s in &rows {
-            tr.push(s, self.memory.codes[s.squad.index()][s.formation]);
+            tr.push(
+                s,
+                self.memory.codes[s.squad.index()][s.formation],
+                &self.memory.clock,
+            );
         }
         let d = tr.to_dict(py)?;
         for k in ["t", "gap_x", "gap_y"] {
@@ -591,7 +599,11 @@ impl Sim {
             .collect();
         d.set_item("leaders", leaders)?;
         let mut tg = Targets::default();
-        tg.push(self.sim.time(), &self.sim.target_states());
+        tg.push(
+            self.sim.time(),
+            &self.sim.target_states(),
+            &self.memory.clock,
+        );
         d.set_item("targets", tg.to_dict(py)?)?;
         Ok(d)
     }
@@ -606,9 +618,17 @@ impl Sim {
         let mut tg = Targets::default();
         let rows = self.sim.final_samples();
         for s in &rows {
-            tr.push(s, self.memory.codes[s.squad.index()][s.formation]);
+            tr.push(
+                s,
+                self.memory.codes[s.squad.index()][s.formation],
+                &self.memory.clock,
+            );
         }
-        tg.push(self.sim.time(), &self.sim.target_states());
+        tg.push(
+            self.sim.time(),
+            &self.sim.target_states(),
+            &self.memory.clock,
+        );
         let all = self.memory.trace.then(&tr);
         let tgs = self.memory.targets.then(&tg);
         PyTuple::new(py, [all.to_dict(py)?, tgs.to_dict(py)?])
@@ -622,7 +642,7 @@ impl Sim {
             .iter()
             .map(|e| {
                 (
-                    e.t,
+                    self.memory.clock.time(e.t),
                     e.squad.0,
                     e.robot.map_or(-1, |r| r.0 as i64),
                     e.kind.name(),

@@ -216,17 +216,51 @@ pub fn scenario_hash(text: &str) -> String {
     format!("{h:016x}")
 }
 
+/// Times as the files print them: a step's time is `steps × dt`, which in
+/// binary floating point is 47.300000000000004 for 946 × 0.05 s; printed
+/// at `dt`'s decimals it is the 47.3 it stands for. Only what is written
+/// is rounded (the run's own clock, and its traces' hashes, keep every
+/// bit); a `dt` of more than nine decimals leaves times as they are.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepClock {
+    /// 10^d for `dt`'s d decimals.
+    scale: Option<f64>,
+}
+
+impl StepClock {
+    pub fn new(dt: f64) -> StepClock {
+        let scale = (0..=9).map(|d| 10f64.powi(d)).find(|&p| {
+            let steps = dt * p;
+            steps.is_finite() && (steps - steps.round()).abs() <= 1e-6
+        });
+        StepClock { scale }
+    }
+
+    /// `t` at the step's precision.
+    pub fn time(&self, t: f64) -> f64 {
+        match self.scale {
+            Some(p) if t.is_finite() && (t * p).abs() < 1e15 => (t * p).round() / p,
+            _ => t,
+        }
+    }
+}
+
 /// `summary.json`: the outcome, with what it came from.
 pub fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall_s: f64) -> Value {
     let finite = |x: f64| if x.is_finite() { json!(x) } else { json!(null) };
+    let clock = StepClock::new(sc.config.dt);
+    let at = |t: Option<f64>| t.map(|t| clock.time(t));
     let mut out = json!({
         "scenario": sc.name,
         "caught": s.caught,
-        "catch_time": s.catch_time,
-        "squad_catch_times": s.squad_catch_times,
+        "catch_time": at(s.catch_time),
+        "squad_catch_times": s.squad_catch_times.iter().map(|&t| at(t)).collect::<Vec<_>>(),
         "collisions": s.collisions,
         "min_obstacle_clearance": finite(s.min_obstacle_clearance),
+        // Centre to centre; the gap between the discs, surface to surface
+        // as `min_obstacle_clearance` is, beside it.
         "min_robot_separation": finite(s.min_separation),
+        "min_robot_gap": finite(s.min_separation - 2.0 * sc.config.robot.radius),
         "formation_rms_error": s.formation_rms,
         "formation_rms_error_settled": s.formation_rms_settled,
         "formation_max_error_settled": s.max_settled_rms,
@@ -238,7 +272,7 @@ pub fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall_s: f64) -> Valu
         "crossings": s.crossings,
         "formation_switches": s.formation_switches,
         "steps": s.steps,
-        "sim_time": s.sim_time,
+        "sim_time": clock.time(s.sim_time),
         "wall_time_s": wall_s,
         "seed": sc.config.seed,
         "scenario_hash": hash,
@@ -294,4 +328,36 @@ pub fn begin(dir: &Path, sim: &Simulation, scenario: &Scenario) -> Result<()> {
         }
     }
     write_json(&dir.join(WORLD_JSON), &world_json(sim, scenario))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::StepClock;
+
+    #[test]
+    fn a_steps_time_prints_at_the_steps_decimals() {
+        for (dt, decimals) in [(0.05, 2), (0.1, 1), (0.025, 3), (1.0, 0), (0.001, 3)] {
+            let clock = StepClock::new(dt);
+            for k in 0..20_000u64 {
+                let t = clock.time(k as f64 * dt);
+                let text = format!("{t}");
+                let shown = text.split('.').nth(1).map_or(0, str::len);
+                assert!(shown <= decimals, "dt {dt}, step {k}: {text}");
+                assert!(
+                    (t - k as f64 * dt).abs() < 1e-9,
+                    "dt {dt}, step {k}: {text}"
+                );
+            }
+        }
+        // 946 steps of 0.05 s: 47.300000000000004 in binary, 47.3 printed.
+        assert_eq!(format!("{}", 946.0 * 0.05), "47.300000000000004");
+        assert_eq!(
+            format!("{}", StepClock::new(0.05).time(946.0 * 0.05)),
+            "47.3"
+        );
+        // A step of no short decimal leaves times as they are.
+        let third = StepClock::new(1.0 / 3.0);
+        assert_eq!(third.time(7.0 / 3.0).to_bits(), (7.0f64 / 3.0).to_bits());
+        assert!(StepClock::new(0.05).time(f64::NAN).is_nan());
+    }
 }

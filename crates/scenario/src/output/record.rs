@@ -95,6 +95,8 @@ pub struct RunRecorder {
     names: Vec<Vec<String>>,
     /// Binary formation code of each squad's formations.
     codes: Vec<Vec<u16>>,
+    /// Times at the step's precision.
+    clock: super::StepClock,
     error: Option<std::io::Error>,
 }
 
@@ -146,6 +148,7 @@ impl RunRecorder {
             },
             names,
             codes,
+            clock: super::StepClock::new(sim.config().dt),
             error: None,
         };
         rec.headers()?;
@@ -180,6 +183,10 @@ impl RunRecorder {
                 continue;
             }
             let (squad, formation) = (s.squad.index(), s.formation);
+            let s = &RobotSample {
+                t: self.clock.time(s.t),
+                ..*s
+            };
             match &mut self.trace {
                 Trace::Csv(f) => {
                     let line = TraceLine::of(s, &self.names[squad][formation]);
@@ -191,7 +198,7 @@ impl RunRecorder {
                 }
             }
         }
-        let t = robots.first().map_or(0.0, |s| s.t);
+        let t = self.clock.time(robots.first().map_or(0.0, |s| s.t));
         for (k, ts) in targets.iter().enumerate() {
             let row = TargetRow::of(t, k as u32, ts);
             self.target.writer().serialize(row).map_err(csv_io)?;
@@ -238,7 +245,11 @@ impl Recorder for RunRecorder {
         if self.error.is_some() {
             return;
         }
-        if let Err(e) = self.events.writer().serialize(EventRow::of(e)) {
+        let row = EventRow {
+            t: self.clock.time(e.t),
+            ..EventRow::of(e)
+        };
+        if let Err(e) = self.events.writer().serialize(row) {
             self.error = Some(csv_io(e));
         }
     }
@@ -254,7 +265,10 @@ impl Recorder for RunRecorder {
             if s.role == Role::Lost || !self.kept(s) {
                 continue;
             }
-            let row = EstimateRow::of(s, &l.estimate);
+            let row = EstimateRow {
+                t: self.clock.time(s.t),
+                ..EstimateRow::of(s, &l.estimate)
+            };
             let f = self.estimate.as_mut().expect("checked above");
             if let Err(e) = f.writer().serialize(row) {
                 self.error = Some(csv_io(e));
