@@ -86,8 +86,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
 
 fn run_in_pool(args: &RunArgs) -> Result<()> {
     let (scenario, hash) = load(args)?;
-    for w in &scenario.warnings {
-        eprintln!("warning: {w}");
+    // -q: nothing but errors (`formica validate` still lists warnings).
+    if !args.quiet {
+        for w in &scenario.warnings {
+            eprintln!("warning: {w}");
+        }
     }
     let out = args
         .out

@@ -366,7 +366,7 @@ fn path_warnings(cfg: &SimConfig) -> Vec<String> {
         for _ in 0..=steps {
             let p = t.state().pose.pos;
             if world.clearance_within(p, 1.0) < 0.0 {
-                out.push(format!("squads[{k}].target: its path passes through an obstacle near ({:.2}, {:.2}); the leader cannot catch it there", p.x, p.y));
+                out.push(format!("squads[{k}].target: its path passes through an obstacle near ({:.2}, {:.2}); while it is inside, the leader cannot reach it (a catch before or after is still possible)", p.x, p.y));
                 break;
             }
             if t.finished() {
