@@ -24,7 +24,7 @@ print("leader ids over the run:", np.unique(tr["id"][leader]))
 print("largest Lyapunov V of a follower:", tr["lyapunov"][~leader].max())
 
 # %% Step by hand, and drive robot 3 for two seconds.
-sim = formica.Simulation.from_file("scenarios/paper-six-robots.toml")
+sim = formica.Simulation.paper()  # the same scenario: runs from any folder
 sim.step(100)  # 5 s under the paper's controllers
 for _ in range(40):
     sim.set_commands([3], v=0.3, omega=0.8)  # a left turn, through the safety layer

@@ -71,7 +71,7 @@ pub struct BenchArgs {
     /// The seed of `crowd-random`'s sites and goals.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// One JSON object per line instead of a table.
+    /// One JSON object per line instead of `key=value` lines.
     #[arg(long)]
     pub json: bool,
 }
@@ -103,13 +103,37 @@ fn emit(json: bool, v: serde_json::Value) {
     for (k, x) in o {
         match x {
             serde_json::Value::Number(n) if n.is_f64() => {
-                line += &format!("{k}={:.4e}  ", n.as_f64().unwrap_or(0.0))
+                line += &format!("{k}={}  ", human(n.as_f64().unwrap_or(0.0)))
             }
             other => line += &format!("{k}={other}  "),
         }
     }
     println!("{}", line.trim_end());
     let _ = std::io::stdout().flush();
+}
+
+/// `x` as a person reads it: whole with thousands separated from 1,000
+/// on, four significant digits below.
+fn human(x: f64) -> String {
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    if x.abs() >= 1000.0 {
+        let digits = format!("{:.0}", x.abs());
+        let mut out = String::new();
+        for (k, c) in digits.chars().enumerate() {
+            if k > 0 && (digits.len() - k) % 3 == 0 {
+                out.push(',');
+            }
+            out.push(c);
+        }
+        return if x < 0.0 { format!("-{out}") } else { out };
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let decimals = (3 - x.abs().log10().floor() as i32).clamp(0, 12) as usize;
+    format!("{x:.decimals$}")
 }
 
 fn threads() -> usize {
@@ -521,4 +545,20 @@ fn bench_in_pool(args: &BenchArgs) -> Result<()> {
         .into());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::human;
+
+    #[test]
+    fn numbers_print_as_a_person_reads_them() {
+        assert_eq!(human(512_470.4), "512,470");
+        assert_eq!(human(1_953.2), "1,953");
+        assert_eq!(human(-12_345_678.0), "-12,345,678");
+        assert_eq!(human(11.0761), "11.08");
+        assert_eq!(human(0.0012345), "0.001234");
+        assert_eq!(human(0.0), "0");
+        assert_eq!(human(f64::INFINITY), "inf");
+    }
 }

@@ -91,14 +91,37 @@ fn quiet_prints_no_warning_and_the_warning_does_not_say_never() {
     // its far end.
     std::fs::write(&f, "[sim]\nduration = 60.0\n[[obstacles]]\nkind = \"circle\"\ncenter = [3.0, 0.0]\nradius = 0.5\n[[squads]]\nrobots = 1\nspawn = { kind = \"poses\", poses = [[0.0, 2.0, 0.0]] }\ntarget = { path = \"line\", from = [1.0, 0.0], to = [6.0, 0.0], speed = 0.3 }\n").unwrap();
     let out = dir.join("run");
-    let loud = run(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-render"]);
+    let loud = run(&[
+        "run",
+        f.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--no-render",
+    ]);
     let t = text(&loud);
     assert!(loud.status.success(), "{t}");
-    assert!(t.contains("warning: squads[0].target: its path passes through an obstacle"), "{t}");
-    assert!(t.contains("while it is inside") && !t.contains("cannot catch it there"), "{t}");
-    let quiet = run(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-render", "-q"]);
+    assert!(
+        t.contains("warning: squads[0].target: its path passes through an obstacle"),
+        "{t}"
+    );
+    assert!(
+        t.contains("while it is inside") && !t.contains("cannot catch it there"),
+        "{t}"
+    );
+    let quiet = run(&[
+        "run",
+        f.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--no-render",
+        "-q",
+    ]);
     assert!(quiet.status.success(), "{}", text(&quiet));
-    assert!(quiet.stderr.is_empty() && quiet.stdout.is_empty(), "{}", text(&quiet));
+    assert!(
+        quiet.stderr.is_empty() && quiet.stdout.is_empty(),
+        "{}",
+        text(&quiet)
+    );
 }
 
 #[test]
