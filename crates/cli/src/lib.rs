@@ -16,6 +16,7 @@ mod mcap_out;
 pub mod render;
 mod results;
 mod run;
+mod slurm;
 mod sweep;
 
 use std::path::PathBuf;
@@ -45,12 +46,14 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Tables and box plots per method from a sweep's results.csv, paired by world.
     Compare(compare::CompareArgs),
-    /// Join the results.csv tables of sweep shards.
+    /// Join a sweep's shards: a sweep folder written by `sweep --slurm`
+    /// (its shard-K folders), or shard tables given with --out.
     Merge {
-        /// The joined table to write.
+        /// The joined table to write [default with a sweep folder:
+        /// FOLDER/results.csv].
         #[arg(long)]
-        out: PathBuf,
-        /// Shard tables.
+        out: Option<PathBuf>,
+        /// A sweep folder, or shard tables (results.csv files).
         #[arg(required = true)]
         inputs: Vec<PathBuf>,
     },
@@ -246,7 +249,14 @@ where
         Command::Sweep(args) => sweep::sweep(&args),
         Command::Bench(args) => bench::bench(&args),
         Command::Compare(args) => compare::compare(&args),
-        Command::Merge { out, inputs } => sweep::merge(&out, &inputs),
+        Command::Merge { out, inputs } => match (inputs.as_slice(), out) {
+            ([dir], out) if dir.is_dir() => slurm::merge_folder(dir, out.as_deref()),
+            (_, Some(out)) => sweep::merge(&out, &inputs),
+            (_, None) => Err(BadInput(
+                "merge: --out is required to join tables (or give one sweep folder written by `sweep --slurm`)".into(),
+            )
+            .into()),
+        },
         Command::Render(args) => render::render(&args.dir, &args.options, args.quiet),
     };
     match result {

@@ -43,6 +43,20 @@ pub struct SweepArgs {
     /// Keep every run's files under traces/.
     #[arg(long)]
     pub keep_traces: bool,
+    /// Do not run: write OUT/sweep.sbatch, a Slurm job array of N shards
+    /// (task K runs --shard K/N into OUT/shard-K), and print how to submit
+    /// it; `formica merge OUT` joins the shards.
+    #[arg(long, value_name = "N", conflicts_with = "shard")]
+    pub slurm: Option<usize>,
+    /// With --slurm: CPUs of each task (its --threads).
+    #[arg(long, requires = "slurm", default_value_t = 1)]
+    pub cpus_per_task: usize,
+    /// With --slurm: the partition to submit to.
+    #[arg(long, requires = "slurm")]
+    pub partition: Option<String>,
+    /// With --slurm: each task's time limit (minutes, HH:MM:SS, D-HH:MM).
+    #[arg(long, requires = "slurm")]
+    pub time: Option<String>,
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
@@ -74,12 +88,23 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
 }
 
 fn load(file: &Path) -> Result<SweepFile> {
+    Ok(load_text(file)?.1)
+}
+
+/// The sweep file at `file`: its text, and the sweep it describes, checked.
+pub(crate) fn load_text(file: &Path) -> Result<(String, SweepFile)> {
     let text = std::fs::read_to_string(file)
         .map_err(|e| BadInput(format!("{}: cannot read: {e}", file.display())))?;
     let sweep: SweepFile = toml::from_str(&text)
         .map_err(|e| BadInput(format!("{}: {}", file.display(), e.to_string().trim_end())))?;
     family::check(&sweep).map_err(|e| BadInput(format!("{}: {e}", file.display())))?;
-    Ok(sweep)
+    Ok((text, sweep))
+}
+
+/// How many runs the sweep at `file` has (instances × seeds × methods).
+pub(crate) fn job_count(file: &Path) -> Result<usize> {
+    let sweep = load(file)?;
+    Ok(family::instances(&sweep).len() * sweep.seeds.len() * sweep.methods.len())
 }
 
 fn run_job(job: &Job, traces: Option<&Path>) -> Result<ResultRow> {
@@ -183,6 +208,15 @@ impl Recorder for Judge<'_> {
 }
 
 pub fn sweep(args: &SweepArgs) -> Result<()> {
+    if let Some(shards) = args.slurm {
+        let o = crate::slurm::ArrayOptions {
+            shards,
+            cpus_per_task: args.cpus_per_task,
+            partition: args.partition.as_deref(),
+            time: args.time.as_deref(),
+        };
+        return crate::slurm::write_array(args, &o);
+    }
     let sweep = load(&args.file)?;
     let shard = args.shard.as_deref().map(parse_shard).transpose()?;
     crate::check_threads(args.threads)?;
@@ -214,10 +248,25 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
         args.shard.as_deref().unwrap_or("all")
     );
     let partial_path = args.out.join("results.partial.csv");
-    let done = resume(&partial_path, &stamp);
+    let shard_name = args.shard.as_deref().unwrap_or("all").to_string();
+    let manifest = Manifest {
+        sweep: format!("{:016x}", fingerprint(&text)),
+        jobs: total,
+        shard: Some(shard_name),
+    };
+    // A finished table of this very sweep and shard (an array submitted
+    // again): its runs are done; else an interrupted one's partial table.
+    let mut done = finished(&args.out, &manifest);
+    if done.is_empty() {
+        done = resume(&partial_path, &stamp);
+    }
     let resumed = done.len();
     jobs.retain(|j| !done.contains_key(&j.index));
-    let partial = std::sync::Mutex::new(open_partial(&partial_path, &stamp, resumed > 0)?);
+    let partial = std::sync::Mutex::new(open_partial(
+        &partial_path,
+        &stamp,
+        resumed > 0 && partial_path.exists(),
+    )?);
     let traces = args.keep_traces.then(|| args.out.join("traces"));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))
@@ -256,10 +305,6 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
     }
     all.sort_by_key(|r| r.job);
     write_results(&args.out.join("results.csv"), &all)?;
-    let manifest = Manifest {
-        sweep: format!("{:016x}", fingerprint(&text)),
-        jobs: total,
-    };
     formica_scenario::output::write_json(&args.out.join(MANIFEST), &manifest.json())?;
     drop(partial);
     let _ = std::fs::remove_file(&partial_path);
@@ -279,7 +324,22 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
     Ok(())
 }
 
-fn fingerprint(text: &str) -> u64 {
+/// The rows of `out/results.csv` if its manifest is `m` (the same sweep
+/// and shard), by job.
+fn finished(out: &Path, m: &Manifest) -> std::collections::BTreeMap<usize, ResultRow> {
+    let table = out.join("results.csv");
+    match Manifest::beside(&table) {
+        Ok(Some(was)) if was == *m => {}
+        _ => return Default::default(),
+    }
+    let Ok(text) = std::fs::read_to_string(&table) else {
+        return Default::default();
+    };
+    let rows = results::parse(&text, &table, false).unwrap_or_default();
+    rows.into_iter().map(|r| (r.job, r)).collect()
+}
+
+pub(crate) fn fingerprint(text: &str) -> u64 {
     text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
         (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
     })
@@ -341,20 +401,26 @@ fn open_partial(path: &Path, stamp: &str, append: bool) -> Result<csv::Writer<st
 /// the sweep file's fingerprint and how many jobs the whole sweep has
 /// (every shard's table says the same), so that `merge` joins only the
 /// shards of one sweep and says when some are missing.
-struct Manifest {
-    sweep: String,
-    jobs: usize,
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Manifest {
+    pub sweep: String,
+    pub jobs: usize,
+    /// The shard its table holds (`K/N`, or `all`); none in a joined one.
+    pub shard: Option<String>,
 }
 
 const MANIFEST: &str = "sweep.json";
 
 impl Manifest {
     fn json(&self) -> serde_json::Value {
-        serde_json::json!({ "sweep": self.sweep, "jobs": self.jobs })
+        match &self.shard {
+            Some(k) => serde_json::json!({ "sweep": self.sweep, "jobs": self.jobs, "shard": k }),
+            None => serde_json::json!({ "sweep": self.sweep, "jobs": self.jobs }),
+        }
     }
 
     /// The manifest beside results table `table`, if there is one.
-    fn beside(table: &Path) -> Result<Option<Manifest>> {
+    pub(crate) fn beside(table: &Path) -> Result<Option<Manifest>> {
         let path = table.with_file_name(MANIFEST);
         let Ok(text) = std::fs::read_to_string(&path) else {
             return Ok(None);
@@ -365,6 +431,7 @@ impl Manifest {
             (Some(s), Some(j)) => Ok(Some(Manifest {
                 sweep: s.to_string(),
                 jobs: j as usize,
+                shard: v["shard"].as_str().map(str::to_string),
             })),
             _ => Err(bad().into()),
         }
@@ -421,7 +488,11 @@ pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<()> {
                 m.jobs
             );
         }
-        formica_scenario::output::write_json(&out.with_file_name(MANIFEST), &m.json())?;
+        let joined = Manifest {
+            shard: None,
+            ..m.clone()
+        };
+        formica_scenario::output::write_json(&out.with_file_name(MANIFEST), &joined.json())?;
     }
     println!(
         "{} rows from {} tables -> {}",
