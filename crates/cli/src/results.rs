@@ -248,3 +248,68 @@ mod tests {
         assert!(!missed.judged(true, 0).success, "not caught");
     }
 }
+
+/// `params.csv`, beside `results.csv`: the families' drawn parameters,
+/// one column a parameter (the union over the sweep's families, in the
+/// order they first appear; empty where a family has none of it), one
+/// row a job, so that a table joins on `job` without parsing `params`.
+pub const PARAMS_CSV: &str = "params.csv";
+
+/// The columns of `params.csv` for a sweep of `instances`.
+pub fn params_header(instances: &[formica_scenario::family::Instance]) -> Vec<String> {
+    let mut names = vec!["job".to_string()];
+    for (k, _) in instances.iter().flat_map(|i| &i.params) {
+        if !names.contains(k) {
+            names.push(k.clone());
+        }
+    }
+    names
+}
+
+/// `params.csv` of `rows` (job and the instance it ran) under `header`.
+pub fn params_rows(
+    header: &[String],
+    rows: &[(usize, &formica_scenario::family::Instance)],
+) -> Vec<Vec<String>> {
+    rows.iter()
+        .map(|(job, inst)| {
+            let value = |name: &String| {
+                (inst.params.iter())
+                    .find(|(k, _)| k == name)
+                    .map_or(String::new(), |(_, v)| v.clone())
+            };
+            std::iter::once(job.to_string())
+                .chain(header[1..].iter().map(value))
+                .collect()
+        })
+        .collect()
+}
+
+/// `header` and `rows` as the CSV text of `params.csv`.
+pub fn params_text(header: &[String], rows: &[Vec<String>]) -> Result<String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header)?;
+    for r in rows {
+        w.write_record(r)?;
+    }
+    Ok(String::from_utf8(
+        w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?,
+    )?)
+}
+
+/// The header and rows of the `params.csv` at `path`.
+pub fn read_params(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>)> {
+    let bad = |e: csv::Error| BadInput(format!("{}: {e}", path.display()));
+    let mut r = csv::Reader::from_path(path).map_err(bad)?;
+    let header: Vec<String> = r
+        .headers()
+        .map_err(bad)?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    let mut rows = Vec::new();
+    for rec in r.records() {
+        rows.push(rec.map_err(bad)?.iter().map(str::to_string).collect());
+    }
+    Ok((header, rows))
+}

@@ -153,7 +153,7 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<ResultRow> {
         .map(|(k, v)| format!("{k}={v}"))
         .collect();
     let inst = job.inst;
-    Ok(ResultRow::of(
+    let row = ResultRow::of(
         job.index,
         job.method,
         &inst.family,
@@ -162,8 +162,15 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<ResultRow> {
         params.join(";"),
         &s,
         wall,
-    )
-    .judged(restored, flicker))
+    );
+    // Times at the step's precision, as a run's files write them.
+    let clock = formica_scenario::output::StepClock::new(sc.config.dt);
+    let row = ResultRow {
+        catch_time: row.catch_time.map(|t| clock.time(t)),
+        sim_time: row.sim_time.map(|t| clock.time(t)),
+        ..row
+    };
+    Ok(row.judged(restored, flicker))
 }
 
 /// What a run's events say beyond its summary, passed on to a recorder
@@ -305,6 +312,7 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
     }
     all.sort_by_key(|r| r.job);
     write_results(&args.out.join("results.csv"), &all)?;
+    write_params(&args.out, &instances, &all)?;
     formica_scenario::output::write_json(&args.out.join(MANIFEST), &manifest.json())?;
     drop(partial);
     let _ = std::fs::remove_file(&partial_path);
@@ -343,6 +351,58 @@ pub(crate) fn fingerprint(text: &str) -> u64 {
     text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
         (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
     })
+}
+
+/// `params.csv` in `out`: the drawn parameters of `rows`' jobs, a column
+/// a parameter of the whole sweep (`instances`).
+fn write_params(out: &Path, instances: &[Instance], rows: &[ResultRow]) -> Result<()> {
+    let header = results::params_header(instances);
+    let ran: Vec<(usize, &Instance)> = rows
+        .iter()
+        .filter_map(|r| {
+            let inst =
+                (instances.iter()).find(|i| i.family == r.family && i.index == r.instance)?;
+            Some((r.job, inst))
+        })
+        .collect();
+    let text = results::params_text(&header, &results::params_rows(&header, &ran))?;
+    let mut f = AtomicFile::create(&out.join(results::PARAMS_CSV))?;
+    f.writer().write_all(text.as_bytes())?;
+    f.commit()?;
+    Ok(())
+}
+
+/// The `params.csv` tables beside `tables`, joined in job order into
+/// `out`'s folder; nothing if a table has none (a sweep of an older
+/// formica), and refused if two disagree on the columns.
+fn merge_params(out: &Path, tables: &[PathBuf]) -> Result<()> {
+    let mut header: Option<Vec<String>> = None;
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    for t in tables {
+        let p = t.with_file_name(results::PARAMS_CSV);
+        if !p.exists() {
+            return Ok(());
+        }
+        let (h, r) = results::read_params(&p)?;
+        match &header {
+            Some(first) if *first != h => {
+                let why = format!("{}: its columns are not the other shards'", p.display());
+                return Err(BadInput(why).into());
+            }
+            Some(_) => {}
+            None => header = Some(h),
+        }
+        rows.extend(r);
+    }
+    let Some(header) = header else {
+        return Ok(());
+    };
+    rows.sort_by_key(|r| r.first().and_then(|j| j.parse::<usize>().ok()));
+    let text = results::params_text(&header, &rows)?;
+    let mut f = AtomicFile::create(&out.with_file_name(results::PARAMS_CSV))?;
+    f.writer().write_all(text.as_bytes())?;
+    f.commit()?;
+    Ok(())
 }
 
 /// `rows` as the results table at `path`, written whole or not at all.
@@ -480,6 +540,7 @@ pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
     write_results(out, &rows)?;
+    merge_params(out, inputs)?;
     if let Some((m, _)) = &sweep {
         if rows.len() < m.jobs {
             eprintln!(

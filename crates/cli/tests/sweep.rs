@@ -274,3 +274,60 @@ fn merge_joins_only_one_sweeps_whole_tables_into_any_folder() {
         "{o:?}"
     );
 }
+
+#[test]
+fn params_csv_has_a_column_a_parameter_and_merges_as_the_whole_sweeps() {
+    let dir = scratch("params");
+    let all = dir.join("all");
+    formica(&["sweep", &smoke(), "--out", all.to_str().unwrap(), "-q"]);
+    let text = std::fs::read_to_string(all.join("params.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    assert_eq!(header[0], "job");
+    assert!(header.contains(&"gap_width"), "{header:?}");
+    // Row by row, the columns say what results.csv's packed `params` says.
+    let results = std::fs::read_to_string(all.join("results.csv")).unwrap();
+    let packed: Vec<&str> = results
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(5).unwrap())
+        .collect();
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), packed.len());
+    for (row, params) in rows.iter().zip(&packed) {
+        for kv in params.split(';') {
+            let (k, v) = kv.split_once('=').unwrap();
+            let col = header.iter().position(|h| *h == k).unwrap();
+            assert_eq!(row[col], v, "{row:?} vs {params}");
+        }
+    }
+    for k in 1..=2 {
+        let shard = format!("{k}/2");
+        let out = dir.join(format!("s{k}"));
+        formica(&[
+            "sweep",
+            &smoke(),
+            "--out",
+            out.to_str().unwrap(),
+            "--shard",
+            &shard,
+            "-q",
+        ]);
+    }
+    let joined = dir.join("joined/results.csv");
+    let (s1, s2) = (dir.join("s1/results.csv"), dir.join("s2/results.csv"));
+    formica(&[
+        "merge",
+        "--out",
+        joined.to_str().unwrap(),
+        s1.to_str().unwrap(),
+        s2.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        std::fs::read_to_string(dir.join("joined/params.csv")).unwrap(),
+        text
+    );
+}
