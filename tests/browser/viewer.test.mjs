@@ -1,6 +1,8 @@
 // viewer.html end to end, in headless Chromium: it opens from the file
 // system with no console errors, plays, scrubs, toggles, shows a robot's
-// details on a click, and the robots move on the canvas.
+// details on a click, and the robots move on the canvas; the keyboard,
+// the event list and timeline, the cursor's coordinates and the synced
+// plot work.
 //
 // Usage: node --test viewer.test.mjs   (FORMICA_RUN=<run folder>, default
 // ../../runs/browser-test, which .ci/run fills with `formica run`).
@@ -106,6 +108,72 @@ test("viewer plays, scrubs and shows robots moving, with no console errors", asy
 
     assert.deepEqual(errors, [], "console errors");
     assert.deepEqual(requests, [], "the viewer reached for the network");
+  } finally {
+    await browser.close();
+  }
+});
+
+test("keys, events, the timeline, the cursor and the synced plot", async () => {
+  const { browser, page, errors } = await open();
+  try {
+    const frame = () => page.evaluate(() => window.formica.frame());
+    // Keyboard: arrows step a frame (shift: ten), End and Home jump, space plays.
+    await page.locator("#canvas").click({ position: { x: 5, y: 5 } });
+    await page.keyboard.press("ArrowRight");
+    assert.equal(await frame(), 1);
+    await page.keyboard.press("Shift+ArrowRight");
+    assert.equal(await frame(), 11);
+    await page.keyboard.press("ArrowLeft");
+    assert.equal(await frame(), 10);
+    await page.keyboard.press("End");
+    const n = await page.evaluate(() => window.formica.frames);
+    assert.equal(await frame(), n - 1);
+    await page.keyboard.press("Home");
+    assert.equal(await frame(), 0);
+    await page.keyboard.press(" ");
+    assert.equal(await page.evaluate(() => window.formica.playing()), true);
+    await page.keyboard.press(" ");
+    assert.equal(await page.evaluate(() => window.formica.playing()), false);
+    await page.keyboard.press("Home");
+    const before = await shot(page);
+    await page.keyboard.press("+");
+    assert.ok(await differs(page, before, await shot(page)) > 0.001, "+ did not zoom");
+    await page.keyboard.press("f");
+
+    // The event list: every event but slot assignments, a click jumps to its time.
+    const rows = page.locator("#eventlist div");
+    const count = await rows.count();
+    assert.equal(count, await page.evaluate(() => window.formica.events()));
+    assert.ok(count >= 3, `only ${count} events listed`);
+    const last = rows.nth(count - 1);
+    const text = await last.textContent();
+    assert.match(text, /^\d+\.\d\d s /);
+    await last.click();
+    const t = parseFloat(text);
+    assert.match(await page.textContent("#time"), new RegExp(`t = ${t.toFixed(2)} s`));
+    assert.equal(await last.getAttribute("class"), "past");
+
+    // The timeline: a click near its start goes to the start.
+    await page.locator("#timeline").click({ position: { x: 1, y: 9 } });
+    assert.ok(await frame() < 3, `timeline click went to frame ${await frame()}`);
+
+    // The cursor's coordinates are the world's, in metres.
+    await page.mouse.move(600, 420);
+    assert.match(await page.textContent("#cursor"), /^x = -?\d+\.\d\d m, y = -?\d+\.\d\d m$/);
+
+    // Ids can be hidden; the synced plot has both series and follows the frame.
+    const withIds = await shot(page);
+    await page.uncheck("#ids");
+    assert.ok(await differs(page, withIds, await shot(page)) > 0.00005, "hiding ids changed nothing");
+    const series = await page.evaluate(() => window.formica.series());
+    assert.ok(series.range.some((v) => v !== null && v > 0), "no range to target");
+    assert.ok(series.form.some((v) => v !== null), "no formation error");
+    const plot = "data:image/png;base64," + (await page.locator("#plot").screenshot()).toString("base64");
+    await page.keyboard.press("End");
+    const plotLate = "data:image/png;base64," + (await page.locator("#plot").screenshot()).toString("base64");
+    assert.ok(await differs(page, plot, plotLate) > 0.001, "the plot's time marker did not move");
+
+    assert.deepEqual(errors, [], "console errors");
   } finally {
     await browser.close();
   }
