@@ -55,6 +55,8 @@ test("scene and poses are valid Foxglove messages", () => {
   const want = {
     "foxglove.SceneUpdate": foxglove.SceneUpdate,
     "foxglove.PoseInFrame": foxglove.PoseInFrame,
+    "foxglove.Log": foxglove.Log,
+    "foxglove.FrameTransform": foxglove.FrameTransform,
   };
   const validators = Object.fromEntries(
     Object.entries(want).map(([name, s]) => [name, ajv.compile(s)]),
@@ -74,6 +76,27 @@ test("scene and poses are valid Foxglove messages", () => {
   }
   assert.ok(seen["foxglove.SceneUpdate"] > 10, `scene messages: ${seen["foxglove.SceneUpdate"]}`);
   assert.ok(seen["foxglove.PoseInFrame"] > 100, `pose messages: ${seen["foxglove.PoseInFrame"]}`);
+  assert.equal(seen["foxglove.FrameTransform"], seen["foxglove.PoseInFrame"], "a transform a pose");
+  // Every event of events.csv is a log line.
+  const events = readFileSync(resolve(run, "events.csv"), "utf8").trim().split("\n").length - 1;
+  assert.equal(seen["foxglove.Log"], events, "events as foxglove.Log");
+  // The schemas in the file are Foxglove's own, not stubs.
+  for (const name of Object.keys(want)) {
+    const schema = [...schemas.values()].find((x) => x.name === name);
+    assert.deepEqual(JSON.parse(new TextDecoder().decode(schema.data)), want[name], `${name}'s schema`);
+  }
+});
+
+test("each robot is its own scene entity, labelled with its id", () => {
+  const { schemas, channels, messages } = records();
+  const decoder = new TextDecoder();
+  const scene = messages.find((m) => schemas.get(channels.get(m.channelId).schemaId)?.name === "foxglove.SceneUpdate");
+  const ids = JSON.parse(decoder.decode(scene.data)).entities.map((e) => e.id);
+  const robots = ids.filter((id) => id.startsWith("robot/"));
+  assert.ok(robots.length >= 6, `robot entities: ${ids}`);
+  assert.ok(ids.includes("obstacles") && ids.includes("target"), `entities: ${ids}`);
+  const e = JSON.parse(decoder.decode(scene.data)).entities.find((x) => x.id === robots[0]);
+  assert.equal(e.texts[0].text, robots[0].slice("robot/".length));
 });
 
 test("the scene moves: robots are not where they started", () => {

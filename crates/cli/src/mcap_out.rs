@@ -1,12 +1,18 @@
 //! `run.mcap`: a finished run as a Foxglove MCAP log (JSON encoding).
 //!
 //! Topics:
-//! - `/scene` (`foxglove.SceneUpdate`): obstacles, robots (blue leader,
-//!   green followers, black lost), the target, the followers' slots and
-//!   the leader's range-sensor rays, as a 3D scene;
+//! - `/scene` (`foxglove.SceneUpdate`): obstacles, each robot its own
+//!   entity `robot/<id>` (blue leader, green followers, black lost; its
+//!   slot; a leader's range-sensor rays), the target, as a 3D scene;
 //! - `/robots/<id>/pose` (`foxglove.PoseInFrame`): each robot's pose;
+//! - `/tf` (`foxglove.FrameTransform`): `world` -> `robot_<id>`, each
+//!   robot at each sample;
+//! - `/events` (`foxglove.Log`): the run's events (elections, crossings,
+//!   switches, faults, the catch) as log lines;
 //! - `/metrics` (`formica.Metrics`): range to the target, RMS formation
 //!   error, and V of every robot, as plottable numbers.
+//!
+//! The Foxglove types carry Foxglove's own JSON Schemas (`foxglove/`).
 //!
 //! Made from the run's files alone, like the pictures.
 
@@ -99,29 +105,34 @@ fn obstacles_entity(data: &RunData) -> Value {
     Value::Object(e)
 }
 
-fn robots_entity(
+/// Each robot its own entity (so that each can be shown or hidden), and
+/// the target's.
+fn robot_entities(
     data: &RunData,
     f: &Frame,
     world: &World,
     sensor: &RangeSensor,
     beams: &mut Vec<Beam>,
-) -> Value {
-    let mut e = entity(f.t, "robots");
+) -> Vec<Value> {
     let r = data.robot_radius();
-    let mut spheres = Vec::new();
-    let mut arrows = Vec::new();
-    let mut lines = Vec::new();
+    let mut out = Vec::new();
     for row in &f.robots {
+        let mut e = entity(f.t, &format!("robot/{}", row.id));
         let c = match row.role {
             Role::Leader => color(0.12, 0.31, 0.86, 1.0),
             Role::Follower => color(0.08, 0.59, 0.16, 1.0),
             Role::Lost => color(0.0, 0.0, 0.0, 1.0),
         };
-        spheres.push(json!({"pose": pose(row.x, row.y, r, row.theta), "size": {"x": 2.0 * r, "y": 2.0 * r, "z": 2.0 * r}, "color": c}));
-        arrows.push(json!({"pose": pose(row.x, row.y, 2.0 * r, row.theta), "shaft_length": 2.0 * r, "shaft_diameter": r / 3.0, "head_length": r, "head_diameter": r, "color": color(0.0, 0.0, 0.0, 1.0)}));
+        let mut spheres = vec![
+            json!({"pose": pose(row.x, row.y, r, row.theta), "size": {"x": 2.0 * r, "y": 2.0 * r, "z": 2.0 * r}, "color": c}),
+        ];
+        let arrows = vec![
+            json!({"pose": pose(row.x, row.y, 2.0 * r, row.theta), "shaft_length": 2.0 * r, "shaft_diameter": r / 3.0, "head_length": r, "head_diameter": r, "color": color(0.0, 0.0, 0.0, 1.0)}),
+        ];
         if let Some(g) = row.goal {
             spheres.push(json!({"pose": pose(g.0, g.1, 0.02, 0.0), "size": {"x": r, "y": r, "z": 0.04}, "color": color(0.08, 0.59, 0.16, 0.4)}));
         }
+        let mut lines = Vec::new();
         if row.role == Role::Leader {
             sensor.scan(world, Pose::new(row.x, row.y, row.theta), beams);
             for b in beams.iter().step_by(3) {
@@ -138,23 +149,48 @@ fn robots_entity(
                 ));
             }
         }
+        let text = json!({"pose": pose(row.x + r, row.y + r, 3.0 * r, 0.0), "billboard": true, "font_size": 14.0, "scale_invariant": true, "color": color(0.1, 0.1, 0.1, 1.0), "text": row.id.to_string()});
+        e.insert("spheres".into(), json!(spheres));
+        e.insert("arrows".into(), json!(arrows));
+        e.insert("lines".into(), json!(lines));
+        e.insert("texts".into(), json!([text]));
+        out.push(Value::Object(e));
     }
     if let Some(t) = data.target_at(0, f.t) {
-        spheres.push(json!({"pose": pose(t.x, t.y, r, t.theta), "size": {"x": 2.0 * r, "y": 2.0 * r, "z": 2.0 * r}, "color": color(0.86, 0.12, 0.12, 1.0)}));
+        let mut e = entity(f.t, "target");
+        e.insert("spheres".into(), json!([{"pose": pose(t.x, t.y, r, t.theta), "size": {"x": 2.0 * r, "y": 2.0 * r, "z": 2.0 * r}, "color": color(0.86, 0.12, 0.12, 1.0)}]));
+        out.push(Value::Object(e));
     }
-    e.insert("spheres".into(), json!(spheres));
-    e.insert("arrows".into(), json!(arrows));
-    e.insert("lines".into(), json!(lines));
-    Value::Object(e)
+    out
+}
+
+/// An event as a `foxglove.Log` line: faults and stalls as warnings.
+fn log(t: f64, kind: &str, detail: &str) -> Value {
+    let level = if kind.contains("lost")
+        || kind.contains("fault")
+        || kind.contains("stall")
+        || kind.contains("unreachable")
+    {
+        3
+    } else {
+        2
+    };
+    let message = if detail.is_empty() {
+        kind.to_string()
+    } else {
+        format!("{kind}: {detail}")
+    };
+    json!({"timestamp": stamp(t), "level": level, "message": message, "name": "formica", "file": "", "line": 0})
 }
 
 /// The JSON Schema of `formica.Metrics`.
 const METRICS_SCHEMA: &str = r#"{"type":"object","properties":{"t":{"type":"number"},"range_to_target":{"type":"number"},"formation_rms_error":{"type":"number"},"lyapunov":{"type":"object","additionalProperties":{"type":"number"}}}}"#;
 
-/// Minimal JSON Schemas for the Foxglove types; Foxglove's panels know
-/// these types by name.
-const SCENE_SCHEMA: &str = r#"{"title":"foxglove.SceneUpdate","type":"object","properties":{"deletions":{"type":"array"},"entities":{"type":"array"}}}"#;
-const POSE_SCHEMA: &str = r#"{"title":"foxglove.PoseInFrame","type":"object","properties":{"timestamp":{"type":"object"},"frame_id":{"type":"string"},"pose":{"type":"object"}}}"#;
+/// Foxglove's own JSON Schemas of its types (`foxglove/README.md`).
+const SCENE_SCHEMA: &str = include_str!("foxglove/SceneUpdate.json");
+const POSE_SCHEMA: &str = include_str!("foxglove/PoseInFrame.json");
+const LOG_SCHEMA: &str = include_str!("foxglove/Log.json");
+const TF_SCHEMA: &str = include_str!("foxglove/FrameTransform.json");
 
 /// Writes `run.mcap` in `dir` from the run's files.
 pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
@@ -173,8 +209,16 @@ pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
     let pose_schema = w.add_schema("foxglove.PoseInFrame", "jsonschema", POSE_SCHEMA.as_bytes())?;
     let metrics_schema =
         w.add_schema("formica.Metrics", "jsonschema", METRICS_SCHEMA.as_bytes())?;
+    let log_schema = w.add_schema("foxglove.Log", "jsonschema", LOG_SCHEMA.as_bytes())?;
+    let tf_schema = w.add_schema(
+        "foxglove.FrameTransform",
+        "jsonschema",
+        TF_SCHEMA.as_bytes(),
+    )?;
     let scene = w.add_channel(scene_schema, "/scene", "json", &none)?;
     let metrics = w.add_channel(metrics_schema, "/metrics", "json", &none)?;
+    let events = w.add_channel(log_schema, "/events", "json", &none)?;
+    let tf = w.add_channel(tf_schema, "/tf", "json", &none)?;
     let mut pose_channels = BTreeMap::new();
     for id in data.ids() {
         pose_channels.insert(
@@ -202,10 +246,18 @@ pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
     let mut beams = Vec::new();
     let mut last_tick = i64::MIN;
     let errors = formica_viz::plots::formation_error_series(&data);
+    let mut next_event = 0;
     for f in &data.frames {
+        while let Some(e) = data.events.get(next_event).filter(|e| e.t <= f.t + 1e-9) {
+            put(&mut w, events, e.t, &log(e.t, &e.kind, &e.detail))?;
+            next_event += 1;
+        }
         for row in &f.robots {
             let msg = json!({"timestamp": stamp(f.t), "frame_id": "world", "pose": pose(row.x, row.y, 0.0, row.theta)});
             put(&mut w, pose_channels[&row.id], f.t, &msg)?;
+            let q = quat(row.theta);
+            let msg = json!({"timestamp": stamp(f.t), "parent_frame_id": "world", "child_frame_id": format!("robot_{}", row.id), "translation": {"x": row.x, "y": row.y, "z": 0.0}, "rotation": q});
+            put(&mut w, tf, f.t, &msg)?;
         }
         let lead = f.leader(0);
         let range = lead
@@ -227,10 +279,8 @@ pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
         let tick = (f.t * SCENE_HZ + 1e-6).floor() as i64;
         if tick > last_tick {
             last_tick = tick;
-            let entities = vec![
-                obstacles_entity(&data),
-                robots_entity(&data, f, &world, &sensor, &mut beams),
-            ];
+            let mut entities = vec![obstacles_entity(&data)];
+            entities.extend(robot_entities(&data, f, &world, &sensor, &mut beams));
             put(
                 &mut w,
                 scene,
@@ -238,6 +288,9 @@ pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
                 &json!({"deletions": [], "entities": entities}),
             )?;
         }
+    }
+    for e in &data.events[next_event..] {
+        put(&mut w, events, e.t, &log(e.t, &e.kind, &e.detail))?;
     }
     w.finish()?;
     drop(w);
