@@ -194,61 +194,6 @@ pub fn read(path: &Path) -> Result<Vec<ResultRow>> {
     parse(&text, path, false)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_header_is_the_rows_fields_and_a_row_reads_back() {
-        let s = Summary {
-            caught: true,
-            catch_time: Some(47.3),
-            min_obstacle_clearance: f64::INFINITY,
-            ..Summary::default()
-        };
-        let row = ResultRow::of(3, "paper", "gap", 2, 5, "w=0.5;n=3".into(), &s, 12.34567);
-        let mut w = csv::Writer::from_writer(Vec::new());
-        w.serialize(&row).unwrap();
-        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
-        assert_eq!(text.lines().next().unwrap(), COLUMNS.join(","));
-        let back = parse(&text, Path::new("r.csv"), false).unwrap();
-        assert_eq!(
-            back,
-            vec![ResultRow {
-                wall_ms: 12.346,
-                ..row.clone()
-            }]
-        );
-        assert_eq!(back[0].min_clearance, None);
-        // Cut short: lenient stops before it, strict names the line.
-        let torn = &text[..text.len() - 9];
-        assert!(parse(torn, Path::new("r.csv"), true).unwrap().is_empty());
-        assert!(parse(torn, Path::new("r.csv"), false).is_err());
-    }
-
-    #[test]
-    fn success_needs_every_part() {
-        let s = Summary {
-            caught: true,
-            ..Summary::default()
-        };
-        let row = || ResultRow::of(0, "paper", "gap", 0, 1, String::new(), &s, 1.0);
-        assert!(row().judged(true, 0).success);
-        assert!(!row().judged(false, 0).success, "not restored");
-        assert!(!row().judged(true, 1).success, "a flicker");
-        let touched = ResultRow {
-            collisions: 1,
-            ..row()
-        };
-        assert!(!touched.judged(true, 0).success, "a contact");
-        let missed = ResultRow {
-            caught: false,
-            ..row()
-        };
-        assert!(!missed.judged(true, 0).success, "not caught");
-    }
-}
-
 /// `params.csv`, beside `results.csv`: the families' drawn parameters,
 /// one column a parameter (the union over the sweep's families, in the
 /// order they first appear; empty where a family has none of it), one
@@ -312,4 +257,59 @@ pub fn read_params(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>)> {
         rows.push(rec.map_err(bad)?.iter().map(str::to_string).collect());
     }
     Ok((header, rows))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_header_is_the_rows_fields_and_a_row_reads_back() {
+        let s = Summary {
+            caught: true,
+            catch_time: Some(47.3),
+            min_obstacle_clearance: f64::INFINITY,
+            ..Summary::default()
+        };
+        let row = ResultRow::of(3, "paper", "gap", 2, 5, "w=0.5;n=3".into(), &s, 12.34567);
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(&row).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(text.lines().next().unwrap(), COLUMNS.join(","));
+        let back = parse(&text, Path::new("r.csv"), false).unwrap();
+        assert_eq!(
+            back,
+            vec![ResultRow {
+                wall_ms: 12.346,
+                ..row.clone()
+            }]
+        );
+        assert_eq!(back[0].min_clearance, None);
+        // Cut short: lenient stops before it, strict names the line.
+        let torn = &text[..text.len() - 9];
+        assert!(parse(torn, Path::new("r.csv"), true).unwrap().is_empty());
+        assert!(parse(torn, Path::new("r.csv"), false).is_err());
+    }
+
+    #[test]
+    fn success_needs_every_part() {
+        let s = Summary {
+            caught: true,
+            ..Summary::default()
+        };
+        let row = || ResultRow::of(0, "paper", "gap", 0, 1, String::new(), &s, 1.0);
+        assert!(row().judged(true, 0).success);
+        assert!(!row().judged(false, 0).success, "not restored");
+        assert!(!row().judged(true, 1).success, "a flicker");
+        let touched = ResultRow {
+            collisions: 1,
+            ..row()
+        };
+        assert!(!touched.judged(true, 0).success, "a contact");
+        let missed = ResultRow {
+            caught: false,
+            ..row()
+        };
+        assert!(!missed.judged(true, 0).success, "not caught");
+    }
 }
