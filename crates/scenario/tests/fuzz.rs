@@ -92,6 +92,34 @@ fn mutated_scenarios_never_panic() {
 }
 
 #[test]
+fn mutated_sweeps_make_only_valid_scenarios() {
+    // The sweep target (`family::exercise`): a sweep file that passes its
+    // checks must make scenarios that pass theirs.
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../sweeps");
+    let mut seeds: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .map(|p| std::fs::read_to_string(p).unwrap())
+        .collect();
+    seeds.sort();
+    let mut rng = Rng::new(2027);
+    let budget = 400;
+    let mut checked = 0;
+    for case in 0..budget {
+        let text = mutate(&seeds[case % seeds.len()], &mut rng);
+        let sweep = toml::from_str::<formica_scenario::family::SweepFile>(&text);
+        checked += usize::from(sweep.is_ok_and(|s| formica_scenario::family::check(&s).is_ok()));
+        let r = panic::catch_unwind(|| formica_scenario::family::exercise(&text));
+        assert!(r.is_ok(), "case {case} panicked on:\n{text}");
+    }
+    assert!(
+        checked > budget / 20,
+        "only {checked} of {budget} mutants passed the checks"
+    );
+}
+
+#[test]
 fn random_bytes_never_panic() {
     let mut rng = Rng::new(7);
     for _ in 0..500 {

@@ -371,6 +371,31 @@ pub fn instances(sweep: &SweepFile) -> Vec<Instance> {
         .collect()
 }
 
+/// The sweep fuzz target: read `text` as a sweep file and, if it is one
+/// that `check` accepts, draw its instances and validate the scenario of
+/// each of the first few with each method. A sweep that passes `check`
+/// must make valid scenarios: a refused one panics, for the fuzzer to
+/// find (`fuzz/`, and seeded mutations in the test suite).
+pub fn exercise(text: &str) {
+    let Ok(sweep) = toml::from_str::<SweepFile>(text) else {
+        return;
+    };
+    if check(&sweep).is_err() {
+        return;
+    }
+    for inst in instances(&sweep).iter().take(3) {
+        for method in &sweep.methods {
+            for &seed in sweep.seeds.iter().take(2) {
+                let text = with_method_and_seed(&inst.toml, method, seed);
+                let name = format!("{}-{}", inst.family, inst.index);
+                if let Err(e) = crate::parse(&text, &name, &name) {
+                    panic!("a checked sweep made an invalid scenario: {e}\n{text}");
+                }
+            }
+        }
+    }
+}
+
 /// The instance's scenario text with `method` and `seed` set.
 pub fn with_method_and_seed(toml_text: &str, method: &str, seed: u64) -> String {
     toml_text
