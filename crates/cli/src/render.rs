@@ -24,6 +24,9 @@ pub struct RenderOptions {
     /// Width of the GIF in pixels.
     #[arg(long, default_value_t = 800, value_parser = clap::value_parser!(u32).range(200..=4000))]
     pub gif_width: u32,
+    /// Draw each follower's line to its slot in trajectories.png.
+    #[arg(long)]
+    pub slot_lines: bool,
 }
 
 #[derive(clap::Args)]
@@ -103,6 +106,7 @@ pub fn render_files(
             width: o.gif_width,
             ..AnimOptions::default()
         },
+        slot_lines: o.slot_lines,
     };
     formica_viz::render(dir, &opts, progress)
         .with_context(|| format!("cannot render {}", dir.display()))

@@ -147,6 +147,26 @@ fn paper_trajectories_match_the_golden_image() {
 }
 
 #[test]
+fn slot_lines_are_drawn_only_when_asked_for() {
+    let plain = run_paper("no-slot-lines", &["--no-gif"]);
+    let lines = run_paper("slot-lines", &["--no-gif", "--slot-lines"]);
+    let (a, b) = (
+        image::open(plain.join("trajectories.png")).unwrap(),
+        image::open(lines.join("trajectories.png")).unwrap(),
+    );
+    // The lines are thin and black: more dark pixels with them.
+    let dark = |img: &image::DynamicImage| count(img, [0, 0, 0], 60);
+    assert!(
+        dark(&b) > dark(&a) + 500,
+        "{} vs {} dark pixels",
+        dark(&b),
+        dark(&a)
+    );
+    let _ = std::fs::remove_dir_all(&plain);
+    let _ = std::fs::remove_dir_all(&lines);
+}
+
+#[test]
 fn render_refuses_a_folder_that_is_not_a_run() {
     let dir = std::env::temp_dir().join(format!("formica-render-empty-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

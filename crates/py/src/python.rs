@@ -960,6 +960,7 @@ fn render(
         gif_fps,
         gif_seconds,
         gif_width,
+        slot_lines: false,
     };
     py.detach(|| formica_cli::render::render_files(&dir, &o, |_, _, _| {}))
         .map_err(|e| match e.downcast_ref::<formica_cli::BadInput>() {

@@ -72,6 +72,9 @@ pub struct Options {
     /// Make `animation.gif` (the slowest output).
     pub gif: bool,
     pub anim: anim::AnimOptions,
+    /// Draw each follower's line to its slot in `trajectories` (off: they
+    /// swamp where the formation forms).
+    pub slot_lines: bool,
 }
 
 impl Default for Options {
@@ -79,6 +82,7 @@ impl Default for Options {
         Options {
             gif: true,
             anim: anim::AnimOptions::default(),
+            slot_lines: false,
         }
     }
 }
@@ -109,7 +113,9 @@ pub fn render(
     let data = RunData::read(dir)?;
     type Step<'a> = &'a dyn Fn() -> Result<(), VizError>;
     let steps: [(&str, Step); 5] = [
-        ("trajectories", &|| plots::trajectories(&data, dir)),
+        ("trajectories", &|| {
+            plots::trajectories(&data, dir, opts.slot_lines)
+        }),
         ("curves", &|| plots::curves(&data, dir)),
         ("posture_error", &|| plots::posture(&data, dir)),
         ("formation_error", &|| plots::formation_error(&data, dir)),

@@ -159,8 +159,8 @@ pub fn draw_formation<DB: DrawingBackend>(
 fn trajectories_on<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     data: &RunData,
-    xs: (f64, f64),
-    ys: (f64, f64),
+    (xs, ys): ((f64, f64), (f64, f64)),
+    slot_lines: bool,
 ) -> Result<(), VizError> {
     root.fill(&WHITE).map_err(draw_err)?;
     let title = format!(
@@ -183,10 +183,11 @@ fn trajectories_on<DB: DrawingBackend>(
         .map_err(draw_err)?;
     draw_obstacles(&mut chart, data)?;
     let r = data.robot_radius();
-    // The followers' residual movement to their slots: thin black traces.
+    // The followers' residual movement to their slots: thin black traces
+    // (asked for: they swamp where the formation forms).
     let n = data.frames.len();
     let every = (n / 60).max(1);
-    for f in data.frames.iter().step_by(every) {
+    for f in data.frames.iter().step_by(every).filter(|_| slot_lines) {
         for row in f.robots.iter().filter(|x| x.role == Role::Follower) {
             if let Some(g) = row.goal {
                 chart
@@ -250,6 +251,33 @@ fn trajectories_on<DB: DrawingBackend>(
             draw_robot(&mut chart, t.x, t.y, t.theta, r, TARGET, 0.75)?;
         }
     }
+    // Every mark in the legend: what the discs, rings and thin lines are.
+    let marks: [(&str, ShapeStyle, bool); 4] = [
+        (
+            "robot every 1/14 of the run",
+            FOLLOWER.mix(0.75).filled(),
+            true,
+        ),
+        ("slot", FOLLOWER.mix(0.8).stroke_width(1), true),
+        ("leader to slot", BLACK.mix(0.25).stroke_width(1), true),
+        ("follower to its slot", BLACK.stroke_width(1), slot_lines),
+    ];
+    for (k, (label, style, shown)) in marks.into_iter().enumerate() {
+        if !shown {
+            continue;
+        }
+        let s = chart
+            .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+            .map_err(draw_err)?;
+        s.label(label)
+            .legend(move |(x, y)| -> DynElement<'static, DB, (i32, i32)> {
+                match k {
+                    0 => Circle::new((x + 9, y), 5, style).into_dyn(),
+                    1 => Circle::new((x + 9, y), 4, style).into_dyn(),
+                    _ => PathElement::new(vec![(x, y), (x + 18, y)], style).into_dyn(),
+                }
+            });
+    }
     let last = data.frames.last().expect("frames");
     draw_formation(&mut chart, last, r)?;
     for row in &last.robots {
@@ -272,22 +300,22 @@ fn trajectories_on<DB: DrawingBackend>(
 }
 
 /// `trajectories.png` and `trajectories.svg`: the paper's Fig. 7.
-pub fn trajectories(data: &RunData, dir: &Path) -> Result<(), VizError> {
+pub fn trajectories(data: &RunData, dir: &Path, slot_lines: bool) -> Result<(), VizError> {
     let (w, h, xs, ys) = world_frame(data, 1400);
     let png = tmp_path(dir, "trajectories.png");
     trajectories_on(
         &BitMapBackend::new(&png, (w, h)).into_drawing_area(),
         data,
-        xs,
-        ys,
+        (xs, ys),
+        slot_lines,
     )?;
     finish(dir, "trajectories.png")?;
     let svg = tmp_path(dir, "trajectories.svg");
     trajectories_on(
         &SVGBackend::new(&svg, (w, h)).into_drawing_area(),
         data,
-        xs,
-        ys,
+        (xs, ys),
+        slot_lines,
     )?;
     finish(dir, "trajectories.svg")
 }
