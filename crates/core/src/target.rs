@@ -148,16 +148,28 @@ impl Path {
     }
 }
 
-/// f, f′ and f″ by central differences.
-fn derivatives(f: &GraphFn, x: f64) -> (f64, f64, f64) {
-    let h = 1e-4 * (1.0 + x.abs());
-    let (fm, f0, fp) = (f(x - h), f(x), f(x + h));
-    (f0, (fp - fm) / (2.0 * h), (fp - 2.0 * f0 + fm) / (h * h))
+/// The step of the central differences at `x`.
+fn diff_step(x: f64) -> f64 {
+    1e-4 * (1.0 + x.abs())
 }
 
-/// dx/ds along the graph, signed toward `x1`.
+/// f′ by the central difference of `fm` = f(x − h) and `fp` = f(x + h).
+fn slope(fm: f64, fp: f64, h: f64) -> f64 {
+    (fp - fm) / (2.0 * h)
+}
+
+/// f, f′ and f″ by central differences.
+fn derivatives(f: &GraphFn, x: f64) -> (f64, f64, f64) {
+    let h = diff_step(x);
+    let (fm, f0, fp) = (f(x - h), f(x), f(x + h));
+    (f0, slope(fm, fp, h), (fp - 2.0 * f0 + fm) / (h * h))
+}
+
+/// dx/ds along the graph, signed toward `x1` (f′ alone: two evaluations
+/// of f, not the three of [`derivatives`], the same bits).
 fn dx_ds(f: &GraphFn, x: f64, dir: f64) -> f64 {
-    let (_, d1, _) = derivatives(f, x);
+    let h = diff_step(x);
+    let d1 = slope(f(x - h), f(x + h), h);
     dir / (1.0 + d1 * d1).sqrt()
 }
 
