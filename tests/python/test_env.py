@@ -312,3 +312,14 @@ def test_state_arrays_are_read_only_and_carry_the_posture_error():
     followers = st["role"] == "follower"
     assert np.all(np.isfinite(st["xe"][followers]))
     assert np.array(st["x"]).flags.writeable  # a copy is the user's
+
+
+def test_a_robot_lost_during_a_held_action_leaves_the_others_commanded():
+    faulty = {**SHORT, "faults": [{"t": 1.2, "robot": 1, "kind": "stop"}]}
+    env = fe.FormationEnv(faulty, centralised=True, action_repeat=10, safety=False)
+    obs, _ = env.reset(seed=0)
+    vel = env.layout["velocity"]
+    for _ in range(3):  # 1.5 s: the fault falls inside the third action
+        obs, *_ = env.step(np.array([[0.2, 0.5], [0.1, 0.0]]))
+    assert obs[1][env.layout["role"]][2] == 1.0, "robot 1 is lost"
+    assert np.allclose(obs[0][vel], [0.2, 0.5], atol=1e-6), obs[0][vel]

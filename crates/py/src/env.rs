@@ -266,23 +266,25 @@ impl Episode {
         obs: &mut [f32],
     ) -> Outcome {
         let (w, layout) = (&rules.weights, &rules.layout);
-        let sim = &self.sim;
-        self.commands.clear();
-        self.commands.extend(
-            (actions.chunks_exact(2).enumerate())
-                .map(|(i, a)| (RobotId(i as u32), Command::new(a[0], a[1])))
-                .filter(|(id, c)| {
-                    let active = sim.robot(*id).is_some_and(|(_, role)| role != Role::Lost);
-                    active && c.v.is_finite() && c.omega.is_finite()
-                }),
-        );
         let mut taken = 0.0;
         for _ in 0..rules.repeat.max(1) {
             if self.sim.done() {
                 break;
             }
-            // Each is a robot in action with finite values: none is refused.
-            let _ = self.sim.command_all(&self.commands, rules.safety);
+            // The robots in action now (one may be lost between two steps
+            // of a repeated action) with finite values: none is refused.
+            let sim = &self.sim;
+            self.commands.clear();
+            self.commands.extend(
+                (actions.chunks_exact(2).enumerate())
+                    .map(|(i, a)| (RobotId(i as u32), Command::new(a[0], a[1])))
+                    .filter(|(id, c)| {
+                        let active = sim.robot(*id).is_some_and(|(_, role)| role != Role::Lost);
+                        active && c.v.is_finite() && c.omega.is_finite()
+                    }),
+            );
+            let taken_ok = self.sim.command_all(&self.commands, rules.safety);
+            debug_assert!(taken_ok.is_ok(), "{taken_ok:?}");
             self.sim.step();
             taken += self.sim.config().dt;
         }
