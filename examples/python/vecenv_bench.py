@@ -19,19 +19,25 @@ import numpy as np
 import formica
 
 
+def timed(step, actions, worlds, seconds):
+    """Environment-steps per second of `step` over `worlds` worlds, cycling
+    through `actions` for `seconds` after two warm steps."""
+    for a in actions[:2]:
+        step(a)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        step(actions[n % len(actions)])
+        n += 1
+    return worlds * n / (time.perf_counter() - t0)
+
+
 def formica_rate(worlds, threads, seconds):
     envs = formica.VecEnv(worlds, threads=threads)
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
     high = envs.single_action_space.high
     actions = [rng.uniform(-high, high, size=envs.action_space.shape) for _ in range(8)]
-    for a in actions[:2]:  # warm
-        envs.step(a)
-    n, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        envs.step(actions[n % 8])
-        n += 1
-    return worlds * n / (time.perf_counter() - t0)
+    return timed(envs.step, actions, worlds, seconds)
 
 
 def vmas_rate(worlds, threads, seconds):
@@ -43,13 +49,7 @@ def vmas_rate(worlds, threads, seconds):
                         n_agents=6, seed=0)
     env.reset()
     acts = [[env.get_random_action(a) for a in env.agents] for _ in range(8)]
-    for a in acts[:2]:
-        env.step(a)
-    n, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        env.step(acts[n % 8])
-        n += 1
-    return worlds * n / (time.perf_counter() - t0)
+    return timed(env.step, acts, worlds, seconds)
 
 
 def main():

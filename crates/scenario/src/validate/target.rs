@@ -264,6 +264,35 @@ fn plain_numbers(text: &str) -> std::borrow::Cow<'_, str> {
     std::borrow::Cow::Owned(out)
 }
 
+/// Each squad's target path, walked in 0.25 m steps for the run's
+/// duration: a warning where it enters an obstacle (the leader cannot
+/// catch a target inside one). Large swarms are sampled, not walked.
+pub(super) fn path_warnings(cfg: &formica_core::config::SimConfig) -> Vec<String> {
+    if cfg.obstacles.is_empty() {
+        return Vec::new();
+    }
+    let world = formica_core::world::World::new(cfg.obstacles.clone());
+    let mut out = Vec::new();
+    for (k, sq) in cfg.squads.iter().enumerate().take(200) {
+        let mut t = sq.target.clone();
+        let speed = t.speed.max(1e-9);
+        let dt = 0.25 / speed;
+        let steps = ((cfg.duration / dt) as usize).min(4000);
+        for _ in 0..=steps {
+            let p = t.state().pose.pos;
+            if world.clearance_within(p, 1.0) < 0.0 {
+                out.push(format!("squads[{k}].target: its path passes through an obstacle near ({:.2}, {:.2}); while it is inside, the leader cannot reach it (a catch before or after is still possible)", p.x, p.y));
+                break;
+            }
+            if t.finished() {
+                break;
+            }
+            t.advance(dt);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::{formula, plain_numbers};
