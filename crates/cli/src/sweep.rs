@@ -143,8 +143,8 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<ResultRow> {
         }
     };
     let tolerance = sc.config.settle_tolerance_m;
-    let restored =
-        (sim.squads().iter()).all(|q| q.active == q.cruise && q.max_slot_error <= tolerance);
+    let restored = (sim.squads().iter())
+        .all(|q| q.active.formation == q.cruise && q.max_slot_error <= tolerance);
     let wall = start.elapsed().as_secs_f64() * 1e3;
     let params: Vec<String> = job
         .inst

@@ -83,6 +83,7 @@ fn main() {
             formations: vec![tri, line],
             cruise: 0,
             crossing: 1,
+            passage: vec![1],
             schedule: vec![],
             assignment: Assignment::Greedy,
         }],

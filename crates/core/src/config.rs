@@ -58,8 +58,11 @@ pub struct SquadSpec {
     pub formations: Vec<Formation>,
     /// The formation held away from obstacles at the start.
     pub cruise: usize,
-    /// The formation for crossing gaps.
+    /// The formation for crossing gaps where nothing wider fits.
     pub crossing: usize,
+    /// The formations a passage may be crossed in, the widest that fits
+    /// chosen (the crossing formation among them).
+    pub passage: Vec<usize>,
     pub schedule: Vec<Keyframe>,
     pub assignment: Assignment,
 }

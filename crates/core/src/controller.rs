@@ -18,6 +18,7 @@ use crate::avoidance::safety::{self, AmongRobots, SafetyParams};
 use crate::drive::{drive, DriveMode, DriveParams, Surroundings};
 use crate::formation::fit::RestFit;
 use crate::formation::gradient;
+use crate::formation::passage::{Commanded, PassageFit};
 use crate::formation::trail::{Trail, TrailMode};
 use crate::formation::{Formation, Slot};
 use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
@@ -121,10 +122,24 @@ pub struct FormationPlan<'a> {
     pub table: &'a [Formation],
     /// Formation held away from obstacles (index into `table`).
     pub cruise: usize,
-    /// Formation for crossing gaps.
+    /// Formation for crossing gaps where nothing wider fits.
     pub crossing: usize,
+    /// The formations a passage may be crossed in, the widest that fits
+    /// chosen ([`PassageFit::choose`]).
+    pub passage: &'a [usize],
     pub scale: f64,
     pub rotation: f64,
+}
+
+impl FormationPlan<'_> {
+    /// The travel formation as the schedule has it now.
+    pub fn travel(&self) -> Commanded {
+        Commanded {
+            formation: self.cruise,
+            scale: self.scale,
+            rotation: self.rotation,
+        }
+    }
 }
 
 /// What the leader knows when it decides.
@@ -175,8 +190,8 @@ pub struct LeaderDecision {
     pub reference: Reference,
     pub error: PostureError,
     pub lyapunov: f64,
-    /// Formation it commands (index in the squad's table).
-    pub formation: usize,
+    /// The formation it commands, at what scale and rotation.
+    pub formation: Commanded,
     pub gap: Option<Gap>,
     /// What the followers do with its trail.
     pub trail: TrailMode,
@@ -341,9 +356,17 @@ impl Paper {
         (chosen != target.theta).then_some(chosen)
     }
 
-    fn corridor_half(&self, view: &LeaderView) -> f64 {
-        let f = &view.plan.table[view.plan.cruise];
-        f.half_width() * view.plan.scale + view.body.radius + self.params.crossing.margin_m
+    /// What the leader's passages may be crossed in.
+    fn passage_fit<'a>(&self, view: &LeaderView<'a>) -> PassageFit<'a> {
+        PassageFit {
+            table: view.plan.table,
+            travel: view.plan.travel(),
+            list: view.plan.passage,
+            crossing: view.plan.crossing,
+            radius: view.body.radius,
+            margin: self.params.crossing.margin_m,
+            shrink_to: self.params.crossing.shrink_to,
+        }
     }
 }
 
@@ -359,13 +382,15 @@ impl Method for Paper {
         followers.extend(view.reports.iter().map(|r| r.pos));
         // Along its route, the leader steers for a point ahead on it.
         let aim = view.aim();
+        let fit = self.passage_fit(view);
         let input = PilotInput {
             t: view.t,
             pose,
             radius: view.body.radius,
             scan: view.readings.scan,
             target: aim.unwrap_or(view.target.pose.pos),
-            corridor_half: self.corridor_half(view),
+            corridor_half: fit.corridor_half(),
+            fit,
             followers: &followers,
             route: view.route.map(|r| r.points),
         };
@@ -374,7 +399,7 @@ impl Method for Paper {
         let slow = self.governor(view.reports);
         let speed = self.travel_speed(view, matches!(plan.goal, Goal::Target)) * slow;
         let mut reference = leader_reference(plan.goal, aim, view, speed);
-        let resting = matches!((plan.goal, aim), (Goal::Target, None)) && !plan.crossing_formation;
+        let resting = matches!((plan.goal, aim), (Goal::Target, None)) && plan.formation.is_none();
         let rest = self.rest_heading(&mut mem.fit, view, resting);
         if let Some(theta) = rest {
             reference.pose.theta = theta;
@@ -404,11 +429,7 @@ impl Method for Paper {
             reference,
             error,
             lyapunov: lyapunov(error, self.params.drive.gains),
-            formation: if plan.crossing_formation {
-                view.plan.crossing
-            } else {
-                view.plan.cruise
-            },
+            formation: plan.formation.unwrap_or(view.plan.travel()),
             gap: plan.gap,
             trail: plan.trail,
             reassign,

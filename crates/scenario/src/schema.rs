@@ -392,6 +392,7 @@ pub struct Crossing {
     pub lookahead: f64,
     pub hold_time: f64,
     pub back_off: f64,
+    pub shrink_to: f64,
 }
 
 impl Default for Crossing {
@@ -406,6 +407,7 @@ impl Default for Crossing {
             lookahead: core.lookahead_m,
             hold_time: core.hold_s,
             back_off: core.back_off_m,
+            shrink_to: core.shrink_to,
         }
     }
 }
@@ -460,6 +462,10 @@ pub struct Squad {
     pub formation: String,
     #[serde(default = "default_crossing_formation")]
     pub crossing_formation: String,
+    /// The formations a passage may be crossed in (the crossing
+    /// formation with them); none: the crossing formation alone.
+    #[serde(default)]
+    pub passage_formations: Vec<String>,
     pub spawn: Spawn,
     pub target: Target,
     #[serde(default)]

@@ -144,6 +144,7 @@ pub fn generate(
             formations: table(per.saturating_sub(1), spacing),
             cruise,
             crossing: 1,
+            passage: vec![1],
             schedule: Vec::new(),
             assignment: Assignment::Greedy,
         });

@@ -82,7 +82,7 @@ pub fn lead_decision(
         },
         error,
         lyapunov: v,
-        formation: view.plan.cruise,
+        formation: view.plan.travel(),
         gap: None,
         trail: crate::formation::trail::TrailMode::Off,
         reassign: false,

@@ -9,6 +9,7 @@
 pub mod assignment;
 pub mod fit;
 pub mod gradient;
+pub mod passage;
 pub mod shapes;
 pub mod trail;
 

@@ -108,7 +108,7 @@ impl Simulation {
             if matches!(e, CrossingEvent::Started { .. }) {
                 self.crossings += 1;
             }
-            let (kind, detail) = crossing_event(e);
+            let (kind, detail) = crossing_event(e, &self.squads[s]);
             self.event(sid, Some(leader), kind, detail);
         }
         if effects.reassign {
@@ -118,7 +118,7 @@ impl Simulation {
             let sq = &self.squads[s];
             let detail = format!(
                 "{} -> {}",
-                sq.formations[left].name, sq.formations[sq.active].name
+                sq.formations[left].name, sq.formations[sq.active.formation].name
             );
             self.switches += 1;
             self.event(sid, Some(leader), EventKind::FormationSwitched, detail);
@@ -177,6 +177,7 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
                 table: &sq.formations,
                 cruise: sq.cruise,
                 crossing: sq.crossing,
+                passage: &sq.passage,
                 scale: sq.scale,
                 rotation: sq.rotation,
             },
@@ -216,18 +217,18 @@ fn take_effect(
     (pose, told): (Pose, Pose),
     t: f64,
 ) -> Option<LeadEffects> {
-    let left = (d.formation != sq.active).then_some(sq.active);
+    let left = (d.formation.formation != sq.active.formation).then_some(sq.active.formation);
     if left.is_some() {
-        sq.active = d.formation;
         sq.last_change_t = t;
     }
+    sq.active = d.formation;
     sq.gap = d.gap;
     sq.broadcast = Some(LeaderMsg {
         leader: told,
         leader_cmd: d.cmd,
-        formation: sq.active,
-        scale: sq.scale,
-        rotation: sq.rotation,
+        formation: sq.active.formation,
+        scale: sq.active.scale,
+        rotation: sq.active.rotation,
         t,
         trail: d.trail,
     });
@@ -241,16 +242,31 @@ fn take_effect(
     })
 }
 
-/// A crossing event as the log says it.
-fn crossing_event(e: &CrossingEvent) -> (EventKind, String) {
+/// A crossing event of squad `sq` as the log says it: a crossing in the
+/// travel formation as scheduled says `line false`, in the crossing
+/// formation at its own spacing `line true`, in anything else (a
+/// formation of the passage list, the travel formation shrunk) its name
+/// and scale.
+fn crossing_event(e: &CrossingEvent, sq: &Squad) -> (EventKind, String) {
     match e {
-        CrossingEvent::Started { width, mid, line } => (
-            EventKind::CrossingStarted,
-            format!(
-                "gap {width:.3} m at ({:.3}, {:.3}), line {line}",
-                mid.x, mid.y
-            ),
-        ),
+        CrossingEvent::Started {
+            width,
+            mid,
+            formation,
+        } => {
+            let held = match formation {
+                None => "line false".to_string(),
+                Some(c) if c.formation == sq.crossing && c.scale == 1.0 => "line true".to_string(),
+                Some(c) => format!(
+                    "in {} at scale {:.2}",
+                    sq.formations[c.formation].name, c.scale
+                ),
+            };
+            (
+                EventKind::CrossingStarted,
+                format!("gap {width:.3} m at ({:.3}, {:.3}), {held}", mid.x, mid.y),
+            )
+        }
         CrossingEvent::Ended => (EventKind::CrossingEnded, String::new()),
         CrossingEvent::Refused {
             width,

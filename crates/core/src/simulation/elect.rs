@@ -8,6 +8,7 @@ use crate::config::LossPolicy;
 use crate::controller::FollowerMemory;
 use crate::events::EventKind;
 use crate::formation::assignment::assign;
+use crate::formation::passage::Commanded;
 use crate::formation::{gradient, Slot};
 use crate::robot::{Pose, RobotId};
 
@@ -59,7 +60,7 @@ impl Simulation {
             LossPolicy::Shrink => followers.len(),
             LossPolicy::Gap => usize::MAX,
         };
-        let (chosen, slots) = self.assign_slots(s, &followers, self.squads[s].cruise, take);
+        let (chosen, slots) = self.assign_slots(s, &followers, self.squads[s].travel(), take);
         for (f, k) in followers.iter().zip(chosen) {
             self.robots[f.index()].role = Role::Follower;
             let mind = &mut self.minds[f.index()];
@@ -105,7 +106,7 @@ impl Simulation {
         &self,
         s: usize,
         followers: &[RobotId],
-        formation: usize,
+        formation: Commanded,
         take: usize,
     ) -> (Vec<usize>, Vec<Slot>) {
         let sq = &self.squads[s];
@@ -113,13 +114,13 @@ impl Simulation {
             return (Vec::new(), Vec::new());
         };
         let lp = self.robots[leader.index()].state.pose;
-        let slots: Vec<Slot> = sq.formations[formation]
+        let slots: Vec<Slot> = sq.formations[formation.formation]
             .slots
             .iter()
             .take(take)
             .copied()
             .collect();
-        let cost = self.slot_costs(followers, lp, &slots, sq.scale, sq.rotation);
+        let cost = self.slot_costs(followers, lp, &slots, formation.scale, formation.rotation);
         (assign(self.cfg.squads[s].assignment, &cost), slots)
     }
 

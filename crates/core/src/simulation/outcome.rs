@@ -31,10 +31,9 @@ impl Simulation {
             .iter()
             .filter_map(|s| s.caught_at)
             .fold(0.0, f64::max);
-        let settled = self
-            .squads
-            .iter()
-            .all(|s| s.active == s.cruise && s.max_slot_error <= self.cfg.settle_tolerance_m);
+        let settled = self.squads.iter().all(|s| {
+            s.active.formation == s.cruise && s.max_slot_error <= self.cfg.settle_tolerance_m
+        });
         settled || self.t - last >= self.cfg.after_catch_s - 1e-9
     }
 

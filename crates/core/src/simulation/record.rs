@@ -98,9 +98,9 @@ impl RobotSample {
             role: Role::Leader,
             pose,
             cmd: d.cmd,
-            formation: sq.active,
-            scale: sq.scale,
-            rotation: sq.rotation,
+            formation: sq.active.formation,
+            scale: sq.active.scale,
+            rotation: sq.active.rotation,
             slot: None,
             goal: None,
             error: d.error,
@@ -121,10 +121,10 @@ impl RobotSample {
         cmd: Command,
         d: &FollowerDecision,
     ) -> RobotSample {
-        let (formation, scale, rotation) =
-            mind.inbox.map_or((sq.active, sq.scale, sq.rotation), |m| {
-                (m.formation, m.scale, m.rotation)
-            });
+        let (formation, scale, rotation) = mind.inbox.map_or(
+            (sq.active.formation, sq.active.scale, sq.active.rotation),
+            |m| (m.formation, m.scale, m.rotation),
+        );
         RobotSample {
             t,
             id,

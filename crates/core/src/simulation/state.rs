@@ -6,6 +6,7 @@ use std::sync::Arc;
 use crate::avoidance::crossing::Gap;
 use crate::config::{Keyframe, SquadSpec};
 use crate::controller::{FollowerMemory, LeaderMemory, LeaderMsg, Report};
+use crate::formation::passage::Commanded;
 use crate::formation::Formation;
 use crate::geometry::Vec2;
 use crate::robot::{Command, RobotId, SquadId, State};
@@ -74,8 +75,11 @@ pub struct Squad {
     pub formations: Arc<[Formation]>,
     pub cruise: usize,
     pub crossing: usize,
-    /// The formation commanded now.
-    pub active: usize,
+    /// The formations a passage may be crossed in.
+    pub passage: Vec<usize>,
+    /// The formation commanded now, at its scale and rotation.
+    pub active: Commanded,
+    /// The travel formation's scale and rotation as the schedule has them.
     pub scale: f64,
     pub rotation: f64,
     pub caught_at: Option<f64>,
@@ -108,6 +112,15 @@ pub struct Squad {
 }
 
 impl Squad {
+    /// Its travel formation as the schedule has it now.
+    pub fn travel(&self) -> Commanded {
+        Commanded {
+            formation: self.cruise,
+            scale: self.scale,
+            rotation: self.rotation,
+        }
+    }
+
     /// Squad `id` as `spec` starts it, its robots `members`, reading the
     /// formation table `formations`; no leader yet.
     pub(super) fn new(
@@ -128,7 +141,12 @@ impl Squad {
             formations,
             cruise: spec.cruise,
             crossing: spec.crossing,
-            active: spec.cruise,
+            passage: spec.passage.clone(),
+            active: Commanded {
+                formation: spec.cruise,
+                scale: 1.0,
+                rotation: 0.0,
+            },
             scale: 1.0,
             rotation: 0.0,
             caught_at: None,

@@ -662,6 +662,16 @@ fn method(m: &schema::Method, c: &schema::Crossing, v_max: f64) -> Check<MethodS
         lookahead_m: positive("crossing.lookahead", c.lookahead)?,
         hold_s: non_negative("crossing.hold_time", c.hold_time)?,
         back_off_m: non_negative("crossing.back_off", c.back_off)?,
+        shrink_to: {
+            let s = c.shrink_to;
+            ensure(
+                s > 0.0 && s <= 1.0,
+                "crossing.shrink_to",
+                s,
+                "a fraction in (0, 1] (1: the travel formation never shrinks)",
+            )?;
+            s
+        },
     };
     Ok(MethodSpec::Paper(PaperParams {
         alpha: m.alpha,

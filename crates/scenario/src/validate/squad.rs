@@ -71,6 +71,13 @@ pub(super) fn squad(
     };
     let cruise = find(&format!("{key}.formation"), &sq.formation)?;
     let crossing = find(&format!("{key}.crossing_formation"), &sq.crossing_formation)?;
+    let mut passage = vec![crossing];
+    for (k, name) in sq.passage_formations.iter().enumerate() {
+        let i = find(&format!("{key}.passage_formations[{k}]"), name)?;
+        if !passage.contains(&i) {
+            passage.push(i);
+        }
+    }
     let mut schedule = Vec::new();
     for (k, kf) in sq.schedule.iter().enumerate() {
         let kk = format!("{key}.schedule[{k}]");
@@ -107,6 +114,7 @@ pub(super) fn squad(
         formations: table,
         cruise,
         crossing,
+        passage,
         schedule,
         assignment,
     })

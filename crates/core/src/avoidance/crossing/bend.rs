@@ -60,10 +60,9 @@ impl Crossing {
     pub(super) fn bend(&mut self, input: &PilotInput, params: &CrossingParams) {
         self.bent = true;
         self.exit_arc = self.trail.length();
-        if !self.switched && input.t - self.last_switch_t >= params.hold_s {
-            self.switched = true;
-            self.last_switch_t = input.t;
-        }
+        // Round a bend, the narrowest: the line.
+        self.want = Some(input.fit.choose(0.0));
+        self.apply_want(input.t, params);
     }
 
     /// One step of a bent crossing.
@@ -81,7 +80,7 @@ impl Crossing {
         let trail = &self.trail;
         let leader_out = trail.length() > clear;
         let out = leader_out && input.followers.iter().all(|&f| trail.arc_of(f) > clear);
-        if out && (!self.switched || input.t - self.last_switch_t >= params.hold_s) {
+        if out && (self.passage.is_none() || input.t - self.last_switch_t >= params.hold_s) {
             if let Some(gap) = self.gap {
                 self.crossed.push(gap.mid);
             }
@@ -89,7 +88,7 @@ impl Crossing {
             self.stage = Stage::Free;
             self.bent = false;
             self.exit_heading = None;
-            if self.switched {
+            if self.passage.is_some() {
                 self.last_switch_t = input.t;
             }
             return self.free_goal(input, params, events);
@@ -129,7 +128,7 @@ impl Crossing {
 
 #[cfg(test)]
 mod tests {
-    use super::super::tests::scan;
+    use super::super::tests::{fit, scan};
     use super::super::{Crossing, CrossingParams, PilotInput};
     use crate::avoidance::crossing::CrossingEvent;
     use crate::formation::trail::TrailMode;
@@ -183,13 +182,14 @@ mod tests {
                 scan: &s,
                 target,
                 corridor_half: 1.3,
+                fit: fit(1.3),
                 followers: &stuck,
                 route: None,
             };
             let plan = c.plan(&input, &p);
             ended |= plan.events.contains(&CrossingEvent::Ended);
             if plan.trail == TrailMode::Follow && followed.is_none() {
-                assert!(plan.crossing_formation, "the line is held round the bend");
+                assert!(plan.formation.is_some(), "the line is held round the bend");
                 followed = Some(pose);
             }
         }
@@ -213,6 +213,7 @@ mod tests {
             scan: &s,
             target,
             corridor_half: 1.3,
+            fit: fit(1.3),
             followers: &out,
             route: None,
         };
@@ -254,6 +255,7 @@ mod tests {
             scan: &s,
             target: Vec2::new(7.9, 10.0),
             corridor_half,
+            fit: fit(corridor_half),
             followers: &[],
             route: None,
         };

@@ -36,7 +36,7 @@ impl Crossing {
             .filter(|g| {
                 !shares_an_obstacle(g, &done) && !crossed.iter().any(|m| m.distance(g.mid) < 1.0)
             })
-            .filter(|g| g.width >= passable && 2.0 * input.corridor_half > g.width)
+            .filter(|g| g.width >= passable && !input.fit.travel_fits(g.width))
             .filter(|g| done.normal.dot(g.mid - done.mid) > 0.0 && input.on_route(g))
             .filter(|g| g.mid.distance(input.pose.pos) <= params.trigger_range_m)
             .map(|&g| {
@@ -62,7 +62,8 @@ impl Crossing {
         members.any(|p| g.normal.dot(p - g.mid) < clear)
     }
 
-    /// The crossing goes on through `next`, the line held.
+    /// The crossing goes on through `next`, in what fits it and the gaps
+    /// before (the line held where it was).
     pub(super) fn chain_to(
         &mut self,
         next: Gap,
@@ -79,14 +80,14 @@ impl Crossing {
         self.gap = Some(next);
         self.depth = 0.0;
         self.ahead = None;
-        if !self.switched {
-            self.switched = true;
-            self.last_switch_t = input.t;
-        }
+        // What fits every gap of the chain so far.
+        self.least_width = self.least_width.min(next.width);
+        self.want = Some(input.fit.choose(self.least_width));
+        self.apply_want(input.t, params);
         events.push(CrossingEvent::Started {
             width: next.width,
             mid: next.mid,
-            line: true,
+            formation: self.want,
         });
         self.crossing_goal(input, params, events)
     }

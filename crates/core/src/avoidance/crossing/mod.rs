@@ -36,6 +36,7 @@ pub use super::detour::detour_bearing;
 pub use super::gap::{gaps_in_scan, Gap};
 use super::gap::{gaps_into, ray_spacing};
 use super::recall::Recall;
+use crate::formation::passage::{Commanded, PassageFit};
 use crate::formation::trail::{Trail, TrailMode};
 use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
 use crate::robot::Pose;
@@ -62,6 +63,10 @@ pub struct CrossingParams {
     /// A gap refused nearer its mouth than this is backed off to this far
     /// before the leader turns to go round, m ([`back_off`]).
     pub back_off_m: f64,
+    /// In a passage the travel formation shrinks, down to this fraction
+    /// of its scale, before its shape switches (1: it never shrinks;
+    /// [`PassageFit::choose`]).
+    pub shrink_to: f64,
 }
 
 impl Default for CrossingParams {
@@ -75,6 +80,7 @@ impl Default for CrossingParams {
             lookahead_m: 1.0,
             hold_s: 2.0,
             back_off_m: 2.0,
+            shrink_to: 1.0,
         }
     }
 }
@@ -101,10 +107,12 @@ pub enum Goal {
 /// Something worth an entry in the event log.
 #[derive(Clone, Debug, PartialEq)]
 pub enum CrossingEvent {
+    /// `formation`: what the passage is crossed in, if not the travel
+    /// formation as scheduled.
     Started {
         width: f64,
         mid: Vec2,
-        line: bool,
+        formation: Option<Commanded>,
     },
     Ended,
     /// `back_off`: the leader backs off it first ([`back_off`]).
@@ -122,8 +130,9 @@ pub enum CrossingEvent {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
     pub goal: Goal,
-    /// Whether the followers should hold the crossing (line) formation.
-    pub crossing_formation: bool,
+    /// The formation the followers should hold in the passage, if not the
+    /// travel formation as scheduled ([`PassageFit::choose`]).
+    pub formation: Option<Commanded>,
     pub gap: Option<Gap>,
     /// What the followers do with the leader's trail.
     pub trail: TrailMode,
@@ -138,8 +147,11 @@ pub struct PilotInput<'a> {
     pub scan: &'a [Beam],
     pub target: Vec2,
     /// Half the width of the corridor the cruise formation sweeps, m
-    /// (its half-width plus a robot radius and margin).
+    /// (its half-width plus a robot radius and margin):
+    /// `fit.corridor_half()`, computed once.
     pub corridor_half: f64,
+    /// What a passage may be crossed in.
+    pub fit: PassageFit<'a>,
     /// Followers' positions as they last reported them.
     pub followers: &'a [Vec2],
     /// The leader's route on its map, if it has one: a gap the route does
@@ -164,7 +176,12 @@ impl PilotInput<'_> {
 pub struct Crossing {
     pub stage: Stage,
     gap: Option<Gap>,
-    switched: bool,
+    /// The formation commanded for the passage, if not the travel one,
+    /// and the one the passage needs (commanded once the hold is over).
+    passage: Option<Commanded>,
+    want: Option<Commanded>,
+    /// The least width of the passage's gaps so far, m.
+    least_width: f64,
     confirm: u32,
     candidate: Option<(ObstacleId, ObstacleId)>,
     crossed: Vec<Vec2>,
@@ -173,6 +190,8 @@ pub struct Crossing {
     /// A line refused on approach is held until then (s): no two
     /// formation switches come within `hold_s` of each other.
     line_until: f64,
+    /// The formation so held.
+    lingering: Option<Commanded>,
     detouring: bool,
     /// The heading of the detour under way, kept while it stays free.
     detour_heading: Option<f64>,
@@ -213,13 +232,16 @@ impl Default for Crossing {
         Crossing {
             stage: Stage::Free,
             gap: None,
-            switched: false,
+            passage: None,
+            want: None,
+            least_width: f64::INFINITY,
             confirm: 0,
             candidate: None,
             crossed: Vec::new(),
             refused: Vec::new(),
             last_switch_t: f64::NEG_INFINITY,
             line_until: f64::NEG_INFINITY,
+            lingering: None,
             detouring: false,
             detour_heading: None,
             spin: 0.0,
@@ -317,7 +339,7 @@ impl Crossing {
             self.detouring = false;
             return Plan {
                 goal: Goal::Target,
-                crossing_formation: false,
+                formation: None,
                 gap: None,
                 trail: TrailMode::Off,
                 events,
@@ -332,8 +354,9 @@ impl Crossing {
         };
         Plan {
             goal,
-            crossing_formation: (self.stage != Stage::Free && self.switched)
-                || input.t < self.line_until,
+            formation: (self.passage)
+                .filter(|_| self.stage != Stage::Free)
+                .or(self.lingering.filter(|_| input.t < self.line_until)),
             gap: self.gap.filter(|_| self.stage != Stage::Free),
             trail: match (self.stage, self.bent) {
                 (Stage::Free, _) => TrailMode::Off,
@@ -439,7 +462,8 @@ impl Crossing {
             self.confirm = 1;
         }
         if self.confirm >= params.confirm_scans && input.t - self.last_switch_t >= params.hold_s {
-            let line = 2.0 * input.corridor_half > best.gap.width;
+            let choice = input.fit.choose(best.gap.width);
+            let line = choice != input.fit.travel;
             self.stage = Stage::Approach;
             self.gap = Some(best.gap);
             self.depth = 0.0;
@@ -447,7 +471,9 @@ impl Crossing {
             self.trail.clear();
             self.bent = false;
             self.exit_heading = None;
-            self.switched = line;
+            self.passage = line.then_some(choice);
+            self.want = self.passage;
+            self.least_width = best.gap.width;
             if line {
                 self.last_switch_t = input.t;
             }
@@ -456,7 +482,7 @@ impl Crossing {
             events.push(CrossingEvent::Started {
                 width: best.gap.width,
                 mid: best.gap.mid,
-                line,
+                formation: self.passage,
             });
         }
     }
@@ -553,7 +579,7 @@ impl Crossing {
         params: &CrossingParams,
         events: &mut Vec<CrossingEvent>,
     ) -> Option<Goal> {
-        self.target_behind = (self.stage == Stage::Through && !self.switched && behind)
+        self.target_behind = (self.stage == Stage::Through && self.passage.is_none() && behind)
             .then(|| self.target_behind.unwrap_or(input.t));
         if !self
             .target_behind
@@ -568,6 +594,19 @@ impl Crossing {
         Some(self.free_goal(input, params, events))
     }
 
+    /// The formation the passage needs is commanded, if it is not yet and
+    /// the hold since the last switch is over: no two switches come
+    /// within `hold_s` of each other, whatever the passage.
+    fn apply_want(&mut self, t: f64, params: &CrossingParams) {
+        if self.want.is_some()
+            && self.want != self.passage
+            && t - self.last_switch_t >= params.hold_s
+        {
+            self.passage = self.want;
+            self.last_switch_t = t;
+        }
+    }
+
     /// The gap approached turns out too narrow: refused, and back to
     /// tracking; a line commanded stays until the hold is over, so that
     /// the switch back comes no sooner than `hold_s` after the switch to it.
@@ -580,12 +619,13 @@ impl Crossing {
     ) {
         self.stage = Stage::Free;
         self.refused.push(gap.obstacles);
-        if self.switched {
+        if self.passage.is_some() {
             let back = (self.last_switch_t + params.hold_s).max(input.t);
             self.line_until = back;
             self.last_switch_t = back;
         }
-        self.switched = false;
+        self.lingering = self.passage.take();
+        self.want = None;
         let back_off = self.back_off_from(&gap, input, params);
         events.push(CrossingEvent::Refused {
             width: gap.width,
@@ -601,6 +641,7 @@ impl Crossing {
         events: &mut Vec<CrossingEvent>,
     ) -> Goal {
         self.trail.push(input.pose.pos);
+        self.apply_want(input.t, params);
         if self.bent {
             return self.bent_goal(input, params, events);
         }
@@ -639,7 +680,7 @@ impl Crossing {
         if self.stage == Stage::Through
             && s > clear
             && input.followers.iter().all(|&f| past(f) > clear)
-            && (!self.switched || input.t - self.last_switch_t >= params.hold_s)
+            && (self.passage.is_none() || input.t - self.last_switch_t >= params.hold_s)
         {
             self.crossed.push(gap.mid);
             events.push(CrossingEvent::Ended);
@@ -651,7 +692,7 @@ impl Crossing {
                 return self.chain_to(next, input, params, events);
             }
             self.stage = Stage::Free;
-            if self.switched {
+            if self.passage.is_some() {
                 self.last_switch_t = input.t;
             }
             return self.free_goal(input, params, events);

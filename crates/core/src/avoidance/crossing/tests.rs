@@ -43,6 +43,35 @@ fn bottleneck_of_two_circles_is_found() {
     assert!((g.mid - (g.c + g.b) * 0.5).length() < 1e-9);
 }
 
+/// What the crossing tests' squad may cross in: a travel formation whose
+/// corridor is `corridor_half` m either side (robots of 0.15 m, the
+/// default margin), and the line. The table lives for the test run.
+pub(super) fn fit(corridor_half: f64) -> PassageFit<'static> {
+    use crate::formation::{Formation, Shape, Slot};
+    let w = corridor_half - 0.25;
+    let wide = Shape::Custom(vec![
+        Slot::new(w.hypot(1.0), std::f64::consts::PI - (w.atan2(1.0))),
+        Slot::new(w.hypot(1.0), -(std::f64::consts::PI - w.atan2(1.0))),
+    ]);
+    let table: &'static [Formation] = Box::leak(Box::new([
+        Formation::build("wide", &wide, 2, 1.0),
+        Formation::build("line", &Shape::Line, 2, 1.0),
+    ]));
+    PassageFit {
+        table,
+        travel: Commanded {
+            formation: 0,
+            scale: 1.0,
+            rotation: 0.0,
+        },
+        list: &[1],
+        crossing: 1,
+        radius: 0.15,
+        margin: 0.1,
+        shrink_to: 1.0,
+    }
+}
+
 /// The crossing tests' leader: target at (12, 0), a 1.3 m half-corridor.
 pub(super) fn input<'a>(
     pose: Pose,
@@ -57,6 +86,7 @@ pub(super) fn input<'a>(
         scan,
         target: Vec2::new(12.0, 0.0),
         corridor_half: 1.3,
+        fit: fit(1.3),
         followers,
         route: None,
     }
@@ -77,7 +107,7 @@ fn a_gap_passable_only_as_read_from_afar_starts_no_crossing() {
     for k in 0..5 {
         let plan = c.plan(&input(far, &s, k as f64 * 0.05, &[]), &p);
         assert!(
-            !plan.crossing_formation && plan.events.is_empty(),
+            plan.formation.is_none() && plan.events.is_empty(),
             "{plan:?}"
         );
     }
@@ -97,11 +127,15 @@ fn a_line_refused_on_approach_is_held_for_the_hold_time() {
     for k in 0..3 {
         let t = k as f64 * 0.05;
         let plan = c.plan(&input(far, &s, t, &[]), &p);
-        if plan
-            .events
-            .iter()
-            .any(|e| matches!(e, CrossingEvent::Started { line: true, .. }))
-        {
+        if plan.events.iter().any(|e| {
+            matches!(
+                e,
+                CrossingEvent::Started {
+                    formation: Some(_),
+                    ..
+                }
+            )
+        }) {
             started = Some(t);
         }
     }
@@ -113,8 +147,11 @@ fn a_line_refused_on_approach_is_held_for_the_hold_time() {
         .events
         .iter()
         .any(|e| matches!(e, CrossingEvent::Refused { .. })));
-    assert!(plan.crossing_formation, "the line is held past the refusal");
-    let later = |t: f64, c: &mut Crossing| c.plan(&input(near, &s, t, &[]), &p).crossing_formation;
+    assert!(
+        plan.formation.is_some(),
+        "the line is held past the refusal"
+    );
+    let later = |t: f64, c: &mut Crossing| c.plan(&input(near, &s, t, &[]), &p).formation.is_some();
     assert!(later(t0 + p.hold_s - 0.05, &mut c), "still within the hold");
     assert!(
         !later(t0 + p.hold_s, &mut c),
@@ -131,13 +168,16 @@ fn narrow_gap_toward_target_starts_a_line_crossing_after_confirmation() {
     let p = CrossingParams::default();
     for k in 0..2 {
         let plan = c.plan(&input(pose, &s, k as f64 * 0.05, &[]), &p);
-        assert!(!plan.crossing_formation);
+        assert!(plan.formation.is_none());
     }
     let plan = c.plan(&input(pose, &s, 0.1, &[]), &p);
-    assert!(plan.crossing_formation);
+    assert!(plan.formation.is_some());
     assert!(matches!(
         plan.events[..],
-        [CrossingEvent::Started { line: true, .. }]
+        [CrossingEvent::Started {
+            formation: Some(_),
+            ..
+        }]
     ));
     assert_eq!(c.stage, Stage::Approach);
 }
@@ -260,6 +300,7 @@ fn a_crossing_in_the_travel_formation_is_left_once_the_target_stays_behind() {
             scan: &s,
             target,
             corridor_half: 1.3,
+            fit: fit(1.3),
             followers,
             route: None,
         };
@@ -270,7 +311,7 @@ fn a_crossing_in_the_travel_formation_is_left_once_the_target_stays_behind() {
     for k in 0..3 {
         let plan = at(&mut c, start, Vec2::new(12.0, 3.0), k as f64 * 0.05, &[]);
         started = started.or(plan.events.iter().find_map(|e| match e {
-            CrossingEvent::Started { line, .. } => Some(*line),
+            CrossingEvent::Started { formation, .. } => Some(formation.is_some()),
             _ => None,
         }));
     }
