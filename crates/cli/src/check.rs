@@ -430,73 +430,137 @@ fn check_catch(run: &Run, want: bool, before: Option<f64>) -> Result<Verdict> {
     Ok(verdict(ok, what))
 }
 
-/// The width each squad's travel formation needs, by squad: its
-/// half-width (slots as `world.json` lists them, scale 1) and a robot
-/// radius on each side, twice over, m.
-fn travel_widths(run: &Run) -> Vec<f64> {
-    let r = run.world["robot_radius"].as_f64().unwrap_or(0.15);
-    let squads = run.world["squads"].as_array().cloned().unwrap_or_default();
-    squads
-        .iter()
-        .map(|sq| {
-            let name = sq["formation"].as_str().unwrap_or("");
-            let slots = sq["formations"][name]
-                .as_array()
-                .cloned()
-                .unwrap_or_default();
-            let half = (slots.iter())
-                .filter_map(|s| Some(s[0].as_f64()? * s[1].as_f64()?.sin().abs()))
-                .fold(0.0, f64::max);
-            2.0 * (half + r)
-        })
-        .collect()
+/// The width, m, formation `name` of squad `sq` (as `world.json` lists
+/// its slots) sweeps at `scale` and `rotation` (rad): its widest slot
+/// across the leader's heading and a robot radius `r` on each side.
+fn footprint(sq: &Value, name: &str, scale: f64, rotation: f64, r: f64) -> f64 {
+    let slots = sq["formations"][name]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let half = (slots.iter())
+        .filter_map(|s| Some(s[0].as_f64()? * (s[1].as_f64()? + rotation).sin().abs()))
+        .fold(0.0, f64::max);
+    2.0 * (half * scale.max(0.0) + r)
 }
 
-/// Whether a robot at `p` is in a passage narrower than `need` m: the
-/// nearest points of two obstacles lie on opposite sides of it, each
-/// within `need`, less than `need` apart.
-fn in_passage(obstacles: &[Value], p: (f64, f64), need: f64) -> bool {
+/// The width squad `sq`'s travel formation needs at time `t`, m: the
+/// formation, scale and rotation its schedule (in `world.json`) gives it
+/// by then.
+fn travel_need(sq: &Value, t: f64, r: f64) -> f64 {
+    let (mut name, mut scale, mut rotation) = (sq["formation"].as_str().unwrap_or(""), 1.0, 0.0);
+    let mut keys: Vec<&Value> = (sq["schedule"].as_array())
+        .map(|a| a.iter().collect())
+        .unwrap_or_default();
+    keys.sort_by(|a, b| {
+        (a["t"].as_f64().unwrap_or(0.0)).total_cmp(&b["t"].as_f64().unwrap_or(0.0))
+    });
+    for k in keys
+        .iter()
+        .filter(|k| k["t"].as_f64().is_some_and(|kt| kt <= t + 1e-9))
+    {
+        name = k["formation"].as_str().unwrap_or(name);
+        scale = k["scale"].as_f64().unwrap_or(scale);
+        rotation = k["rotation"].as_f64().unwrap_or(rotation);
+    }
+    footprint(sq, name, scale, rotation, r)
+}
+
+/// The width of the passage a robot at `p` is in, if it is in one
+/// narrower than `need` m: the nearest points of two obstacles lie on
+/// opposite sides of it, each within `need`, less than `need` apart (the
+/// passage's width there).
+fn passage_width(obstacles: &[Value], p: (f64, f64), need: f64) -> Option<f64> {
     let mut near: Vec<(f64, (f64, f64))> = (obstacles.iter())
         .map(|o| obstacle_distance(o, p))
         .filter(|d| d.0 < need)
         .collect();
     near.sort_by(|a, b| a.0.total_cmp(&b.0));
-    near.len() >= 2 && {
-        let (a, b) = (near[0].1, near[1].1);
-        let (ua, ub) = ((a.0 - p.0, a.1 - p.1), (b.0 - p.0, b.1 - p.1));
-        let cos = (ua.0 * ub.0 + ua.1 * ub.1) / (ua.0.hypot(ua.1) * ub.0.hypot(ub.1));
-        cos < -0.5 && (a.0 - b.0).hypot(a.1 - b.1) < need
+    if near.len() < 2 {
+        return None;
     }
+    let (a, b) = (near[0].1, near[1].1);
+    let (ua, ub) = ((a.0 - p.0, a.1 - p.1), (b.0 - p.0, b.1 - p.1));
+    let cos = (ua.0 * ub.0 + ua.1 * ub.1) / (ua.0.hypot(ua.1) * ub.0.hypot(ub.1));
+    let width = (a.0 - b.0).hypot(a.1 - b.1);
+    (cos < -0.5 && width < need).then_some(width)
+}
+
+#[cfg(test)]
+fn in_passage(obstacles: &[Value], p: (f64, f64), need: f64) -> bool {
+    passage_width(obstacles, p, need).is_some()
+}
+
+/// Every follower sample in a passage narrower than its squad's travel
+/// formation needs there and then (of any width), with the passage's
+/// width.
+fn squeezed(run: &Run) -> Vec<(&Row, f64)> {
+    let obstacles = run.world["obstacles"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let r = run.world["robot_radius"].as_f64().unwrap_or(0.15);
+    let squads = run.world["squads"].as_array().cloned().unwrap_or_default();
+    let mut out = Vec::new();
+    for frame in &run.frames {
+        for row in frame.iter().filter(|x| x.role == Role::Follower) {
+            let Some(sq) = squads.get(row.squad as usize) else {
+                continue;
+            };
+            let need = travel_need(sq, row.t, r);
+            if let Some(w) = passage_width(&obstacles, (row.x, row.y), need) {
+                out.push((row, w));
+            }
+        }
+    }
+    out
 }
 
 /// Followers in a passage narrower than their squad's travel formation
 /// needs (of any width) hold `formation`.
 fn check_in_gap(run: &Run, formation: &str) -> Result<Verdict> {
-    let obstacles = run.world["obstacles"]
-        .as_array()
-        .cloned()
-        .unwrap_or_default();
-    let widths = travel_widths(run);
-    let mut squeezed = 0usize;
-    let mut wrong = Vec::new();
-    for frame in &run.frames {
-        for r in frame.iter().filter(|r| r.role == Role::Follower) {
-            let need = widths.get(r.squad as usize).copied().unwrap_or(1.0) * r.scale.max(0.0);
-            if in_passage(&obstacles, (r.x, r.y), need) {
-                squeezed += 1;
-                if r.formation != formation {
-                    wrong.push(format!(
-                        "robot {} at t = {:.2} in {}",
-                        r.id, r.t, r.formation
-                    ));
-                }
-            }
-        }
-    }
+    let squeezed = squeezed(run);
+    let wrong: Vec<String> = (squeezed.iter())
+        .filter(|(r, _)| r.formation != formation)
+        .map(|(r, _)| format!("robot {} at t = {:.2} in {}", r.id, r.t, r.formation))
+        .collect();
     Ok(verdict(
-        squeezed > 0 && wrong.is_empty(),
+        !squeezed.is_empty() && wrong.is_empty(),
         format!(
-            "{squeezed} follower samples in passages narrower than the travel formation, all in {formation:?}{}",
+            "{} follower samples in passages narrower than the travel formation, all in {formation:?}{}",
+            squeezed.len(),
+            wrong.first().map_or(String::new(), |w| format!(
+                " (not so: {w}, {} more)",
+                wrong.len() - 1
+            ))
+        ),
+    ))
+}
+
+/// Followers in a passage narrower than their squad's travel formation
+/// needs hold a formation (at the scale and rotation their rows give)
+/// that fits the passage's width where they are.
+fn check_passage_fit(run: &Run) -> Result<Verdict> {
+    let squeezed = squeezed(run);
+    let r = run.world["robot_radius"].as_f64().unwrap_or(0.15);
+    let squads = run.world["squads"].as_array().cloned().unwrap_or_default();
+    let wrong: Vec<String> = (squeezed.iter())
+        .filter_map(|(row, w)| {
+            let sq = &squads[row.squad as usize];
+            let f = footprint(sq, &row.formation, row.scale, row.rotation, r);
+            (f > *w).then(|| {
+                format!(
+                    "robot {} at t = {:.2} in {} at scale {:.2}, {f:.2} m wide in {w:.2} m",
+                    row.id, row.t, row.formation, row.scale
+                )
+            })
+        })
+        .collect();
+    Ok(verdict(
+        !squeezed.is_empty() && wrong.is_empty(),
+        format!(
+            "{} follower samples in passages narrower than the travel formation, each in a formation that fits{}",
+            squeezed.len(),
             wrong.first().map_or(String::new(), |w| format!(
                 " (not so: {w}, {} more)",
                 wrong.len() - 1
@@ -540,6 +604,9 @@ pub fn judge(dir: &Path) -> Result<Vec<Verdict>> {
     }
     if let Some(f) = e["in_gap_formation"].as_str() {
         out.push(check_in_gap(&run, f)?);
+    }
+    if e["passage_fit"].as_bool() == Some(true) {
+        out.push(check_passage_fit(&run)?);
     }
     if let Some(n) = e["min_crossings"].as_u64() {
         let c = run

@@ -534,3 +534,49 @@ fn a_new_run_leaves_nothing_of_an_earlier_one_and_render_needs_a_finished_run() 
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("not a finished run"), "{}", text(&o));
 }
+
+#[test]
+fn check_sees_a_formation_too_wide_for_its_passage() {
+    // The triangle shrinks through a 3 m gap; rewritten at full scale in
+    // the gap (3.8 m wide with its margins), the claim fails.
+    let out = scratch("passage-fit");
+    let sc = root().join("scenarios/shrink-through-gap.toml");
+    let o = run(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+        "--no-render",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let ok = run(&["check", out.to_str().unwrap()]);
+    assert!(ok.status.success(), "{}", text(&ok));
+    assert!(
+        text(&ok).contains("each in a formation that fits"),
+        "{}",
+        text(&ok)
+    );
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let mut rows: Vec<Vec<String>> = trace
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    let col = rows[0].iter().position(|c| c == "scale").unwrap();
+    let mut moved = 0;
+    for r in rows.iter_mut().skip(1) {
+        if r[col] != "1.0" {
+            r[col] = "1.0".into();
+            moved += 1;
+        }
+    }
+    assert!(moved > 0, "the run shrank nothing");
+    write_trace(&out, &rows);
+    fails_saying(&out, "", "a triangle at full scale in the gap");
+    let o = run(&["check", out.to_str().unwrap()]);
+    assert!(
+        text(&o).contains("FAIL") && text(&o).contains("in triangle at scale 1.00"),
+        "{}",
+        text(&o)
+    );
+}

@@ -209,6 +209,8 @@ pub struct Expect {
     pub final_formation: Option<String>,
     pub final_shape_error: Option<f64>,
     pub in_gap_formation: Option<String>,
+    /// Every follower in a passage holds a formation that fits its width.
+    pub passage_fit: Option<bool>,
     pub min_crossings: Option<u64>,
     /// Least number of events of each kind, e.g. `{ gap_refused = 1 }`.
     #[serde(default)]

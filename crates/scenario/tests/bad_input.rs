@@ -191,6 +191,16 @@ fn each_mistake_names_its_key_and_the_problem() {
             &["crossing.confirm_scans = 0", "at least 1"],
         ),
         (
+            "a shrink to nothing",
+            "[crossing]\nshrink_to = 0.0\n",
+            &["crossing.shrink_to = 0", "a fraction in (0, 1]"],
+        ),
+        (
+            "a shrink that grows",
+            "[crossing]\nshrink_to = 1.5\n",
+            &["crossing.shrink_to = 1.5", "a fraction in (0, 1]"],
+        ),
+        (
             "a name that is a path",
             "name = \"../../../x\"\n",
             &["name", "../../../x", "letters, digits"],
@@ -275,6 +285,7 @@ fn squad_mistakes_are_refused() {
         ("fault for a squad that is not there", format!("{GOOD}\n[[faults]]\nt = 1.0\nsquad = 3\nrobot = \"leader\"\nkind = \"die\"\n"), &["faults[0].squad", "3", "from 0 to 0"]),
         ("a shape claimed after the run", format!("{GOOD}\n[expect]\nshape = [{{ t = 1e9, formation = \"triangle\" }}]\n"), &["expect.shape[0].t", "within the run"]),
         ("bad loss policy", format!("[recovery]\non_loss = \"panic\"\n{GOOD}"), &["recovery.on_loss", "shrink"]),
+        ("unknown passage formation", squad_with("passage_formations = [\"columns\", \"blob\"]", TARGET, SPAWN), &["squads[0].passage_formations[1]", "blob", "a formation name"]),
         ("bad schedule formation", squad_with("schedule = [{ t = 5.0, formation = \"blob\" }]", TARGET, SPAWN), &["squads[0].schedule[0].formation"]),
         ("bad schedule scale", squad_with("schedule = [{ t = 5.0, scale = 0.0 }]", TARGET, SPAWN), &["squads[0].schedule[0].scale"]),
         ("bad expectation", format!("{GOOD}\n[expect]\nfinal_formation = \"blob\"\n"), &["expect.final_formation"]),

@@ -3,7 +3,7 @@
 //! rather than gone round.
 
 use super::{Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput, Stage};
-use crate::avoidance::gap::gaps_into;
+use crate::avoidance::gap::{gaps_into, ray_spacing};
 use crate::sensing::Beam;
 use crate::world::ObstacleId;
 
@@ -81,7 +81,9 @@ impl Crossing {
         self.depth = 0.0;
         self.ahead = None;
         // What fits every gap of the chain so far.
-        self.least_width = self.least_width.min(next.width);
+        let certain = next.least_width(input.pose.pos, ray_spacing(input.scan));
+        self.least_width = self.least_width.min(certain);
+        self.chained = true;
         self.want = Some(input.fit.choose(self.least_width));
         self.apply_want(input.t, params);
         events.push(CrossingEvent::Started {

@@ -80,7 +80,7 @@ impl Default for CrossingParams {
             lookahead_m: 1.0,
             hold_s: 2.0,
             back_off_m: 2.0,
-            shrink_to: 1.0,
+            shrink_to: 0.6,
         }
     }
 }
@@ -180,8 +180,10 @@ pub struct Crossing {
     /// and the one the passage needs (commanded once the hold is over).
     passage: Option<Commanded>,
     want: Option<Commanded>,
-    /// The least width of the passage's gaps so far, m.
+    /// The least width of the passage's gaps so far, m, and whether it
+    /// has more than one.
     least_width: f64,
+    chained: bool,
     confirm: u32,
     candidate: Option<(ObstacleId, ObstacleId)>,
     crossed: Vec<Vec2>,
@@ -235,6 +237,7 @@ impl Default for Crossing {
             passage: None,
             want: None,
             least_width: f64::INFINITY,
+            chained: false,
             confirm: 0,
             candidate: None,
             crossed: Vec::new(),
@@ -462,7 +465,11 @@ impl Crossing {
             self.confirm = 1;
         }
         if self.confirm >= params.confirm_scans && input.t - self.last_switch_t >= params.hold_s {
-            let choice = input.fit.choose(best.gap.width);
+            // Chosen for the width the gap has for certain from here.
+            let certain = best
+                .gap
+                .least_width(input.pose.pos, ray_spacing(input.scan));
+            let choice = input.fit.choose(certain);
             let line = choice != input.fit.travel;
             self.stage = Stage::Approach;
             self.gap = Some(best.gap);
@@ -473,7 +480,8 @@ impl Crossing {
             self.exit_heading = None;
             self.passage = line.then_some(choice);
             self.want = self.passage;
-            self.least_width = best.gap.width;
+            self.least_width = certain;
+            self.chained = false;
             if line {
                 self.last_switch_t = input.t;
             }
@@ -594,6 +602,27 @@ impl Crossing {
         Some(self.free_goal(input, params, events))
     }
 
+    /// Nearer the gap, its width is known more tightly: a formation
+    /// shrunk for the width it had for certain from afar grows to what
+    /// fits the width it has for certain now (its scale alone: a new
+    /// shape waits for the hold, [`Self::apply_want`]). A gap of a chain
+    /// keeps the least width of the chain.
+    fn widen_on_approach(&mut self, input: &PilotInput) {
+        let (Some(gap), Some(held)) = (self.gap, self.passage) else {
+            return;
+        };
+        let certain = gap.least_width(input.pose.pos, ray_spacing(input.scan));
+        if certain <= self.least_width || self.chained || self.want != self.passage {
+            return;
+        }
+        self.least_width = certain;
+        let now = input.fit.choose(certain);
+        if now.formation == held.formation && now.scale > held.scale {
+            self.passage = Some(now);
+            self.want = self.passage;
+        }
+    }
+
     /// The formation the passage needs is commanded, if it is not yet and
     /// the hold since the last switch is over: no two switches come
     /// within `hold_s` of each other, whatever the passage.
@@ -647,6 +676,7 @@ impl Crossing {
         }
         if self.stage == Stage::Approach {
             self.refresh_gap(input);
+            self.widen_on_approach(input);
         }
         let gap = self.gap.expect("crossing without a gap");
         // Rays sample the surfaces, so a far gap looks wider than it is;

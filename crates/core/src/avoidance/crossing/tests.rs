@@ -331,3 +331,66 @@ fn a_crossing_in_the_travel_formation_is_left_once_the_target_stays_behind() {
     assert!(plan.events.contains(&CrossingEvent::Ended), "{plan:?}");
     assert_eq!(c.stage, Stage::Free);
 }
+
+#[test]
+fn no_switch_of_a_passage_comes_within_the_hold_of_the_last() {
+    // A chain's narrower gap asks for a narrower formation 1.5 s after
+    // the first switch: it is commanded once the hold (2 s) is over.
+    let p = CrossingParams::default();
+    let f = fit(1.3);
+    let shrunk = Commanded {
+        scale: 0.8,
+        ..f.travel
+    };
+    let line = f.choose(0.0);
+    let mut c = Crossing {
+        stage: Stage::Through,
+        passage: Some(shrunk),
+        want: Some(line),
+        last_switch_t: 10.0,
+        ..Crossing::default()
+    };
+    c.apply_want(11.5, &p);
+    assert_eq!(c.passage, Some(shrunk), "within the hold");
+    c.apply_want(12.0, &p);
+    assert_eq!(c.passage, Some(line), "the hold is over");
+    assert_eq!(c.last_switch_t, 12.0);
+    // Nothing more wanted: nothing switches, and the clock stays.
+    c.apply_want(20.0, &p);
+    assert_eq!((c.passage, c.last_switch_t), (Some(line), 12.0));
+}
+
+#[test]
+fn a_gap_the_travel_formation_fits_shrunk_is_crossed_shrunk() {
+    // 2 m between the discs, the travel formation 2.6 m wide with its
+    // margins: with shrinking allowed, the crossing starts in it shrunk,
+    // for the width the gap has for certain from where it starts.
+    let w = two_circles(2.0);
+    let p = CrossingParams::default();
+    let pose = Pose::new(2.5, 0.0, 0.0);
+    let s = scan(&w, pose);
+    let mut c = Crossing::default();
+    let shrinking = PassageFit {
+        shrink_to: 0.6,
+        ..fit(1.3)
+    };
+    let mut started = None;
+    for k in 0..3 {
+        let mut i = input(pose, &s, k as f64 * 0.05, &[]);
+        i.fit = shrinking;
+        let plan = c.plan(&i, &p);
+        started = started.or(plan.events.iter().find_map(|e| match e {
+            CrossingEvent::Started { formation, .. } => Some(*formation),
+            _ => None,
+        }));
+    }
+    let held = started
+        .expect("a crossing starts")
+        .expect("not as it travels");
+    assert_eq!(held.formation, 0, "the travel formation, not the line");
+    let gap = gaps_in_scan(pose, &s)[0];
+    let certain = gap.least_width(pose.pos, ray_spacing(&s));
+    let want = (0.5 * certain - 0.25) / 1.05;
+    assert!((held.scale - want).abs() < 1e-9, "{held:?}, {want}");
+    assert!(held.scale < 0.75 && held.scale >= 0.6, "{held:?}");
+}
