@@ -180,6 +180,9 @@ pub struct FollowerView<'a> {
     pub formations: &'a [Formation],
     /// Its slot in every formation of the squad.
     pub slot_index: usize,
+    /// Its own route to its slot point, while it has dropped out of
+    /// formation to get round what blocks it (`simulation/rejoin.rs`).
+    pub route: Option<RouteAhead<'a>>,
 }
 
 /// The leader's decision.
@@ -249,6 +252,10 @@ pub const DEFAULT_CRUISE_SPEED_MPS: f64 = 0.6;
 /// The share of its top speed a leader goes up to, unless told, after a
 /// target that would otherwise get away.
 pub const CATCH_UP_SHARE: f64 = 0.9;
+
+/// A follower that has dropped out of formation goes round what blocks
+/// it at this share of its top speed.
+const REJOIN_SHARE: f64 = 0.6;
 
 /// How much faster than the target a leader that catches up goes, m/s.
 pub const CATCH_UP_MARGIN_MPS: f64 = 0.1;
@@ -469,6 +476,19 @@ impl Method for Paper {
         let reference = reference_of(desired, mem.prev_desired, msg.leader_cmd, &view.body);
         let desired = reference.pose;
         mem.prev_desired = Some(desired);
+        // Dropped out of formation, it steers along its own route back
+        // to its slot until the slot is within reach.
+        let reference = match view.route.and_then(|r| r.carrot(pose.pos)) {
+            Some(c) => Reference {
+                pose: Pose {
+                    pos: c,
+                    theta: (c - pose.pos).angle(),
+                },
+                v: REJOIN_SHARE * view.body.limits.v_max,
+                omega: 0.0,
+            },
+            None => reference,
+        };
         let env = Surroundings {
             radius: view.body.radius,
             near: view.readings.near,

@@ -89,11 +89,15 @@ fn deflect(d: Vec2, n: Vec2, gap: f64, range: f64, contact: f64) -> Vec2 {
     let mut along = d - n * into;
     // Nearly head on, the part along the surface is too small to steer by
     // (and would leave only the push away, straight back): go round by
-    // the side the heading leans to.
-    if along.length() < 0.3 * d.length() {
+    // the side the heading leans to, the more the nearer head on. The
+    // push round grows smoothly from nothing (a jump here, from a short
+    // part along to a whole one, flipped a robot between driving on and
+    // backing up from one step to the next, for ever).
+    let short = 0.3 * d.length() - along.length();
+    if short > 0.0 {
         let side = Vec2::new(-n.y, n.x);
         let s = if along.dot(side) < 0.0 { -1.0 } else { 1.0 };
-        along = side * (s * d.length());
+        along += side * (s * short / 0.3);
     }
     let out = along + n * (into * (1.0 - w));
     if gap < contact {
@@ -178,24 +182,22 @@ fn approach(
     if rho <= 1e-9 {
         return Command::new(0.0, p.heading_gain * e.theta);
     }
-    let dir = slide(
-        (r.pose.pos - pose.pos) * (1.0 / rho),
-        rho,
-        pose.pos,
-        env,
-        p.slide_range_m,
-        p.contact_gap_m,
-    );
+    let to = (r.pose.pos - pose.pos) * (1.0 / rho);
+    let dir = slide(to, rho, pose.pos, env, p.slide_range_m, p.contact_gap_m);
     let psi = wrap_angle(dir.angle() - pose.theta);
+    // Whether to back up is the reference's bearing's to say, not the
+    // way round what is in the way: a slide that swung the way behind
+    // the robot for a step had it back up, drive on the next, and so on.
+    let bearing = wrap_angle(to.angle() - pose.theta);
     let (enter, leave) = (100f64.to_radians(), 80f64.to_radians());
     *mode = match *mode {
         DriveMode::Approach
-            if psi.abs() > enter && e.theta.abs() < leave && rho < REVERSE_RANGE_M =>
+            if bearing.abs() > enter && e.theta.abs() < leave && rho < REVERSE_RANGE_M =>
         {
             DriveMode::Reverse
         }
         DriveMode::Reverse
-            if psi.abs() < leave || e.theta.abs() > enter || rho > 1.5 * REVERSE_RANGE_M =>
+            if bearing.abs() < leave || e.theta.abs() > enter || rho > 1.5 * REVERSE_RANGE_M =>
         {
             DriveMode::Approach
         }

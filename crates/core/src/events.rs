@@ -22,6 +22,9 @@ pub enum EventKind {
     Collision,
     /// No route reaches the squad's target (a leader with a map).
     Unreachable,
+    /// A stuck follower drops out of formation for its own way back to
+    /// its slot (with a map).
+    Rejoining,
 }
 
 impl EventKind {
@@ -43,6 +46,7 @@ impl EventKind {
             EventKind::Quarantined => "quarantined",
             EventKind::Collision => "collision",
             EventKind::Unreachable => "unreachable",
+            EventKind::Rejoining => "rejoining",
         }
     }
 }

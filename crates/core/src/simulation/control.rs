@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use crate::avoidance::safety::SafetyParams;
 use crate::config::SimConfig;
-use crate::controller::{Body, FollowerView, Method, Report};
+use crate::controller::{Body, FollowerView, Method, Report, RouteAhead};
 use crate::robot::RobotId;
 use crate::world::World;
 
@@ -236,6 +236,10 @@ fn follow(
             msg: msg.as_ref(),
             formations: &sq.formations,
             slot_index: mind.slot_index,
+            route: mind.rejoin.route.as_ref().map(|r| RouteAhead {
+                points: &r.points,
+                lookahead_m: cx.cfg.navigation.lookahead_m,
+            }),
         };
         let d = cx.method.follow(&mut mind.memory, &view);
         let cmd = manual_command(manual, d.cmd, &readings, cx.cfg, cx.safety);
@@ -246,6 +250,7 @@ fn follow(
     // A follower that has never heard its leader is nowhere near its slot
     // as far as the leader is concerned.
     let slot_error = d.goal.map_or(f64::INFINITY, |g| g.distance(pos));
+    mind.rejoin.goal = d.goal;
     r.state.cmd = cmd;
     if let Some(sample) = row {
         *sample = RobotSample::follower(cx.t, RobotId(i as u32), r, sq, mind, cmd, &d);

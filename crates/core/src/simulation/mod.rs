@@ -36,6 +36,7 @@ mod navigate;
 mod observe;
 mod outcome;
 mod record;
+mod rejoin;
 mod schedule;
 mod sense;
 mod state;
@@ -263,6 +264,7 @@ impl Simulation {
         self.timed(Phase::Decide, Self::decide);
         self.timed(Phase::Communicate, Self::communicate);
         self.timed(Phase::Control, Self::control);
+        self.timed(Phase::Control, Self::keep_rejoins);
         self.timed(Phase::Integrate, Self::integrate);
         self.timed(Phase::Integrate, Self::advance_targets);
         self.tick();

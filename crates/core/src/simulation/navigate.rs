@@ -188,6 +188,33 @@ impl Navigator {
         newly
     }
 
+    /// A route for one robot of squad `sq` from `from` to `to` into `r`,
+    /// on the squad's map, kept out of `blocked`: whether one was found
+    /// (a follower's own way back to its slot, `rejoin.rs`).
+    pub(super) fn route_between(
+        &self,
+        sq: &Squad,
+        blocked: &[Blocked],
+        from: Vec2,
+        to: Vec2,
+        r: &mut Route,
+    ) -> bool {
+        let rs = &sq.route;
+        let Some(map) = (self.known.as_ref()).or(rs.sensed.as_deref().map(SensedMap::map)) else {
+            return false;
+        };
+        let found = self.plan(map, blocked, from, to, self.min_clearance_m, r);
+        if found {
+            if r.points.first() != Some(&from) {
+                r.points.insert(0, from);
+            }
+            if r.points.last() != Some(&to) {
+                r.points.push(to);
+            }
+        }
+        found
+    }
+
     /// A route on `map` from `from` to `to` into `r`, kept out of
     /// `blocked`, for a travel formation that wants `want` m of
     /// clearance: whether one was found.

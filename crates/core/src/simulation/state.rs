@@ -59,6 +59,8 @@ pub(super) struct Mind {
     pub(super) slot_index: usize,
     pub(super) memory: FollowerMemory,
     pub(super) inbox: Option<LeaderMsg>,
+    /// Its recovery: its own way back to its slot when stuck.
+    pub(super) rejoin: super::rejoin::Rejoin,
 }
 
 /// A squad's state.

@@ -480,8 +480,9 @@ fn expect(e: &schema::Expect, cfg: &SimConfig) -> Check<()> {
     if let Some(t) = e.final_shape_error {
         positive("expect.final_shape_error", t)?;
     }
-    const KINDS: [&str; 16] = [
+    const KINDS: [&str; 17] = [
         "unreachable",
+        "rejoining",
         "stalled",
         "robot_lost",
         "leader_lost",

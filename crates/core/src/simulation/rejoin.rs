@@ -1,0 +1,146 @@
+//! Rejoin, a recovery behaviour (issue #15): a follower that makes no
+//! headway toward its slot for [`STUCK_S`], and has stayed within
+//! [`STUCK_MOVE_M`] of where it was all that time (a lost robot plugs the
+//! passage it was crossing, a disc stands between it and its slot, it
+//! is wedged) drops out of formation. It plans its own route to its slot
+//! point on its squad's map (the world's, or the one its leader draws),
+//! the lost robots on it as discs to keep off, follows the route, and
+//! takes its slot again once within [`REJOINED_M`] of it. Only with a map
+//! (`[navigation] map`): the paper's reactive followers have none.
+
+use crate::events::EventKind;
+use crate::geometry::Vec2;
+use crate::navigation::{Blocked, Route};
+use crate::robot::RobotId;
+
+use super::state::Role;
+use super::Simulation;
+
+/// A follower this far or more from its slot point, m, that has come no
+/// nearer by [`PROGRESS_M`] for [`STUCK_S`] s, is stuck.
+pub(super) const STUCK_ERROR_M: f64 = 1.0;
+pub(super) const PROGRESS_M: f64 = 0.2;
+pub(super) const STUCK_S: f64 = 5.0;
+/// A follower that moves this far, m, is not stuck, however its slot
+/// error goes (a slot that moves away as fast as it drives).
+pub(super) const STUCK_MOVE_M: f64 = 0.5;
+
+/// Within this distance of its slot point, m, a rejoining follower takes
+/// its slot again.
+pub(super) const REJOINED_M: f64 = 0.8;
+
+/// A rejoining follower's route is planned again this often, s (its slot
+/// point moves with the leader).
+const REPLAN_S: f64 = 2.0;
+
+/// What a follower's recovery keeps.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Rejoin {
+    /// The least slot error since `since`, m, when that watch began, and
+    /// where the follower was then.
+    best: f64,
+    since: f64,
+    anchor: Vec2,
+    /// Its own route to its slot point, while it has dropped out.
+    pub(super) route: Option<Route>,
+    planned_t: f64,
+    /// Where its slot point was last step, as its decision gave it.
+    pub(super) goal: Option<Vec2>,
+}
+
+impl Rejoin {
+    /// The watch starts afresh at time `t`, slot error `e`, at `pos`.
+    fn watch_from(&mut self, t: f64, e: f64, pos: Vec2) {
+        self.best = e;
+        self.since = t;
+        self.anchor = pos;
+    }
+}
+
+impl Simulation {
+    /// The rejoin step, after control: each follower's headway watched,
+    /// and the routes of those that have dropped out kept.
+    pub(super) fn keep_rejoins(&mut self) {
+        if self.navigator.is_none() {
+            return;
+        }
+        let t = self.t;
+        let mut lost: Option<Vec<Blocked>> = None;
+        for i in 0..self.robots.len() {
+            if self.robots[i].role != Role::Follower {
+                if self.minds[i].rejoin.route.is_some() {
+                    self.minds[i].rejoin = Rejoin::default();
+                }
+                continue;
+            }
+            let Some(goal) = self.minds[i].rejoin.goal else {
+                continue;
+            };
+            let pos = self.perception.believed(i, self.robots[i].state.pose).pos;
+            let e = goal.distance(pos);
+            let rj = &mut self.minds[i].rejoin;
+            let moved = pos.distance(rj.anchor) > STUCK_MOVE_M;
+            if rj.route.is_none() && (e < rj.best - PROGRESS_M || e < STUCK_ERROR_M || moved) {
+                rj.watch_from(t, e, pos);
+            }
+            let due = match rj.route {
+                Some(_) if e < REJOINED_M => {
+                    rj.route = None;
+                    rj.watch_from(t, e, pos);
+                    false
+                }
+                Some(_) => t - rj.planned_t >= REPLAN_S - 1e-9,
+                None => e >= STUCK_ERROR_M && t - rj.since >= STUCK_S - 1e-9,
+            };
+            if due {
+                let blocked = lost.get_or_insert_with(|| self.lost_discs());
+                self.plan_rejoin(i, pos, goal, blocked);
+            }
+        }
+    }
+
+    /// The lost robots, as discs a route keeps a robot's centre out of.
+    fn lost_discs(&self) -> Vec<Blocked> {
+        let r = self.cfg.robot.radius;
+        let margin = self
+            .navigator
+            .as_ref()
+            .map_or(0.0, |n| n.min_clearance_m - r);
+        (self.robots.iter())
+            .filter(|x| x.role == Role::Lost)
+            .map(|x| Blocked {
+                center: x.state.pose.pos,
+                radius: 2.0 * r + margin,
+            })
+            .collect()
+    }
+
+    /// Follower `i` at `pos`, its slot point at `goal`, plans its route
+    /// there round `blocked`; dropping out is said once, when it starts.
+    fn plan_rejoin(&mut self, i: usize, pos: Vec2, goal: Vec2, blocked: &[Blocked]) {
+        let s = self.robots[i].squad.index();
+        let Some(nav) = self.navigator.as_ref() else {
+            return;
+        };
+        let rj = &mut self.minds[i].rejoin;
+        let starting = rj.route.is_none();
+        let mut route = rj.route.take().unwrap_or_default();
+        let found = nav.route_between(&self.squads[s], blocked, pos, goal, &mut route);
+        rj.planned_t = self.t;
+        if !found {
+            // No way: it keeps to its slot, watched afresh.
+            rj.watch_from(self.t, goal.distance(pos), pos);
+            return;
+        }
+        let length = route.length();
+        rj.route = Some(route);
+        if starting {
+            let detail = format!(
+                "{:.2} m from its slot, no nearer for {STUCK_S} s: its own route there, {length:.1} m",
+                goal.distance(pos)
+            );
+            let id = self.squads[s].id;
+            self.event(id, Some(RobotId(i as u32)), EventKind::Rejoining, detail);
+        }
+    }
+}
