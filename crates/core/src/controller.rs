@@ -357,7 +357,12 @@ impl Paper {
         let plan = (view.plan.scale, view.plan.rotation);
         let chosen = match fit.heading {
             Some(h) => h,
-            None => fit.heading_for(f, plan, target, clear),
+            None => {
+                let shrink = self.params.crossing.shrink_to;
+                let (h, s) = fit.rest_for(f, plan, target, clear, shrink);
+                fit.scale = (s != view.plan.scale).then_some(s);
+                h
+            }
         };
         fit.heading = Some(chosen);
         (chosen != target.theta).then_some(chosen)
@@ -436,7 +441,11 @@ impl Method for Paper {
             reference,
             error,
             lyapunov: lyapunov(error, self.params.drive.gains),
-            formation: plan.formation.unwrap_or(view.plan.travel()),
+            // At a still target where it fits only shrunk, shrunk.
+            formation: plan.formation.unwrap_or(Commanded {
+                scale: (mem.fit.scale).unwrap_or(view.plan.scale),
+                ..view.plan.travel()
+            }),
             gap: plan.gap,
             trail: plan.trail,
             reassign,

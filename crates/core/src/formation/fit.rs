@@ -15,6 +15,7 @@ use crate::geometry::{wrap_angle, Vec2};
 use crate::robot::Pose;
 use crate::sensing::Beam;
 
+use super::passage::least_spacing;
 use super::{gradient, Formation};
 
 /// Side of a cell of the local map, m.
@@ -30,6 +31,9 @@ pub struct RestFit {
     cells: HashSet<(i32, i32)>,
     /// The heading chosen, while the target stays still.
     pub heading: Option<f64>,
+    /// The scale chosen with it, where the formation fits at no heading
+    /// at its own ([`RestFit::rest_for`]).
+    pub scale: Option<f64>,
     /// Whether the slots were taken afresh at it.
     reassigned: bool,
 }
@@ -56,6 +60,7 @@ impl RestFit {
     /// The target moves again: no heading is held (what was seen stays).
     pub fn release(&mut self) {
         self.heading = None;
+        self.scale = None;
         self.reassigned = false;
     }
 
@@ -85,8 +90,20 @@ impl RestFit {
         })
     }
 
+    /// Whether the straight way from `a` to `b` crosses a surface seen
+    /// (a cell of a hit on it): a slot deep inside a disc is clear of
+    /// every hit near it, but not of the disc's near side.
+    fn crossed(&self, a: Vec2, b: Vec2) -> bool {
+        let n = (a.distance(b) / (0.5 * CELL_M)).ceil() as usize;
+        (1..=n).any(|k| {
+            let p = a + (b - a) * (k as f64 / n as f64);
+            self.cells.contains(&cell_of(p))
+        })
+    }
+
     /// How many slots of `formation` (at `scale`, `rotation`) would be
-    /// blocked for a leader at `at` with heading `theta`.
+    /// blocked for a leader at `at` with heading `theta`: near a surface
+    /// seen, or beyond one from the leader.
     fn blocked_slots(
         &self,
         formation: &Formation,
@@ -98,8 +115,38 @@ impl RestFit {
             .slots
             .iter()
             .map(|&s| gradient::desired_point(at, gradient::commanded(s, scale, rotation)))
-            .filter(|&p| self.blocked(p, clear))
+            .filter(|&p| self.blocked(p, clear) || self.crossed(at.pos, p))
             .count()
+    }
+
+    /// The heading and scale to wait at: [`RestFit::heading_for`] at the
+    /// formation's scale; where no heading clears every slot there, the
+    /// largest scale, in tenths down to `shrink_to` of it (and no nearer
+    /// together than two robots' `clear`), at which one does; else the
+    /// heading with the fewest slots blocked, at its own scale.
+    pub fn rest_for(
+        &self,
+        formation: &Formation,
+        (scale, rotation): (f64, f64),
+        at: Pose,
+        clear: f64,
+        shrink_to: f64,
+    ) -> (f64, f64) {
+        let fits = |s: f64| {
+            let h = self.heading_for(formation, (s, rotation), at, clear);
+            let pose = Pose { theta: h, ..at };
+            (self.blocked_slots(formation, (s, rotation), pose, clear) == 0).then_some(h)
+        };
+        let full = self.heading_for(formation, (scale, rotation), at, clear);
+        if fits(scale).is_some() {
+            return (full, scale);
+        }
+        let least = (scale * shrink_to).max(2.0 * clear / least_spacing(&formation.slots));
+        (1..10)
+            .map(|k| scale * (1.0 - 0.1 * k as f64))
+            .take_while(|&s| s >= least - 1e-12)
+            .find_map(|s| fits(s).map(|h| (h, s)))
+            .unwrap_or((full, scale))
     }
 
     /// The heading to wait at for a leader at `at`: its own if every slot
@@ -138,7 +185,7 @@ impl RestFit {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::formation::Shape;
+    use crate::formation::{Shape, Slot};
     use crate::sensing::RangeSensor;
     use crate::world::{Obstacle, World};
 
@@ -176,6 +223,84 @@ mod tests {
         // Nothing seen: it keeps its heading.
         let empty = RestFit::default();
         assert_eq!(empty.heading_for(&f, (1.0, 0.0), at, clear), 0.0);
+    }
+
+    /// What a leader at the origin facing east saw of `world`.
+    fn seen(world: &World) -> RestFit {
+        let mut fit = RestFit::default();
+        let mut scan = Vec::new();
+        let sensor = RangeSensor {
+            rays: 181,
+            fov: std::f64::consts::PI,
+            max_range: 6.0,
+        };
+        let pose = Pose::new(0.0, 0.0, 0.0);
+        sensor.scan(world, pose, &mut scan);
+        fit.note(pose, &scan, Vec2::ZERO, 6.0);
+        fit
+    }
+
+    #[test]
+    fn a_slot_deep_inside_a_disc_seen_from_one_side_is_blocked() {
+        // field-44, seed 4: a slot 0.24 m from the centre of a disc of
+        // 0.63 m, 0.39 m from its surface, was taken for clear: no hit
+        // lies within a robot's clearance of it. The disc's near side
+        // lies between it and the leader.
+        let world = World::new(vec![Obstacle::Circle {
+            center: Vec2::new(2.0, 0.0),
+            radius: 0.63,
+        }]);
+        let fit = seen(&world);
+        let inside = Vec2::new(2.1, 0.0);
+        assert!(!fit.blocked(inside, 0.25), "no hit near it");
+        assert!(fit.crossed(Vec2::ZERO, inside));
+        assert!(!fit.crossed(Vec2::ZERO, Vec2::new(0.0, 1.5)));
+        // A custom formation with one slot there counts it blocked.
+        let f = Formation::build("one", &Shape::Custom(vec![Slot::new(2.1, 0.0)]), 1, 1.0);
+        assert_eq!(
+            fit.blocked_slots(&f, (1.0, 0.0), Pose::new(0.0, 0.0, 0.0), 0.25),
+            1
+        );
+    }
+
+    #[test]
+    fn where_no_heading_fits_the_formation_shrinks_to_wait() {
+        // A ring of discs round the leader, 2.4 m off: a triangle 2 m deep
+        // fits at no heading at its own scale, and fits at 0.8 of it.
+        let world = World::new(
+            (0..12)
+                .map(|k| {
+                    let a = k as f64 * std::f64::consts::TAU / 12.0;
+                    Obstacle::Circle {
+                        center: Vec2::from_polar(a, 2.6),
+                        radius: 0.7,
+                    }
+                })
+                .collect(),
+        );
+        let mut fit = RestFit::default();
+        let mut scan = Vec::new();
+        let sensor = RangeSensor {
+            rays: 181,
+            fov: std::f64::consts::PI,
+            max_range: 6.0,
+        };
+        for theta in [0.0, std::f64::consts::PI] {
+            let pose = Pose::new(0.0, 0.0, theta);
+            sensor.scan(&world, pose, &mut scan);
+            fit.note(pose, &scan, Vec2::ZERO, 6.0);
+        }
+        let f = Formation::build("triangle", &Shape::Triangle, 5, 1.0);
+        let at = Pose::new(0.0, 0.0, 0.0);
+        let (h, s) = fit.rest_for(&f, (1.0, 0.0), at, 0.25, 0.6);
+        assert!((0.6..1.0).contains(&s), "shrunk: {s}");
+        assert_eq!(
+            fit.blocked_slots(&f, (s, 0.0), Pose { theta: h, ..at }, 0.25),
+            0
+        );
+        // Not allowed to shrink: its own scale, the fewest blocked.
+        let (_, s1) = fit.rest_for(&f, (1.0, 0.0), at, 0.25, 1.0);
+        assert_eq!(s1, 1.0);
     }
 
     #[test]

@@ -53,7 +53,7 @@ pub fn half_width(f: &Formation, scale: f64, rotation: f64) -> f64 {
 
 /// The least distance between two of the slots of `f` or a slot and the
 /// leader, m, at scale 1.
-fn least_spacing(slots: &[Slot]) -> f64 {
+pub(crate) fn least_spacing(slots: &[Slot]) -> f64 {
     let mut least = f64::INFINITY;
     for (i, a) in slots.iter().enumerate() {
         least = least.min(a.range);

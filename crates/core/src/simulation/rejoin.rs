@@ -33,6 +33,11 @@ pub(super) const REJOINED_M: f64 = 0.8;
 /// point moves with the leader).
 const REPLAN_S: f64 = 2.0;
 
+/// The followers are watched every this many steps (headway is judged
+/// over seconds: a pass over every robot each step would cost a swarm
+/// of 10^4 some 5 % of its step).
+const WATCH_EVERY: u64 = 5;
+
 /// What a follower's recovery keeps.
 #[derive(Clone, Debug, Default)]
 pub(super) struct Rejoin {
@@ -41,8 +46,9 @@ pub(super) struct Rejoin {
     best: f64,
     since: f64,
     anchor: Vec2,
-    /// Its own route to its slot point, while it has dropped out.
-    pub(super) route: Option<Route>,
+    /// Its own route to its slot point, while it has dropped out (boxed:
+    /// every robot has a `Rejoin`, few a route).
+    pub(super) route: Option<Box<Route>>,
     planned_t: f64,
     /// Where its slot point was last step, as its decision gave it.
     pub(super) goal: Option<Vec2>,
@@ -61,7 +67,7 @@ impl Simulation {
     /// The rejoin step, after control: each follower's headway watched,
     /// and the routes of those that have dropped out kept.
     pub(super) fn keep_rejoins(&mut self) {
-        if self.navigator.is_none() {
+        if self.navigator.is_none() || !self.steps.is_multiple_of(WATCH_EVERY) {
             return;
         }
         let t = self.t;
