@@ -276,6 +276,21 @@ impl Planner {
         let Some(start) = map.cell_of(from) else {
             return false;
         };
+        // A target (or slot) within a robot's clearance of a surface is
+        // planned for at the nearest place with room within
+        // `GOAL_REACH_M` (less than a catch radius): a robot gets near
+        // enough to catch it there. Further in, it is out of reach.
+        let room = |c: (usize, usize)| {
+            let at = map.center(c.0, c.1);
+            map.at(c.0, c.1) >= p.min_clearance_m && !blocked.iter().any(|b| b.holds(at))
+        };
+        let to = match map.cell_of(to) {
+            Some(c) if !room(c) => match nearest_room(map, to, GOAL_REACH_M, p, blocked) {
+                Some((i, j)) => map.center(i, j),
+                None => return false,
+            },
+            _ => to,
+        };
         let mut found = self.search_from(map, start, from, to, p, blocked);
         if !found && map.at(start.0, start.1) < p.min_clearance_m {
             // Where the robot is (or believes it is: an estimate may lie
@@ -454,6 +469,10 @@ impl Planner {
 
 /// The cell nearest `p`, within `reach` m, where a robot fits and that
 /// no blocked place holds (the first of the nearest, row by row).
+/// How far from a goal without room for a robot its route may end, m:
+/// within the default catch radius (0.3 m) of it.
+const GOAL_REACH_M: f64 = 0.25;
+
 fn nearest_room(
     map: &ClearanceMap,
     p: Vec2,
@@ -598,6 +617,15 @@ mod tests {
         assert!(planner
             .plan(&map, Vec2::new(2.0, 0.0), Vec2::new(8.0, 4.0), &params())
             .is_some());
+        // A goal 0.1 m from the wall, where no robot fits (it needs 0.25
+        // m), is planned for at the nearest place with room, within a
+        // catch radius of it.
+        let by_wall = Vec2::new(9.7, -2.0);
+        let r = planner
+            .plan(&map, Vec2::new(2.0, 0.0), by_wall, &params())
+            .expect("a goal beside a wall is reachable");
+        let end = *r.points.last().unwrap();
+        assert!(end.distance(by_wall) < 0.3, "{end:?}");
     }
 
     #[test]
