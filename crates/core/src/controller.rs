@@ -404,6 +404,7 @@ impl Method for Paper {
             corridor_half: fit.corridor_half(),
             fit,
             followers: &followers,
+            neighbours: view.readings.neighbours,
             route: view.route.map(|r| r.points),
         };
         let plan = mem.crossing.plan(&input, &self.params.crossing);

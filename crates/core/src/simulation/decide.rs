@@ -151,6 +151,11 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
         };
         let readings = cx.perception.readings(i, state, senses);
         let unreachable = cx.navigator.is_some_and(|nav| {
+            // A lost robot it senses is kept off its route from now on.
+            for nb in readings.neighbours.iter().filter(|nb| !nb.active) {
+                sq.route
+                    .keep_off(nb.pos, nav.min_clearance_m + cx.cfg.robot.radius);
+            }
             let f = &sq.formations[sq.cruise];
             let want = f.half_width() * sq.scale + nav.min_clearance_m;
             nav.keep(cx.cfg, sq, readings.pose, readings.scan, cx.t, want)

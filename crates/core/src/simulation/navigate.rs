@@ -67,6 +67,17 @@ pub(super) struct RouteState {
 }
 
 impl RouteState {
+    /// A lost robot at `at`, which a robot's centre must keep `radius` m
+    /// from, kept off the route from now on (planned again at once if it
+    /// is new).
+    pub(super) fn keep_off(&mut self, at: Vec2, radius: f64) {
+        if self.blocked.iter().any(|b| b.center.distance(at) < 0.05) {
+            return;
+        }
+        self.blocked.push(Blocked { center: at, radius });
+        self.planned_t = f64::NEG_INFINITY;
+    }
+
     /// A gap `width` m wide at `mid`, refused by the crossing rule, kept
     /// off the route from now on, and the route planned again (at the
     /// next step: planning is due at once).

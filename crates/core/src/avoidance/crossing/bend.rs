@@ -184,6 +184,7 @@ mod tests {
                 corridor_half: 1.3,
                 fit: fit(1.3),
                 followers: &stuck,
+                neighbours: &[],
                 route: None,
             };
             let plan = c.plan(&input, &p);
@@ -215,6 +216,7 @@ mod tests {
             corridor_half: 1.3,
             fit: fit(1.3),
             followers: &out,
+            neighbours: &[],
             route: None,
         };
         let plan = c.plan(&input, &p);
@@ -257,6 +259,7 @@ mod tests {
             corridor_half,
             fit: fit(corridor_half),
             followers: &[],
+            neighbours: &[],
             route: None,
         };
         assert!(Crossing::walled_in(&input(0.75)));

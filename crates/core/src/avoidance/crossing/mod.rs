@@ -154,6 +154,9 @@ pub struct PilotInput<'a> {
     pub fit: PassageFit<'a>,
     /// Followers' positions as they last reported them.
     pub followers: &'a [Vec2],
+    /// The robots it senses near it; a lost one (not active) in a gap
+    /// narrows it ([`Crossing::plugged`]).
+    pub neighbours: &'a [crate::sensing::Neighbour],
     /// The leader's route on its map, if it has one: a gap the route does
     /// not go through is not in the way (a cul-de-sac's mouth, a pair the
     /// route goes round).
@@ -636,6 +639,18 @@ impl Crossing {
         }
     }
 
+    /// Whether a lost robot the leader senses stands in gap `g` and leaves
+    /// neither side of it `passable` m wide: a gap plugged by a robot is a
+    /// gap too narrow.
+    fn plugged(g: &Gap, input: &PilotInput, passable: f64) -> bool {
+        let r = input.radius;
+        (input.neighbours.iter().filter(|nb| !nb.active)).any(|nb| {
+            let on = nearest_on_segment(nb.pos, g.c, g.b);
+            on.distance(nb.pos) < r + 0.5 * passable
+                && (nb.pos.distance(g.c) - r).max(nb.pos.distance(g.b) - r) < passable
+        })
+    }
+
     /// The gap approached turns out too narrow: refused, and back to
     /// tracking; a line commanded stays until the hold is over, so that
     /// the switch back comes no sooner than `hold_s` after the switch to it.
@@ -681,7 +696,10 @@ impl Crossing {
         let gap = self.gap.expect("crossing without a gap");
         // Rays sample the surfaces, so a far gap looks wider than it is;
         // nearer, the estimate tightens and may turn out too narrow.
-        if self.stage == Stage::Approach && gap.width < 2.0 * (input.radius + params.margin_m) {
+        let passable = 2.0 * (input.radius + params.margin_m);
+        if self.stage == Stage::Approach
+            && (gap.width < passable || Self::plugged(&gap, input, passable))
+        {
             self.refuse_on_approach(gap, input, params, events);
             return self.free_goal(input, params, events);
         }

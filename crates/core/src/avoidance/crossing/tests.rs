@@ -88,6 +88,7 @@ pub(super) fn input<'a>(
         corridor_half: 1.3,
         fit: fit(1.3),
         followers,
+        neighbours: &[],
         route: None,
     }
 }
@@ -302,6 +303,7 @@ fn a_crossing_in_the_travel_formation_is_left_once_the_target_stays_behind() {
             corridor_half: 1.3,
             fit: fit(1.3),
             followers,
+            neighbours: &[],
             route: None,
         };
         c.plan(&input, &p)
