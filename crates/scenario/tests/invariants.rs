@@ -112,11 +112,12 @@ fn every_step_of_every_scenario_keeps_the_invariants() {
             }
             prev = now;
         }
+        // One leader a squad, but a squad whose every robot is lost.
         let roles = sim.roles();
-        assert_eq!(
-            roles.iter().filter(|r| **r == Role::Leader).count(),
-            sc.config.squads.len()
-        );
+        let alive = (sim.squads().iter())
+            .filter(|q| q.members.iter().any(|m| roles[m.index()] != Role::Lost))
+            .count();
+        assert_eq!(roles.iter().filter(|r| **r == Role::Leader).count(), alive);
     }
 }
 

@@ -11,7 +11,7 @@ use crate::avoidance::meeting::Meeting;
 use crate::avoidance::safety::{AmongRobots, SafetyParams};
 use crate::config::SimConfig;
 use crate::controller::{
-    Body, FormationPlan, LeaderDecision, LeaderMsg, LeaderView, Method, RouteAhead,
+    Body, FormationPlan, LeaderDecision, LeaderMsg, LeaderView, Method, Readings, RouteAhead,
 };
 use crate::events::EventKind;
 use crate::robot::{Pose, RobotId};
@@ -150,16 +150,9 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
             _ => None,
         };
         let readings = cx.perception.readings(i, state, senses);
-        let unreachable = cx.navigator.is_some_and(|nav| {
-            // A lost robot it senses is kept off its route from now on.
-            for nb in readings.neighbours.iter().filter(|nb| !nb.active) {
-                sq.route
-                    .keep_off(nb.pos, nav.min_clearance_m + cx.cfg.robot.radius);
-            }
-            let f = &sq.formations[sq.cruise];
-            let want = f.half_width() * sq.scale + nav.min_clearance_m;
-            nav.keep(cx.cfg, sq, readings.pose, readings.scan, cx.t, want)
-        });
+        let unreachable = cx
+            .navigator
+            .is_some_and(|nav| navigate(cx, nav, sq, &readings));
         let view = LeaderView {
             t: cx.t,
             body: Body {
@@ -209,6 +202,20 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
             }),
         }
     })
+}
+
+/// Squad `sq`'s route kept by its leader reading `readings` (`nav`):
+/// the lost robots it senses kept off it; whether the target was just
+/// found unreachable.
+fn navigate(cx: &Context, nav: &Navigator, sq: &mut Squad, readings: &Readings) -> bool {
+    // A lost robot it senses is kept off its route from now on.
+    for nb in readings.neighbours.iter().filter(|nb| !nb.active) {
+        sq.route
+            .keep_off(nb.pos, nav.min_clearance_m + cx.cfg.robot.radius);
+    }
+    let f = &sq.formations[sq.cruise];
+    let want = f.half_width() * sq.scale + nav.min_clearance_m;
+    nav.keep(cx.cfg, sq, readings.pose, readings.scan, cx.t, want)
 }
 
 /// A leader's decision `d` takes effect in its squad `sq`, at time `t`:
