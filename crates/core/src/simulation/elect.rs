@@ -49,11 +49,17 @@ impl Simulation {
         else {
             return;
         };
-        let d = distance(leader);
+        let detail = format!("distance to target {:.3} m", distance(leader));
+        self.lead_with(s, leader, alive, detail);
+    }
+
+    /// `leader` of squad `s` leads its `alive` robots (said with
+    /// `detail`); the others take the slots of the travel formation,
+    /// afresh.
+    fn lead_with(&mut self, s: usize, leader: RobotId, alive: Vec<RobotId>, detail: String) {
         self.robots[leader.index()].role = Role::Leader;
         self.squads[s].leader = Some(leader);
         let sid = self.squads[s].id;
-        let detail = format!("distance to target {d:.3} m");
         self.event(sid, Some(leader), EventKind::LeaderElected, detail);
         let followers: Vec<RobotId> = alive.into_iter().filter(|&r| r != leader).collect();
         let take = match self.cfg.on_loss {

@@ -209,10 +209,12 @@ impl Simulation {
 }
 
 /// A squad stalls when, over the last `stall_window_s`, its leader has
-/// neither come `stall_progress_m` nearer the target nor moved that far
+/// neither come `stall_progress_m` nearer the target nor been that far
 /// from where it was: stuck, or rocking on the spot (a deadlock or a local
-/// minimum). A leader that waits for its formation creeps on, and one that
-/// chases a target as fast as itself moves: neither stalls. Its leader at
+/// minimum). A leader that waits for its formation creeps on, one that
+/// chases a target as fast as itself moves, and one that drives back out
+/// of a dead end the way it came (back where it was, but it went): none
+/// stalls. Its leader at
 /// `p`, `d` from the target, at `t`; since when there was no progress (and
 /// how far it is) if it stalled now.
 fn stall(sq: &mut Squad, p: Vec2, d: f64, t: f64, cfg: &SimConfig) -> Option<(f64, f64)> {
@@ -229,7 +231,8 @@ fn stall(sq: &mut Squad, p: Vec2, d: f64, t: f64, cfg: &SimConfig) -> Option<(f6
         sq.history.pop_front();
     }
     let (t0, p0, d0) = sq.history[0];
-    if t - t0 >= window - 1e-9 && d0 - d < progress && p0.distance(p) < progress {
+    let stayed = || (sq.history.iter()).all(|h| d0 - h.2 < progress && p0.distance(h.1) < progress);
+    if t - t0 >= window - 1e-9 && stayed() {
         sq.stalled_at = Some(t);
         return Some((t0, d));
     }
