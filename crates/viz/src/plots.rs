@@ -15,6 +15,17 @@ pub const LEADER: RGBColor = RGBColor(30, 80, 220);
 pub const FOLLOWER: RGBColor = RGBColor(20, 150, 40);
 pub const TARGET: RGBColor = RGBColor(220, 30, 30);
 pub const OBSTACLE: RGBColor = RGBColor(110, 110, 110);
+/// A robot out of action (as the viewer draws it).
+pub const LOST: RGBColor = RGBColor(0, 0, 0);
+
+/// The colour a robot of `role` is drawn in.
+fn role_color(role: Role) -> RGBColor {
+    match role {
+        Role::Leader => LEADER,
+        Role::Follower => FOLLOWER,
+        Role::Lost => LOST,
+    }
+}
 const FONT: &str = "sans-serif";
 
 /// Distinct colours for per-robot curves.
@@ -240,11 +251,7 @@ fn trajectories_on<DB: DrawingBackend>(
             draw_formation(&mut chart, f, r)?;
         }
         for row in &f.robots {
-            let color = if row.role == Role::Leader {
-                LEADER
-            } else {
-                FOLLOWER
-            };
+            let color = role_color(row.role);
             draw_robot(&mut chart, row.x, row.y, row.theta, r, color, 0.75)?;
         }
         if let Some(t) = data.target_at(0, f.t) {
@@ -252,7 +259,8 @@ fn trajectories_on<DB: DrawingBackend>(
         }
     }
     // Every mark in the legend: what the discs, rings and thin lines are.
-    let marks: [(&str, ShapeStyle, bool); 4] = [
+    let any_lost = (data.frames.iter()).any(|f| f.robots.iter().any(|x| x.role == Role::Lost));
+    let marks: [(&str, ShapeStyle, bool); 5] = [
         (
             "robot every 1/14 of the run",
             FOLLOWER.mix(0.75).filled(),
@@ -261,6 +269,11 @@ fn trajectories_on<DB: DrawingBackend>(
         ("slot", FOLLOWER.mix(0.8).stroke_width(1), true),
         ("leader to slot", BLACK.mix(0.25).stroke_width(1), true),
         ("follower to its slot", BLACK.stroke_width(1), slot_lines),
+        (
+            "robot lost (an obstacle)",
+            LOST.mix(0.75).filled(),
+            any_lost,
+        ),
     ];
     for (k, (label, style, shown)) in marks.into_iter().enumerate() {
         if !shown {
@@ -272,7 +285,7 @@ fn trajectories_on<DB: DrawingBackend>(
         s.label(label)
             .legend(move |(x, y)| -> DynElement<'static, DB, (i32, i32)> {
                 match k {
-                    0 => Circle::new((x + 9, y), 5, style).into_dyn(),
+                    0 | 4 => Circle::new((x + 9, y), 5, style).into_dyn(),
                     1 => Circle::new((x + 9, y), 4, style).into_dyn(),
                     _ => PathElement::new(vec![(x, y), (x + 18, y)], style).into_dyn(),
                 }
@@ -281,12 +294,15 @@ fn trajectories_on<DB: DrawingBackend>(
     let last = data.frames.last().expect("frames");
     draw_formation(&mut chart, last, r)?;
     for row in &last.robots {
-        let color = if row.role == Role::Leader {
-            LEADER
-        } else {
-            FOLLOWER
-        };
-        draw_robot(&mut chart, row.x, row.y, row.theta, r, color, 1.0)?;
+        draw_robot(
+            &mut chart,
+            row.x,
+            row.y,
+            row.theta,
+            r,
+            role_color(row.role),
+            1.0,
+        )?;
     }
     chart
         .configure_series_labels()
