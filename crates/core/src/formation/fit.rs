@@ -225,8 +225,9 @@ mod tests {
         assert_eq!(empty.heading_for(&f, (1.0, 0.0), at, clear), 0.0);
     }
 
-    /// What a leader at the origin facing east saw of `world`.
-    fn seen(world: &World) -> RestFit {
+    /// What a leader at the origin saw of `world`, facing each of
+    /// `headings` in turn.
+    fn seen(world: &World, headings: &[f64]) -> RestFit {
         let mut fit = RestFit::default();
         let mut scan = Vec::new();
         let sensor = RangeSensor {
@@ -234,9 +235,11 @@ mod tests {
             fov: std::f64::consts::PI,
             max_range: 6.0,
         };
-        let pose = Pose::new(0.0, 0.0, 0.0);
-        sensor.scan(world, pose, &mut scan);
-        fit.note(pose, &scan, Vec2::ZERO, 6.0);
+        for &theta in headings {
+            let pose = Pose::new(0.0, 0.0, theta);
+            sensor.scan(world, pose, &mut scan);
+            fit.note(pose, &scan, Vec2::ZERO, 6.0);
+        }
         fit
     }
 
@@ -250,7 +253,7 @@ mod tests {
             center: Vec2::new(2.0, 0.0),
             radius: 0.63,
         }]);
-        let fit = seen(&world);
+        let fit = seen(&world, &[0.0]);
         let inside = Vec2::new(2.1, 0.0);
         assert!(!fit.blocked(inside, 0.25), "no hit near it");
         assert!(fit.crossed(Vec2::ZERO, inside));
@@ -278,18 +281,7 @@ mod tests {
                 })
                 .collect(),
         );
-        let mut fit = RestFit::default();
-        let mut scan = Vec::new();
-        let sensor = RangeSensor {
-            rays: 181,
-            fov: std::f64::consts::PI,
-            max_range: 6.0,
-        };
-        for theta in [0.0, std::f64::consts::PI] {
-            let pose = Pose::new(0.0, 0.0, theta);
-            sensor.scan(&world, pose, &mut scan);
-            fit.note(pose, &scan, Vec2::ZERO, 6.0);
-        }
+        let fit = seen(&world, &[0.0, std::f64::consts::PI]);
         let f = Formation::build("triangle", &Shape::Triangle, 5, 1.0);
         let at = Pose::new(0.0, 0.0, 0.0);
         let (h, s) = fit.rest_for(&f, (1.0, 0.0), at, 0.25, 0.6);
