@@ -285,3 +285,55 @@ fn swarm_generator_places_many_squads_clear_of_each_other_and_of_obstacles() {
     .unwrap_err();
     assert!(e.to_string().contains("swarm.field"), "{e}");
 }
+
+#[test]
+fn no_two_formation_switches_of_a_squad_come_within_the_hold_time() {
+    use formica_core::config::MethodSpec;
+    use formica_core::events::EventKind;
+    // `hold_time` holds always (issue #15): over every included scenario
+    // and a battery of drawn worlds of every family, each squad's
+    // formation switches are at least the hold time apart.
+    let mut cases: Vec<formica_scenario::Scenario> = scenario_files()
+        .iter()
+        .map(|f| load(f).unwrap_or_else(|e| panic!("{e}")))
+        .collect();
+    let sweep: formica_scenario::family::SweepFile = toml::from_str(
+        "methods = [\"paper\"]\nduration = 120.0\ninstances = 6\n[[families]]\nname = \"a\"\nkind = \"gaps\"\n[[families]]\nname = \"b\"\nkind = \"bend\"\n[[families]]\nname = \"c\"\nkind = \"funnel\"\n[[families]]\nname = \"d\"\nkind = \"schedule_gap\"\n[[families]]\nname = \"e\"\nkind = \"oblique_gap\"\n[[families]]\nname = \"f\"\nkind = \"field\"\n",
+    )
+    .unwrap();
+    for def in &sweep.families {
+        for index in 0..6 {
+            let inst = formica_scenario::family::instance(def, index, sweep.duration);
+            let text = formica_scenario::family::with_method_and_seed(&inst.toml, "paper", 1);
+            cases.push(formica_scenario::parse(&text, "drawn.toml", "drawn").unwrap());
+        }
+    }
+    let mut switches = 0;
+    for sc in cases {
+        let MethodSpec::Paper(p) = &sc.config.method else {
+            continue;
+        };
+        let hold = p.crossing.hold_s;
+        let mut sim = Simulation::new(sc.config.clone());
+        let mut last: std::collections::HashMap<u32, f64> = Default::default();
+        while !sim.done() {
+            sim.step();
+            for e in sim.drain_events() {
+                if e.kind != EventKind::FormationSwitched {
+                    continue;
+                }
+                switches += 1;
+                if let Some(t0) = last.insert(e.squad.0, e.t) {
+                    assert!(
+                        e.t - t0 >= hold - 1e-9,
+                        "{}: squad {} switched at {t0} and again at {} (hold {hold} s)",
+                        sc.name,
+                        e.squad.0,
+                        e.t
+                    );
+                }
+            }
+        }
+    }
+    assert!(switches > 40, "too few switches to judge: {switches}");
+}
