@@ -444,10 +444,10 @@ fn footprint(sq: &Value, name: &str, scale: f64, rotation: f64, r: f64) -> f64 {
     2.0 * (half * scale.max(0.0) + r)
 }
 
-/// The width squad `sq`'s travel formation needs at time `t`, m: the
-/// formation, scale and rotation its schedule (in `world.json`) gives it
-/// by then.
-fn travel_need(sq: &Value, t: f64, r: f64) -> f64 {
+/// The widths squad `sq`'s travel formation needs over the run, m, from
+/// each time on: the formation, scale and rotation its schedule (in
+/// `world.json`) gives it from then, in time order.
+fn travel_needs(sq: &Value, r: f64) -> Vec<(f64, f64)> {
     let (mut name, mut scale, mut rotation) = (sq["formation"].as_str().unwrap_or(""), 1.0, 0.0);
     let mut keys: Vec<&Value> = (sq["schedule"].as_array())
         .map(|a| a.iter().collect())
@@ -455,15 +455,22 @@ fn travel_need(sq: &Value, t: f64, r: f64) -> f64 {
     keys.sort_by(|a, b| {
         (a["t"].as_f64().unwrap_or(0.0)).total_cmp(&b["t"].as_f64().unwrap_or(0.0))
     });
-    for k in keys
-        .iter()
-        .filter(|k| k["t"].as_f64().is_some_and(|kt| kt <= t + 1e-9))
-    {
+    let mut out = vec![(f64::NEG_INFINITY, footprint(sq, name, scale, rotation, r))];
+    for k in keys {
         name = k["formation"].as_str().unwrap_or(name);
         scale = k["scale"].as_f64().unwrap_or(scale);
         rotation = k["rotation"].as_f64().unwrap_or(rotation);
+        let t = k["t"].as_f64().unwrap_or(0.0);
+        out.push((t, footprint(sq, name, scale, rotation, r)));
     }
-    footprint(sq, name, scale, rotation, r)
+    out
+}
+
+/// The width needed at time `t` of `needs` ([`travel_needs`]).
+fn need_at(needs: &[(f64, f64)], t: f64) -> f64 {
+    (needs.iter().rev())
+        .find(|(kt, _)| *kt <= t + 1e-9)
+        .map_or(f64::INFINITY, |n| n.1)
 }
 
 /// The width of the passage a robot at `p` is in, if it is in one
@@ -501,13 +508,15 @@ fn squeezed(run: &Run) -> Vec<(&Row, f64)> {
         .unwrap_or_default();
     let r = run.world["robot_radius"].as_f64().unwrap_or(0.15);
     let squads = run.world["squads"].as_array().cloned().unwrap_or_default();
+    // Each squad's schedule read once, not at every sample.
+    let needs: Vec<Vec<(f64, f64)>> = squads.iter().map(|sq| travel_needs(sq, r)).collect();
     let mut out = Vec::new();
     for frame in &run.frames {
         for row in frame.iter().filter(|x| x.role == Role::Follower) {
-            let Some(sq) = squads.get(row.squad as usize) else {
+            let Some(needs) = needs.get(row.squad as usize) else {
                 continue;
             };
-            let need = travel_need(sq, row.t, r);
+            let need = need_at(needs, row.t);
             if let Some(w) = passage_width(&obstacles, (row.x, row.y), need) {
                 out.push((row, w));
             }

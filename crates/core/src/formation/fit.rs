@@ -15,7 +15,7 @@ use crate::geometry::{wrap_angle, Vec2};
 use crate::robot::Pose;
 use crate::sensing::Beam;
 
-use super::passage::least_spacing;
+use super::passage::least_scale;
 use super::{gradient, Formation};
 
 /// Side of a cell of the local map, m.
@@ -135,17 +135,21 @@ impl RestFit {
         let fits = |s: f64| {
             let h = self.heading_for(formation, (s, rotation), at, clear);
             let pose = Pose { theta: h, ..at };
-            (self.blocked_slots(formation, (s, rotation), pose, clear) == 0).then_some(h)
+            let free = self.blocked_slots(formation, (s, rotation), pose, clear) == 0;
+            (h, free)
         };
-        let full = self.heading_for(formation, (scale, rotation), at, clear);
-        if fits(scale).is_some() {
+        let (full, free) = fits(scale);
+        if free {
             return (full, scale);
         }
-        let least = (scale * shrink_to).max(2.0 * clear / least_spacing(&formation.slots));
+        let least = least_scale(formation, scale, shrink_to, clear);
         (1..10)
             .map(|k| scale * (1.0 - 0.1 * k as f64))
             .take_while(|&s| s >= least - 1e-12)
-            .find_map(|s| fits(s).map(|h| (h, s)))
+            .find_map(|s| match fits(s) {
+                (h, true) => Some((h, s)),
+                _ => None,
+            })
             .unwrap_or((full, scale))
     }
 

@@ -51,9 +51,16 @@ pub fn half_width(f: &Formation, scale: f64, rotation: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The least scale `f` may shrink to from `full`: `shrink_to` of it, and
+/// no nearer together than two robots that each ask `clear` m round them
+/// (in a passage and at rest alike).
+pub(crate) fn least_scale(f: &Formation, full: f64, shrink_to: f64, clear: f64) -> f64 {
+    (full * shrink_to).max(2.0 * clear / least_spacing(&f.slots))
+}
+
 /// The least distance between two of the slots of `f` or a slot and the
 /// leader, m, at scale 1.
-pub(crate) fn least_spacing(slots: &[Slot]) -> f64 {
+fn least_spacing(slots: &[Slot]) -> f64 {
     let mut least = f64::INFINITY;
     for (i, a) in slots.iter().enumerate() {
         least = least.min(a.range);
@@ -92,7 +99,7 @@ impl PassageFit<'_> {
         } else {
             full
         };
-        let least = (full * self.shrink_to).max(2.0 * self.clear() / least_spacing(&f.slots));
+        let least = least_scale(f, full, self.shrink_to, self.clear());
         (half >= 0.0 && s >= least - 1e-12).then_some(s)
     }
 
