@@ -2,8 +2,9 @@
 robots meet, and how much slower each squad is among the others than alone.
 
 Families: `headon` (two squads from opposite sides), `right` (two at right
-angles), `many` (3-16 from every side, meeting at one point) and `gap` (two
-through one gap in a wall, from both sides). Each squad's target is a point
+angles), `many` (3-16 from every side, meeting at one point), `gap` (two
+through one gap in a wall, from both sides, 1.6-3 m wide: room for a lane
+each way) and `narrow` (the same through a gap of 0.7-1.05 m: one lane). Each squad's target is a point
 on the far side (a line target 0.4 m long), so its catch time is its arrival.
 Every world is run once with all its squads and once per squad alone; a
 world succeeds when every squad catches, nothing touches, and the slowest
@@ -61,12 +62,18 @@ robots = "{mode}"
 {safety}"""
 
 
+FAMILIES = ["headon", "right", "many", "gap", "narrow"]
+
+
 def worlds(count, seed):
     """(name, seed, duration, obstacles, squads) of every world."""
-    rng = random.Random(seed)
+    first = random.Random(seed)
+    # `narrow` came later: its own stream keeps the others' worlds as they were.
+    later = random.Random(seed + 1_000_003)
     out = []
     for i in range(count):
-        for family in ["headon", "right", "many", "gap"]:
+        for family in FAMILIES:
+            rng = later if family == "narrow" else first
             world_seed = rng.randrange(1, 10**6)
             k = rng.choice([3, 4, 6, 8, 12, 16]) if family == "many" else 2
             m = rng.choice([3, 4, 6, 8, 10])
@@ -75,15 +82,15 @@ def worlds(count, seed):
             base = rng.uniform(0, 2 * math.pi)
             if family == "right":
                 bearings = [base, base + math.pi / 2]
-            elif family == "gap":
+            elif family in ("gap", "narrow"):
                 bearings = [math.pi, 0.0]
             else:
                 bearings = [base + 2 * math.pi * j / k for j in range(k)]
             distance = max(8.0, 1.6 * k + 2.0 * math.sqrt(m))
             spread = 0.6 * math.sqrt(m)
             obstacles = ""
-            if family == "gap":
-                w = rng.uniform(1.6, 3.0)
+            if family in ("gap", "narrow"):
+                w = rng.uniform(1.6, 3.0) if family == "gap" else rng.uniform(0.7, 1.05)
                 obstacles = rect(-0.3, w / 2, 0.3, 12.0) + rect(-0.3, -12.0, 0.3, -w / 2)
             squads = [squad(f"s{j}", m, b, distance, spread, 0.3) for j, b in enumerate(bearings)]
             out.append((f"{family}-{i}-K{k}-M{m}", world_seed, 2 * distance / 0.3 + 150, obstacles, squads))
@@ -114,11 +121,11 @@ def main():
                     help="the formica binary (default: this checkout's release build, else formica on PATH)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--safety", default="", help='more [safety] keys, e.g. "passing_side_deg = 15"')
-    ap.add_argument("--families", default="headon,right,many,gap", help="which families, comma separated")
+    ap.add_argument("--families", default=",".join(FAMILIES), help="which families, comma separated")
     a = ap.parse_args()
-    unknown = set(a.families.split(",")) - {"headon", "right", "many", "gap"}
+    unknown = set(a.families.split(",")) - set(FAMILIES)
     if unknown:
-        sys.exit(f"--families {a.families}: expected headon, right, many and gap, comma separated (not {', '.join(sorted(unknown))})")
+        sys.exit(f"--families {a.families}: expected some of {', '.join(FAMILIES)}, comma separated (not {', '.join(sorted(unknown))})")
     for mode in a.robots.split(","):
         folder = os.path.join(a.out, mode)
         os.makedirs(folder, exist_ok=True)

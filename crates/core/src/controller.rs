@@ -12,7 +12,9 @@
 //! (eqs 11-15), posture-error tracking (eqs 4-6) and the leader's gap rule
 //! (eqs 16-21) with the formation switch of section 4.2.2.
 
-use crate::avoidance::crossing::{Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput};
+use crate::avoidance::crossing::{
+    Claim, Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput,
+};
 use crate::avoidance::meeting::{self, Meeting};
 use crate::avoidance::safety::{self, AmongRobots, SafetyParams};
 use crate::drive::{drive, DriveMode, DriveParams, Surroundings};
@@ -156,6 +158,9 @@ pub struct LeaderView<'a> {
     /// The squads its own meets, as the leaders hear each other (with
     /// `[safety] robots = "reciprocal"`).
     pub meeting: Option<Meeting<'a>>,
+    /// The gaps the other squads' leaders are crossing, as it hears them
+    /// ([`crate::avoidance::crossing::Claim`]).
+    pub claims: &'a [Claim],
     pub plan: FormationPlan<'a>,
 }
 
@@ -196,6 +201,8 @@ pub struct LeaderDecision {
     /// The formation it commands, at what scale and rotation.
     pub formation: Commanded,
     pub gap: Option<Gap>,
+    /// What it tells the other leaders: the gap it is crossing, if any.
+    pub claim: Option<Claim>,
     /// What the followers do with its trail.
     pub trail: TrailMode,
     /// Whether its followers should take the slots afresh (step C).
@@ -406,6 +413,8 @@ impl Method for Paper {
             followers: &followers,
             neighbours: view.readings.neighbours,
             route: view.route.map(|r| r.points),
+            squad: view.body.squad,
+            claims: view.claims,
         };
         let plan = mem.crossing.plan(&input, &self.params.crossing);
         mem.followers = followers;
@@ -448,6 +457,7 @@ impl Method for Paper {
                 ..view.plan.travel()
             }),
             gap: plan.gap,
+            claim: mem.crossing.claim(view.body.squad),
             trail: plan.trail,
             reassign,
             events: plan.events,

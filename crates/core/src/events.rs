@@ -25,6 +25,9 @@ pub enum EventKind {
     /// A stuck follower drops out of formation for its own way back to
     /// its slot (with a map).
     Rejoining,
+    /// A leader waits short of a gap of one lane that another squad is
+    /// crossing the other way.
+    GaveWay,
 }
 
 impl EventKind {
@@ -47,8 +50,31 @@ impl EventKind {
             EventKind::Collision => "collision",
             EventKind::Unreachable => "unreachable",
             EventKind::Rejoining => "rejoining",
+            EventKind::GaveWay => "gave_way",
         }
     }
+
+    /// Every kind, in the order above.
+    pub const ALL: [EventKind; 18] = [
+        EventKind::LeaderElected,
+        EventKind::SlotAssigned,
+        EventKind::CrossingStarted,
+        EventKind::CrossingEnded,
+        EventKind::GapRefused,
+        EventKind::Detour,
+        EventKind::FormationSwitched,
+        EventKind::ScheduleApplied,
+        EventKind::Caught,
+        EventKind::Stalled,
+        EventKind::RobotLost,
+        EventKind::LeaderLost,
+        EventKind::SlotsReassigned,
+        EventKind::Quarantined,
+        EventKind::Collision,
+        EventKind::Unreachable,
+        EventKind::Rejoining,
+        EventKind::GaveWay,
+    ];
 }
 
 /// One entry of the log.

@@ -84,6 +84,7 @@ pub fn lead_decision(
         lyapunov: v,
         formation: view.plan.travel(),
         gap: None,
+        claim: None,
         trail: crate::formation::trail::TrailMode::Off,
         reassign: false,
         events: Vec::new(),

@@ -6,7 +6,7 @@
 
 use rayon::prelude::*;
 
-use crate::avoidance::crossing::CrossingEvent;
+use crate::avoidance::crossing::{Claim, CrossingEvent};
 use crate::avoidance::meeting::Meeting;
 use crate::avoidance::safety::{AmongRobots, SafetyParams};
 use crate::config::SimConfig;
@@ -42,6 +42,8 @@ struct LeadEffects {
 pub(super) struct DecideScratch {
     /// What each squad's leader left for the log.
     effects: Vec<Option<LeadEffects>>,
+    /// The gaps the leaders are crossing, as the step began.
+    claims: Vec<Claim>,
 }
 
 /// What every leader's decision reads, the same for all.
@@ -58,6 +60,8 @@ struct Context<'a> {
     /// The commands from outside, if there are any.
     manual: Option<&'a [Option<Manual>]>,
     navigator: Option<&'a Navigator>,
+    /// The gaps the leaders are crossing, as every leader hears them.
+    claims: &'a [Claim],
 }
 
 impl Simulation {
@@ -66,6 +70,9 @@ impl Simulation {
     /// robots in order.
     pub(super) fn decide(&mut self) {
         let mut effects = std::mem::take(&mut self.decide_scratch.effects);
+        let mut claims = std::mem::take(&mut self.decide_scratch.claims);
+        claims.clear();
+        claims.extend(self.squads.iter().filter_map(|sq| sq.claim));
         let cx = Context {
             t: self.t,
             step: self.steps,
@@ -78,6 +85,7 @@ impl Simulation {
             robots: &self.robots,
             manual: self.manual_pending.then_some(&self.manual[..]),
             navigator: self.navigator.as_ref(),
+            claims: &claims,
         };
         self.squads
             .par_iter_mut()
@@ -94,6 +102,7 @@ impl Simulation {
             }
         }
         self.decide_scratch.effects = effects;
+        self.decide_scratch.claims = claims;
     }
 
     /// A leader's events in the log, and the tallies: its crossing events,
@@ -171,6 +180,7 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
             }),
             reports: &sq.reports,
             meeting,
+            claims: cx.claims,
             plan: FormationPlan {
                 table: &sq.formations,
                 cruise: sq.cruise,
@@ -235,6 +245,7 @@ fn take_effect(
     }
     sq.active = d.formation;
     sq.gap = d.gap;
+    sq.claim = d.claim;
     sq.broadcast = Some(LeaderMsg {
         leader: told,
         leader_cmd: d.cmd,
@@ -265,6 +276,7 @@ fn crossing_event(e: &CrossingEvent, sq: &Squad) -> (EventKind, String) {
             width,
             mid,
             formation,
+            lane,
         } => {
             let held = match formation {
                 None => "line false".to_string(),
@@ -276,7 +288,16 @@ fn crossing_event(e: &CrossingEvent, sq: &Squad) -> (EventKind, String) {
             };
             (
                 EventKind::CrossingStarted,
-                format!("gap {width:.3} m at ({:.3}, {:.3}), {held}", mid.x, mid.y),
+                format!(
+                    "gap {width:.3} m at ({:.3}, {:.3}), {held}{}",
+                    mid.x,
+                    mid.y,
+                    if *lane {
+                        ", in the lane on the right"
+                    } else {
+                        ""
+                    }
+                ),
             )
         }
         CrossingEvent::Ended => (EventKind::CrossingEnded, String::new()),
@@ -296,6 +317,13 @@ fn crossing_event(e: &CrossingEvent, sq: &Squad) -> (EventKind, String) {
         CrossingEvent::Detour { bearing } => (
             EventKind::Detour,
             format!("bearing {:.1} deg", bearing.to_degrees()),
+        ),
+        CrossingEvent::GaveWay { mid, to } => (
+            EventKind::GaveWay,
+            format!(
+                "gap at ({:.3}, {:.3}) of one lane, squad {} crossing it the other way",
+                mid.x, mid.y, to.0
+            ),
         ),
     }
 }

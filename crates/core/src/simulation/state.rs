@@ -3,7 +3,7 @@
 use std::collections::VecDeque;
 use std::sync::Arc;
 
-use crate::avoidance::crossing::Gap;
+use crate::avoidance::crossing::{Claim, Gap};
 use crate::config::{Keyframe, SquadSpec};
 use crate::controller::{FollowerMemory, LeaderMemory, LeaderMsg, Report};
 use crate::formation::passage::Commanded;
@@ -85,8 +85,10 @@ pub struct Squad {
     pub scale: f64,
     pub rotation: f64,
     pub caught_at: Option<f64>,
-    /// The gap the leader is crossing, if any.
+    /// The gap the leader is crossing, if any, and its claim on it as the
+    /// other leaders hear it.
     pub gap: Option<Gap>,
+    pub claim: Option<Claim>,
     /// The largest distance of a follower from its commanded slot, m.
     pub max_slot_error: f64,
     /// When the squad was found stalled, s.
@@ -153,6 +155,7 @@ impl Squad {
             rotation: 0.0,
             caught_at: None,
             gap: None,
+            claim: None,
             max_slot_error: 0.0,
             stalled_at: None,
             leader_lost_at: None,

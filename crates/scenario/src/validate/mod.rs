@@ -8,6 +8,7 @@ use formica_core::avoidance::safety::{AmongRobots, OrcaParams, SafetyParams};
 use formica_core::config::{MethodSpec, RobotSpec, SimConfig, SquadSpec};
 use formica_core::controller::PaperParams;
 use formica_core::drive::DriveParams;
+use formica_core::events::EventKind;
 use formica_core::geometry::{signed_area2, Vec2};
 use formica_core::robot::Limits;
 use formica_core::sensing::RangeSensor;
@@ -480,32 +481,14 @@ fn expect(e: &schema::Expect, cfg: &SimConfig) -> Check<()> {
     if let Some(t) = e.final_shape_error {
         positive("expect.final_shape_error", t)?;
     }
-    const KINDS: [&str; 17] = [
-        "unreachable",
-        "rejoining",
-        "stalled",
-        "robot_lost",
-        "leader_lost",
-        "slots_reassigned",
-        "quarantined",
-        "leader_elected",
-        "slot_assigned",
-        "crossing_started",
-        "crossing_ended",
-        "gap_refused",
-        "detour",
-        "formation_switched",
-        "schedule_applied",
-        "caught",
-        "collision",
-    ];
+    let kinds: Vec<&str> = EventKind::ALL.iter().map(|k| k.name()).collect();
     for (table, map) in [("min_events", &e.min_events), ("max_events", &e.max_events)] {
         for k in map.keys() {
             ensure(
-                KINDS.contains(&k.as_str()),
+                kinds.contains(&k.as_str()),
                 &format!("expect.{table}.{k}"),
                 k,
-                &format!("an event kind: {}", KINDS.join(", ")),
+                &format!("an event kind: {}", kinds.join(", ")),
             )?;
         }
     }

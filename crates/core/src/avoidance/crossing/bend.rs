@@ -186,6 +186,8 @@ mod tests {
                 followers: &stuck,
                 neighbours: &[],
                 route: None,
+                squad: crate::robot::SquadId(0),
+                claims: &[],
             };
             let plan = c.plan(&input, &p);
             ended |= plan.events.contains(&CrossingEvent::Ended);
@@ -218,6 +220,8 @@ mod tests {
             followers: &out,
             neighbours: &[],
             route: None,
+            squad: crate::robot::SquadId(0),
+            claims: &[],
         };
         let plan = c.plan(&input, &p);
         assert!(plan.events.contains(&CrossingEvent::Ended), "{plan:?}");
@@ -261,6 +265,8 @@ mod tests {
             followers: &[],
             neighbours: &[],
             route: None,
+            squad: crate::robot::SquadId(0),
+            claims: &[],
         };
         assert!(Crossing::walled_in(&input(0.75)));
         // A corridor wider than the formation is no passage.

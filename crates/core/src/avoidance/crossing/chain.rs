@@ -78,6 +78,7 @@ impl Crossing {
             Stage::Approach
         };
         self.gap = Some(next);
+        self.lane = None;
         self.depth = 0.0;
         self.ahead = None;
         // What fits every gap of the chain so far.
@@ -90,6 +91,7 @@ impl Crossing {
             width: next.width,
             mid: next.mid,
             formation: self.want,
+            lane: false,
         });
         self.crossing_goal(input, params, events)
     }

@@ -31,6 +31,8 @@
 mod back_off;
 mod bend;
 mod chain;
+mod held;
+mod lanes;
 
 pub use super::detour::detour_bearing;
 pub use super::gap::{gaps_in_scan, Gap};
@@ -39,9 +41,10 @@ use super::recall::Recall;
 use crate::formation::passage::{Commanded, PassageFit};
 use crate::formation::trail::{Trail, TrailMode};
 use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
-use crate::robot::Pose;
+use crate::robot::{Pose, SquadId};
 use crate::sensing::Beam;
 use crate::world::ObstacleId;
+pub use lanes::{Claim, LANE_SEP_M, WAIT_MAX_S};
 
 /// Settings of the crossing rule.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -109,10 +112,13 @@ pub enum Goal {
 pub enum CrossingEvent {
     /// `formation`: what the passage is crossed in, if not the travel
     /// formation as scheduled.
+    /// `lane`: in the lane on its right, the gap being crossed the other
+    /// way by another squad ([`lanes`]).
     Started {
         width: f64,
         mid: Vec2,
         formation: Option<Commanded>,
+        lane: bool,
     },
     Ended,
     /// `back_off`: the leader backs off it first ([`back_off`]).
@@ -123,6 +129,12 @@ pub enum CrossingEvent {
     },
     Detour {
         bearing: f64,
+    },
+    /// It waits short of the gap at `mid`, which squad `to` is crossing
+    /// the other way ([`lanes`]).
+    GaveWay {
+        mid: Vec2,
+        to: SquadId,
     },
 }
 
@@ -161,6 +173,10 @@ pub struct PilotInput<'a> {
     /// not go through is not in the way (a cul-de-sac's mouth, a pair the
     /// route goes round).
     pub route: Option<&'a [Vec2]>,
+    /// The leader's squad, and the gaps other squads' leaders are crossing
+    /// as it hears them ([`lanes`]).
+    pub squad: SquadId,
+    pub claims: &'a [Claim],
 }
 
 impl PilotInput<'_> {
@@ -230,6 +246,15 @@ pub struct Crossing {
     target_behind: Option<f64>,
     /// The hits of the last few scans, for the directions out of view.
     recall: Recall,
+    /// When this crossing started, s; the lane taken in its gap (the
+    /// offset of the lane's middle to the right of the gap's midpoint,
+    /// m), and since when the leader has waited for another squad to come
+    /// through ([`lanes`]).
+    started_t: f64,
+    lane: Option<f64>,
+    waiting_since: Option<f64>,
+    /// The gap it gives way at, while another squad holds it.
+    yielding: Option<Gap>,
 }
 
 impl Default for Crossing {
@@ -264,6 +289,10 @@ impl Default for Crossing {
             back_off: None,
             target_behind: None,
             recall: Recall::default(),
+            started_t: f64::NEG_INFINITY,
+            lane: None,
+            waiting_since: None,
+            yielding: None,
         }
     }
 }
@@ -332,6 +361,19 @@ impl Crossing {
     pub fn plan(&mut self, input: &PilotInput, params: &CrossingParams) -> Plan {
         let mut events = Vec::new();
         self.recall.note(input.t, input.pose, input.scan);
+        // Giving way to a squad crossing the other way.
+        if let Some(goal) = (self.stage == Stage::Free)
+            .then(|| self.waiting_goal(input))
+            .flatten()
+        {
+            return Plan {
+                goal,
+                formation: self.lingering.filter(|_| input.t < self.line_until),
+                gap: None,
+                trail: TrailMode::Off,
+                events,
+            };
+        }
         // Nothing in sight, nor just out of view: nothing to cross,
         // nothing to go round.
         if self.stage == Stage::Free
@@ -468,10 +510,19 @@ impl Crossing {
             self.confirm = 1;
         }
         if self.confirm >= params.confirm_scans && input.t - self.last_switch_t >= params.hold_s {
-            // Chosen for the width the gap has for certain from here.
-            let certain = best
-                .gap
-                .least_width(input.pose.pos, ray_spacing(input.scan));
+            // Chosen for the width the gap has for certain from here (in
+            // the lane on the right, where a squad crosses it the other way).
+            self.lane = None;
+            if let Some(other) = Self::opposing(&best.gap, input) {
+                if !self.take_lane(&best.gap, other, passable, input) && !self.waited_out(input.t) {
+                    // One lane, and the other squad is crossing it.
+                    self.give_way(best.gap, other.squad, input.t, params, events);
+                    return;
+                }
+            }
+            self.started_t = input.t;
+            self.waiting_since = None;
+            let certain = self.usable_width(&best.gap, input);
             let choice = input.fit.choose(certain);
             let line = choice != input.fit.travel;
             self.stage = Stage::Approach;
@@ -494,6 +545,7 @@ impl Crossing {
                 width: best.gap.width,
                 mid: best.gap.mid,
                 formation: self.passage,
+                lane: self.lane.is_some(),
             });
         }
     }
@@ -605,40 +657,6 @@ impl Crossing {
         Some(self.free_goal(input, params, events))
     }
 
-    /// Nearer the gap, its width is known more tightly: a formation
-    /// shrunk for the width it had for certain from afar grows to what
-    /// fits the width it has for certain now (its scale alone: a new
-    /// shape waits for the hold, [`Self::apply_want`]). A gap of a chain
-    /// keeps the least width of the chain.
-    fn widen_on_approach(&mut self, input: &PilotInput) {
-        let (Some(gap), Some(held)) = (self.gap, self.passage) else {
-            return;
-        };
-        let certain = gap.least_width(input.pose.pos, ray_spacing(input.scan));
-        if certain <= self.least_width || self.chained || self.want != self.passage {
-            return;
-        }
-        self.least_width = certain;
-        let now = input.fit.choose(certain);
-        if now.formation == held.formation && now.scale > held.scale {
-            self.passage = Some(now);
-            self.want = self.passage;
-        }
-    }
-
-    /// The formation the passage needs is commanded, if it is not yet and
-    /// the hold since the last switch is over: no two switches come
-    /// within `hold_s` of each other, whatever the passage.
-    fn apply_want(&mut self, t: f64, params: &CrossingParams) {
-        if self.want.is_some()
-            && self.want != self.passage
-            && t - self.last_switch_t >= params.hold_s
-        {
-            self.passage = self.want;
-            self.last_switch_t = t;
-        }
-    }
-
     /// Whether a lost robot the leader senses stands in gap `g` and leaves
     /// neither side of it `passable` m wide: a gap plugged by a robot is a
     /// gap too narrow.
@@ -663,13 +681,7 @@ impl Crossing {
     ) {
         self.stage = Stage::Free;
         self.refused.push(gap.obstacles);
-        if self.passage.is_some() {
-            let back = (self.last_switch_t + params.hold_s).max(input.t);
-            self.line_until = back;
-            self.last_switch_t = back;
-        }
-        self.lingering = self.passage.take();
-        self.want = None;
+        self.drop_passage(input.t, params);
         let back_off = self.back_off_from(&gap, input, params);
         events.push(CrossingEvent::Refused {
             width: gap.width,
@@ -705,6 +717,9 @@ impl Crossing {
         }
         let past = |p: Vec2| gap.normal.dot(p - gap.mid);
         let s = past(input.pose.pos);
+        if self.share(&gap, passable, input, params, events) {
+            return self.free_goal(input, params, events);
+        }
         if self.stage == Stage::Approach && s > -input.radius {
             self.stage = Stage::Through;
         }
@@ -752,11 +767,7 @@ impl Crossing {
             self.bend(input, params);
             return self.bent_goal(input, params, events);
         }
-        let carrot = gap.mid + gap.normal * (s + params.lookahead_m);
-        Goal::Waypoint(Pose {
-            pos: carrot,
-            theta: gap.normal.angle(),
-        })
+        self.carrot(&gap, s, passable, input, params)
     }
 }
 

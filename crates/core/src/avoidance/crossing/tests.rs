@@ -90,6 +90,8 @@ pub(super) fn input<'a>(
         followers,
         neighbours: &[],
         route: None,
+        squad: crate::robot::SquadId(0),
+        claims: &[],
     }
 }
 
@@ -305,6 +307,8 @@ fn a_crossing_in_the_travel_formation_is_left_once_the_target_stays_behind() {
             followers,
             neighbours: &[],
             route: None,
+            squad: crate::robot::SquadId(0),
+            claims: &[],
         };
         c.plan(&input, &p)
     };
