@@ -13,7 +13,7 @@
 //! (eqs 16-21) with the formation switch of section 4.2.2.
 
 use crate::avoidance::crossing::{
-    Claim, Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput,
+    Claim, Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput, Plan,
 };
 use crate::avoidance::meeting::{self, Meeting};
 use crate::avoidance::safety::{self, AmongRobots, SafetyParams};
@@ -24,6 +24,7 @@ use crate::formation::passage::{Commanded, PassageFit};
 use crate::formation::trail::{Trail, TrailMode};
 use crate::formation::{Formation, Slot};
 use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
+use crate::navigation::recovery::{Headway, Recovery};
 use crate::robot::{Command, Limits, Pose, RobotId, SquadId};
 use crate::sensing::{Beam, Neighbour};
 use crate::target::TargetState;
@@ -231,6 +232,8 @@ pub struct LeaderMemory {
     pub fit: RestFit,
     /// The followers' reported positions, a buffer kept from step to step.
     followers: Vec<Vec2>,
+    /// Its headway, watched ([`crate::navigation::recovery`]).
+    pub recovery: Recovery,
 }
 
 /// A follower's memory between steps.
@@ -389,6 +392,33 @@ impl Paper {
     }
 }
 
+impl Paper {
+    /// Stuck, with a route (`routed`): the route alone for a while, in
+    /// place of `plan`'s goal. Not while the leader waits for its
+    /// followers (the governor, `slow`, at its least), nor while it gives
+    /// way to another squad.
+    fn recover(
+        &self,
+        mem: &mut LeaderMemory,
+        view: &LeaderView,
+        routed: bool,
+        slow: f64,
+        plan: &mut Plan,
+    ) {
+        let pos = view.readings.pose.pos;
+        let to_target = pos.distance(view.target.pose.pos);
+        let held = !routed || mem.crossing.giving_way() || slow <= self.params.min_speed_factor;
+        match mem.recovery.watch(view.t, pos, to_target, held) {
+            Headway::Local => {}
+            Headway::Stuck => {
+                plan.events.push(CrossingEvent::Recovering);
+                plan.goal = Goal::Target;
+            }
+            Headway::Following => plan.goal = Goal::Target,
+        }
+    }
+}
+
 impl Method for Paper {
     fn name(&self) -> &str {
         "paper"
@@ -416,9 +446,10 @@ impl Method for Paper {
             squad: view.body.squad,
             claims: view.claims,
         };
-        let plan = mem.crossing.plan(&input, &self.params.crossing);
+        let mut plan = mem.crossing.plan(&input, &self.params.crossing);
         mem.followers = followers;
         let slow = self.governor(view.reports);
+        self.recover(mem, view, aim.is_some(), slow, &mut plan);
         let speed = self.travel_speed(view, matches!(plan.goal, Goal::Target)) * slow;
         let mut reference = leader_reference(plan.goal, aim, view, speed);
         let resting = matches!((plan.goal, aim), (Goal::Target, None)) && plan.formation.is_none();

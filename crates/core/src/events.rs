@@ -28,6 +28,8 @@ pub enum EventKind {
     /// A leader waits short of a gap of one lane that another squad is
     /// crossing the other way.
     GaveWay,
+    /// A stuck leader follows its route alone for a while (with a map).
+    Recovering,
 }
 
 impl EventKind {
@@ -51,11 +53,12 @@ impl EventKind {
             EventKind::Unreachable => "unreachable",
             EventKind::Rejoining => "rejoining",
             EventKind::GaveWay => "gave_way",
+            EventKind::Recovering => "recovering",
         }
     }
 
     /// Every kind, in the order above.
-    pub const ALL: [EventKind; 18] = [
+    pub const ALL: [EventKind; 19] = [
         EventKind::LeaderElected,
         EventKind::SlotAssigned,
         EventKind::CrossingStarted,
@@ -74,6 +77,7 @@ impl EventKind {
         EventKind::Unreachable,
         EventKind::Rejoining,
         EventKind::GaveWay,
+        EventKind::Recovering,
     ];
 }
 

@@ -2,9 +2,11 @@
 //! clearance, the world's ([`map`]) or one a leader draws from its own
 //! scans ([`sensed`]), and a route to the target on it ([`route`]) that
 //! knows where the travel formation fits and where only a narrower one
-//! does. The gap rule (eqs 16-21) stays the local step.
+//! does; and a stuck leader's recovery ([`recovery`]). The gap rule (eqs
+//! 16-21) stays the local step.
 
 pub mod map;
+pub mod recovery;
 pub mod route;
 pub mod sensed;
 

@@ -318,6 +318,14 @@ fn crossing_event(e: &CrossingEvent, sq: &Squad) -> (EventKind, String) {
             EventKind::Detour,
             format!("bearing {:.1} deg", bearing.to_degrees()),
         ),
+        CrossingEvent::Recovering => (
+            EventKind::Recovering,
+            format!(
+                "no headway for {:.0} s: following its route alone for {:.0} s",
+                crate::navigation::recovery::STUCK_S,
+                crate::navigation::recovery::FOLLOW_S
+            ),
+        ),
         CrossingEvent::GaveWay { mid, to } => (
             EventKind::GaveWay,
             format!(

@@ -183,6 +183,11 @@ impl Crossing {
         holds
     }
 
+    /// Whether the leader is giving way to another squad.
+    pub fn giving_way(&self) -> bool {
+        self.yielding.is_some()
+    }
+
     /// Whether the leader has given way for [`WAIT_MAX_S`] already: it
     /// goes on.
     pub(super) fn waited_out(&self, t: f64) -> bool {

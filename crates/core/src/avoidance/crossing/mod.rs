@@ -136,6 +136,9 @@ pub enum CrossingEvent {
         mid: Vec2,
         to: SquadId,
     },
+    /// Stuck, it follows its route alone for a while
+    /// ([`crate::navigation::recovery`]).
+    Recovering,
 }
 
 /// What the pilot decided this step.
