@@ -16,6 +16,7 @@ use crate::avoidance::crossing::{
     Claim, Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput, Plan,
 };
 use crate::avoidance::meeting::{self, Meeting};
+use crate::avoidance::roundabout::{self, Intent};
 use crate::avoidance::safety::{self, AmongRobots, SafetyParams};
 use crate::drive::{drive, DriveMode, DriveParams, Surroundings};
 use crate::formation::fit::RestFit;
@@ -162,6 +163,9 @@ pub struct LeaderView<'a> {
     /// The gaps the other squads' leaders are crossing, as it hears them
     /// ([`crate::avoidance::crossing::Claim`]).
     pub claims: &'a [Claim],
+    /// Where the squads near its own are bound
+    /// ([`crate::avoidance::roundabout`]).
+    pub intents: &'a [Intent],
     pub plan: FormationPlan<'a>,
 }
 
@@ -393,6 +397,24 @@ impl Paper {
 }
 
 impl Paper {
+    /// The point round the ring of the squads whose ways cross its own,
+    /// if they make one and its way cuts it.
+    fn round(&self, view: &LeaderView) -> Option<Vec2> {
+        let pos = view.readings.pose.pos;
+        let travel = view.plan.travel();
+        let f = &view.plan.table[travel.formation];
+        let reach = f.slots.iter().map(|s| s.range).fold(0.0, f64::max);
+        let own = Intent {
+            squad: view.body.squad,
+            from: pos,
+            to: view.target.pose.pos,
+            radius: reach * travel.scale + view.body.radius,
+        };
+        let ring = roundabout::ring(&own, view.intents)?;
+        let to = view.aim().unwrap_or(own.to);
+        roundabout::steer(&ring, pos, to, 2.0 * self.params.crossing.lookahead_m)
+    }
+
     /// Stuck, with a route (`routed`): the route alone for a while, in
     /// place of `plan`'s goal. Not while the leader waits for its
     /// followers (the governor, `slow`, at its least), nor while it gives
@@ -429,8 +451,9 @@ impl Method for Paper {
         let mut followers = std::mem::take(&mut mem.followers);
         followers.clear();
         followers.extend(view.reports.iter().map(|r| r.pos));
-        // Along its route, the leader steers for a point ahead on it.
-        let aim = view.aim();
+        // Along its route, the leader steers for a point ahead on it; round
+        // the ring where squads meet from many sides.
+        let aim = self.round(view).or(view.aim());
         let fit = self.passage_fit(view);
         let input = PilotInput {
             t: view.t,

@@ -5,7 +5,8 @@
 //! robot wears ([`safety`]); [`orca`], reciprocal velocity obstacles for
 //! crowds, through a point ahead of the axle, and [`reciprocal`], ORCA on
 //! the robot's own disc with a passing side, for crowds that must finish;
-//! [`recall`], the hits a leader saw and its field of view has turned from.
+//! [`recall`], the hits a leader saw and its field of view has turned from;
+//! [`roundabout`], squads meeting from many sides kept to one ring.
 
 pub mod crossing;
 pub mod detour;
@@ -14,4 +15,5 @@ pub mod meeting;
 pub mod orca;
 pub mod recall;
 pub mod reciprocal;
+pub mod roundabout;
 pub mod safety;

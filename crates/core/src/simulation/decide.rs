@@ -8,13 +8,16 @@ use rayon::prelude::*;
 
 use crate::avoidance::crossing::{Claim, CrossingEvent};
 use crate::avoidance::meeting::Meeting;
+use crate::avoidance::roundabout::{self, Intent};
 use crate::avoidance::safety::{AmongRobots, SafetyParams};
 use crate::config::SimConfig;
 use crate::controller::{
     Body, FormationPlan, LeaderDecision, LeaderMsg, LeaderView, Method, Readings, RouteAhead,
 };
 use crate::events::EventKind;
+use crate::geometry::Vec2;
 use crate::robot::{Pose, RobotId};
+use crate::sensing::RobotGrid;
 use crate::target::TargetState;
 use crate::world::World;
 
@@ -44,6 +47,17 @@ pub(super) struct DecideScratch {
     effects: Vec<Option<LeadEffects>>,
     /// The gaps the leaders are crossing, as the step began.
     claims: Vec<Claim>,
+    /// Where each squad is bound ([`crate::avoidance::roundabout`]).
+    intents: Intents,
+}
+
+/// Where each squad is bound, by squad, its leader's positions and their
+/// grid.
+#[derive(Default)]
+struct Intents {
+    list: Vec<Intent>,
+    from: Vec<Vec2>,
+    grid: RobotGrid,
 }
 
 /// What every leader's decision reads, the same for all.
@@ -62,6 +76,9 @@ struct Context<'a> {
     navigator: Option<&'a Navigator>,
     /// The gaps the leaders are crossing, as every leader hears them.
     claims: &'a [Claim],
+    /// Where every squad is bound, and the grid of where its leader is.
+    intents: &'a [Intent],
+    intent_grid: &'a RobotGrid,
 }
 
 impl Simulation {
@@ -73,6 +90,8 @@ impl Simulation {
         let mut claims = std::mem::take(&mut self.decide_scratch.claims);
         claims.clear();
         claims.extend(self.squads.iter().filter_map(|sq| sq.claim));
+        let mut intents = std::mem::take(&mut self.decide_scratch.intents);
+        self.gather_intents(&mut intents);
         let cx = Context {
             t: self.t,
             step: self.steps,
@@ -86,6 +105,8 @@ impl Simulation {
             manual: self.manual_pending.then_some(&self.manual[..]),
             navigator: self.navigator.as_ref(),
             claims: &claims,
+            intents: &intents.list,
+            intent_grid: &intents.grid,
         };
         self.squads
             .par_iter_mut()
@@ -103,6 +124,48 @@ impl Simulation {
         }
         self.decide_scratch.effects = effects;
         self.decide_scratch.claims = claims;
+        self.decide_scratch.intents = intents;
+    }
+
+    /// Where every squad is bound as the step begins, into `intents` (by
+    /// squad: a squad without a leader has radius 0, and is heard by no
+    /// one), and the grid of its leaders' positions, when there are
+    /// squads enough for a roundabout.
+    fn gather_intents(
+        &self,
+        Intents {
+            list: intents,
+            from,
+            grid,
+        }: &mut Intents,
+    ) {
+        intents.clear();
+        if self.squads.len() < roundabout::MIN_SQUADS {
+            return;
+        }
+        let body = self.cfg.robot.radius;
+        intents.extend(self.squads.iter().map(|sq| {
+            let to = sq.target_now.pose.pos;
+            let Some(l) = sq.leader else {
+                return Intent {
+                    squad: sq.id,
+                    from: to,
+                    to,
+                    radius: 0.0,
+                };
+            };
+            let f = &sq.formations[sq.active.formation];
+            let reach = f.slots.iter().map(|s| s.range).fold(0.0, f64::max);
+            Intent {
+                squad: sq.id,
+                from: self.robots[l.index()].state.pose.pos,
+                to,
+                radius: reach * sq.active.scale + body,
+            }
+        }));
+        from.clear();
+        from.extend(intents.iter().map(|i| i.from));
+        grid.rebuild(from, roundabout::HEARING_M);
     }
 
     /// A leader's events in the log, and the tallies: its crossing events,
@@ -135,6 +198,28 @@ impl Simulation {
     }
 }
 
+/// What the leader of squad `s` at `at` hears of the other leaders,
+/// within the radio's range (`[noise] comm_range`, if set): where the
+/// squads near it are bound, into `intents`, and the gaps they are
+/// crossing, into `claims`.
+fn hear_leaders(
+    cx: &Context,
+    s: usize,
+    at: Vec2,
+    (intents, claims): (&mut Vec<Intent>, &mut Vec<Claim>),
+) {
+    let range = cx.cfg.noise.comm_range_m.unwrap_or(f64::INFINITY);
+    claims.clear();
+    claims.extend(cx.claims.iter().filter(|c| c.gap.mid.distance(at) <= range));
+    intents.clear();
+    let Some(own) = cx.intents.get(s) else {
+        return;
+    };
+    let hearing = roundabout::HEARING_M.min(range);
+    (cx.intent_grid).gather_near(own.from, hearing, s, intents, *own, |k, _| cx.intents[k]);
+    intents.retain(|o| o.radius > 0.0);
+}
+
 /// Squad `sq`'s `leader` senses as it plans, into the thread's buffers
 /// (its scan, 2 KB, and its lists never leave the cache), decides, and
 /// its decision takes effect in the squad.
@@ -158,6 +243,8 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
             }
             _ => None,
         };
+        let heard = (&mut senses.intents, &mut senses.claims);
+        hear_leaders(cx, sq.id.index(), state.pose.pos, heard);
         let readings = cx.perception.readings(i, state, senses);
         let unreachable = cx
             .navigator
@@ -180,7 +267,8 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
             }),
             reports: &sq.reports,
             meeting,
-            claims: cx.claims,
+            claims: &senses.claims,
+            intents: &senses.intents,
             plan: FormationPlan {
                 table: &sq.formations,
                 cruise: sq.cruise,

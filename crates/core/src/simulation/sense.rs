@@ -70,6 +70,10 @@ pub(super) struct Senses {
     pub(super) neighbours: Vec<Neighbour>,
     /// The other squads its leader hears.
     pub(super) heard: Vec<SquadDisc>,
+    /// Where the other squads near it are bound, and the gaps their
+    /// leaders are crossing, as its leader hears them.
+    pub(super) intents: Vec<crate::avoidance::roundabout::Intent>,
+    pub(super) claims: Vec<crate::avoidance::crossing::Claim>,
 }
 
 thread_local! {
@@ -80,6 +84,8 @@ thread_local! {
             near: Vec::new(),
             neighbours: Vec::new(),
             heard: Vec::new(),
+            intents: Vec::new(),
+            claims: Vec::new(),
         })
     };
 }
