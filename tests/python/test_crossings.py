@@ -34,6 +34,6 @@ def test_one_world_at_right_angles_is_judged_against_each_squad_alone(tmp_path):
 
 def test_bad_arguments_end_with_a_message(tmp_path):
     r = crossings(tmp_path, "--families", "headon,x")
-    assert r.returncode != 0 and "expected headon, right, many and gap" in r.stderr
+    assert r.returncode != 0 and "expected some of headon, right, many, gap, narrow" in r.stderr and "(not x)" in r.stderr
     r = crossings(tmp_path, "--worlds", "1", "--families", "right", "--robots", "nonsense")
     assert r.returncode != 0 and "safety.robots" in r.stderr and "Traceback" not in r.stderr

@@ -18,7 +18,7 @@ use anyhow::{Context, Result};
 use formica_core::avoidance::crossing::CrossingParams;
 use formica_core::config::MethodSpec;
 use formica_core::events::{Event, EventKind};
-use formica_core::simulation::{Recorder, RobotSample, Simulation};
+use formica_core::simulation::{run_while, Recorder, RobotSample, Simulation};
 use formica_core::target::TargetState;
 use formica_scenario::family::{self, Instance, SweepFile};
 use rayon::prelude::*;
@@ -107,7 +107,27 @@ pub(crate) fn job_count(file: &Path) -> Result<usize> {
     Ok(family::instances(&sweep).len() * sweep.seeds.len() * sweep.methods.len())
 }
 
+/// A run stopped by SIGINT or SIGTERM ([`crate::INTERRUPTED`]).
+#[derive(Debug)]
+struct Interrupted;
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("interrupted")
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// Whether the sweep goes on: no SIGINT or SIGTERM has come.
+fn not_interrupted(_: f64) -> bool {
+    !crate::INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 fn run_job(job: &Job, traces: Option<&Path>) -> Result<ResultRow> {
+    if !not_interrupted(0.0) {
+        return Err(Interrupted.into());
+    }
     let text = family::with_method_and_seed(&job.inst.toml, job.method, job.seed);
     let name = format!("{}-{}", job.inst.family, job.inst.index);
     let sc = formica_scenario::parse(&text, &name, &name)
@@ -129,8 +149,14 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<ResultRow> {
             )?;
             let mut rec = formica_scenario::output::RunRecorder::create(&d, &sim)?;
             let mut judge = Judge::new(hold, Some(&mut rec));
-            let s = formica_core::simulation::run(&mut sim, &mut judge, 1, |_| {});
+            let s = run_while(&mut sim, &mut judge, 1, not_interrupted);
             let flicker = judge.flicker;
+            let Some(s) = s else {
+                // An interrupted run's folder holds no finished run.
+                drop(rec);
+                let _ = std::fs::remove_dir_all(&d);
+                return Err(Interrupted.into());
+            };
             rec.finish()?;
             (s, flicker)
         }
@@ -138,7 +164,7 @@ fn run_job(job: &Job, traces: Option<&Path>) -> Result<ResultRow> {
             // Only the summary is kept: no trace rows.
             sim.set_rows(false);
             let mut judge = Judge::new(hold, None);
-            let s = formica_core::simulation::run(&mut sim, &mut judge, 1, |_| {});
+            let s = run_while(&mut sim, &mut judge, 1, not_interrupted).ok_or(Interrupted)?;
             (s, judge.flicker)
         }
     };
@@ -289,6 +315,8 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let start = Instant::now();
+    // SIGINT and SIGTERM stop the runs under way at their next step.
+    crate::catch_interrupts();
     let rows: Vec<Result<ResultRow>> = pool.install(|| {
         jobs.par_iter()
             .map(|j| {
@@ -306,6 +334,21 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
             .collect()
     });
     bar.finish_and_clear();
+    if rows
+        .iter()
+        .any(|r| r.as_ref().is_err_and(|e| e.is::<Interrupted>()))
+    {
+        // Every finished run's row is in the partial table: the same
+        // command again runs the rest.
+        drop(partial);
+        let finished = rows.iter().filter(|r| r.is_ok()).count() + resumed;
+        eprintln!(
+            "interrupted: {finished} of {} runs done are in {} (the unfinished runs' files are removed); the same command again runs the rest",
+            jobs.len() + resumed,
+            partial_path.display()
+        );
+        std::process::exit(130);
+    }
     let mut all: Vec<ResultRow> = done.into_values().collect();
     for r in rows {
         all.push(r?);

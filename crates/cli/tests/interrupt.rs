@@ -208,3 +208,94 @@ fn an_interrupted_sweep_resumes_where_it_stopped() {
     assert_eq!(a, b, "the resumed table differs from a fresh one");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Every file under `dir`, recursively.
+fn files_under(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(files_under(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_sweep_interrupted_while_it_keeps_traces_leaves_only_finished_runs() {
+    let d = scratch("sweep-traces");
+    let f = d.join("sweep.toml");
+    std::fs::write(&f, "methods = [\"paper\"]\nseeds = [1, 2]\nduration = 60.0\n[[families]]\nname = \"o\"\nkind = \"open\"\ninstances = 60\nrobots = [10]\n").unwrap();
+    let out = d.join("out");
+    let child = bin()
+        .args([
+            "sweep",
+            f.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--threads",
+            "2",
+            "--keep-traces",
+            "-q",
+        ])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut child = Child {
+        child,
+        dir: d.join("never"),
+    };
+    let partial = out.join("results.partial.csv");
+    wait_for(&partial, |p| {
+        std::fs::read_to_string(p).is_ok_and(|t| t.lines().count() > 8)
+    });
+    // SAFETY: a signal to the child we spawned.
+    unsafe { libc::kill(child.child.id() as i32, libc::SIGINT) };
+    let status = child.child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{status:?}");
+    let mut said = String::new();
+    std::io::Read::read_to_string(child.child.stderr.as_mut().unwrap(), &mut said).unwrap();
+    assert!(said.contains("interrupted: "), "{said}");
+    // No temporary file is left, and every run folder kept is whole: as
+    // many as the partial table has rows.
+    let files = files_under(&out);
+    assert!(
+        !files.iter().any(|p| p.to_string_lossy().ends_with(".tmp")),
+        "{files:?}"
+    );
+    let runs: Vec<PathBuf> = std::fs::read_dir(out.join("traces"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    for r in &runs {
+        for name in ["scenario.toml", "world.json", "trace.csv", "events.csv"] {
+            assert!(r.join(name).exists(), "{} lacks {name}", r.display());
+        }
+    }
+    let text = std::fs::read_to_string(&partial).unwrap();
+    // The stamp line and the header are not rows.
+    let rows = text.lines().filter(|l| !l.starts_with('#')).count() - 1;
+    assert_eq!(
+        runs.len(),
+        rows,
+        "run folders against rows of the partial table"
+    );
+    // The same command again finishes the sweep.
+    let o = bin()
+        .args([
+            "sweep",
+            f.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--keep-traces",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(table(&out.join("results.csv")).len(), 1 + 120);
+    assert_eq!(std::fs::read_dir(out.join("traces")).unwrap().count(), 120);
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -164,6 +164,21 @@ pub fn run(
     every: u64,
     mut progress: impl FnMut(f64),
 ) -> Summary {
+    let go_on = |t| {
+        progress(t);
+        true
+    };
+    run_while(sim, rec, every, go_on).expect("a run that always goes on ends")
+}
+
+/// [`run`], stopped where `go_on` (called after each step with the
+/// simulated time) says no: `None` then (the last state not recorded).
+pub fn run_while(
+    sim: &mut Simulation,
+    rec: &mut dyn Recorder,
+    every: u64,
+    mut go_on: impl FnMut(f64) -> bool,
+) -> Option<Summary> {
     let every = every.max(1);
     for e in sim.drain_events() {
         rec.event(&e);
@@ -179,10 +194,12 @@ pub fn run(
         for e in sim.drain_events() {
             rec.event(&e);
         }
-        progress(sim.time());
+        if !go_on(sim.time()) {
+            return None;
+        }
     }
     rec.frame(&sim.final_samples(), &sim.target_states());
-    sim.summary()
+    Some(sim.summary())
 }
 
 impl Simulation {
