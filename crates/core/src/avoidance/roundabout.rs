@@ -45,7 +45,7 @@ pub const MIN_SQUADS: usize = 3;
 const SLACK_M: f64 = 4.0;
 
 /// Room on the ring for each squad, as a multiple of its width.
-const ROOM: f64 = 1.5;
+const ROOM: f64 = 1.2;
 
 /// Where the ways `a` and `b` (from, to) cross, if they do.
 fn crossing(a: (Vec2, Vec2), b: (Vec2, Vec2)) -> Option<Vec2> {
