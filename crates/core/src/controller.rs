@@ -357,8 +357,7 @@ impl Paper {
         let pose = view.readings.pose;
         let target = view.target.pose;
         let f = &view.plan.table[view.plan.cruise];
-        let reach = f.slots.iter().map(|s| s.range).fold(0.0, f64::max) * view.plan.scale
-            + view.body.radius;
+        let reach = f.reach() * view.plan.scale + view.body.radius;
         fit.note(pose, view.readings.scan, target.pos, reach);
         if view.target.v >= STILL_TARGET_MPS {
             fit.release();
@@ -403,7 +402,7 @@ impl Paper {
         let pos = view.readings.pose.pos;
         let travel = view.plan.travel();
         let f = &view.plan.table[travel.formation];
-        let reach = f.slots.iter().map(|s| s.range).fold(0.0, f64::max);
+        let reach = f.reach();
         let own = Intent {
             squad: view.body.squad,
             from: pos,

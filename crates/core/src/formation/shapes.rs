@@ -86,6 +86,11 @@ impl Formation {
         }
     }
 
+    /// How far the farthest slot lies from the leader, m, at scale 1.
+    pub fn reach(&self) -> f64 {
+        self.slots.iter().map(|s| s.range).fold(0.0, f64::max)
+    }
+
     /// Half the formation's width across the leader's heading, m, at scale 1.
     pub fn half_width(&self) -> f64 {
         self.slots

@@ -155,7 +155,7 @@ impl Simulation {
                 };
             };
             let f = &sq.formations[sq.active.formation];
-            let reach = f.slots.iter().map(|s| s.range).fold(0.0, f64::max);
+            let reach = f.reach();
             Intent {
                 squad: sq.id,
                 from: self.robots[l.index()].state.pose.pos,
