@@ -226,6 +226,13 @@ pub fn check_dir(dir: &std::path::Path, quiet: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The command line's shape: every command, its flags and their values
+/// (the argv fuzz target draws its cases from it, so that a new flag is
+/// fuzzed without being listed there).
+pub fn command() -> clap::Command {
+    <Cli as clap::CommandFactory>::command()
+}
+
 /// The command line with arguments `args` (the program's name first):
 /// its exit code. Usage errors print clap's message and give 2 (help and
 /// the version give 0), as the binary does.

@@ -77,7 +77,7 @@ pub fn render_files(
     if !(o.gif_seconds.is_finite() && o.gif_seconds > 0.0 && o.gif_seconds <= 600.0) {
         return Err(BadInput(format!(
             "--gif-seconds {}: expected a length in (0, 600] s",
-            o.gif_seconds
+            formica_scenario::number(o.gif_seconds)
         ))
         .into());
     }

@@ -336,6 +336,21 @@ fn bad_input_exits_with_2_and_names_the_key() {
         "{}",
         text(&o)
     );
+    // A huge length is shown as 1e300, not three hundred digits.
+    let o = run(&[
+        "run",
+        "--out",
+        dir.join("g").to_str().unwrap(),
+        "-q",
+        "--gif-seconds",
+        "1e300",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("--gif-seconds 1e300: expected a length in (0, 600] s"),
+        "{}",
+        text(&o)
+    );
     // More threads than any machine starts: refused, not a panic.
     for cmd in [
         &["run", "--threads", "100000"][..],

@@ -43,7 +43,7 @@ pub const LARGEST: f64 = 1e9;
 
 /// `v` as a message shows it: in full up to the largest allowed, in
 /// exponent form beyond (1e300, not three hundred digits).
-pub(crate) fn number(v: f64) -> String {
+pub fn number(v: f64) -> String {
     if v.abs() < LARGEST * 10.0 || !v.is_finite() {
         v.to_string()
     } else {

@@ -16,6 +16,7 @@ pub mod validate;
 
 use std::path::Path;
 
+pub use invalid::number;
 pub use validate::{Invalid, Scenario};
 
 /// Why a scenario could not be loaded.
