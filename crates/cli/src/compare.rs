@@ -256,6 +256,7 @@ pub fn compare(args: &CompareArgs) -> Result<()> {
             .map(Path::to_path_buf)
             .unwrap_or_default()
     });
+    crate::check_out_dir(&out, "--out")?;
     std::fs::create_dir_all(&out)?;
     let (md, csv) = report(&runs);
     let mut f = formica_scenario::output::AtomicFile::create(&out.join("compare.md"))?;

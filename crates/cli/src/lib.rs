@@ -200,6 +200,25 @@ pub fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The folder a command is asked to write (`flag` names the option):
+/// refused as bad input when it, or the nearest part of its path that
+/// exists, is a file rather than a folder (was "File exists (os error
+/// 17)", exit 1).
+pub fn check_out_dir(dir: &std::path::Path, flag: &str) -> anyhow::Result<()> {
+    let there = dir
+        .ancestors()
+        .find(|a| !a.as_os_str().is_empty() && a.exists());
+    match there {
+        Some(a) if !a.is_dir() => Err(BadInput(format!(
+            "{flag} {}: {} is a file; expected a folder (or a path not made yet)",
+            dir.display(),
+            a.display()
+        ))
+        .into()),
+        _ => Ok(()),
+    }
+}
+
 /// Prints the verdicts on the run in `dir`; an error if any claim fails.
 pub fn check_dir(dir: &std::path::Path, quiet: bool) -> anyhow::Result<()> {
     if !dir.join("summary.json").exists() {

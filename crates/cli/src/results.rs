@@ -189,7 +189,7 @@ pub fn parse(text: &str, file: &Path, lenient: bool) -> Result<Vec<ResultRow>> {
 
 /// The rows of the results table at `path`.
 pub fn read(path: &Path) -> Result<Vec<ResultRow>> {
-    let text = std::fs::read_to_string(path)
+    let text = formica_scenario::limits::read_text(path, formica_scenario::limits::TABLE_BYTES)
         .map_err(|e| BadInput(format!("{}: cannot read: {e}", path.display())))?;
     parse(&text, path, false)
 }

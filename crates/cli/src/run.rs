@@ -1,6 +1,5 @@
 //! `formica run`: one scenario, start to end, into a run folder.
 
-use std::fs;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -56,7 +55,7 @@ pub struct RunArgs {
 fn load(args: &RunArgs) -> Result<(Scenario, String)> {
     let (text, file) = match &args.file {
         Some(p) => (
-            fs::read_to_string(p)
+            formica_scenario::limits::read_text(p, formica_scenario::limits::FILE_BYTES)
                 .map_err(|e| BadInput(format!("{}: cannot read: {e}", p.display())))?,
             p.display().to_string(),
         ),
@@ -96,6 +95,7 @@ fn run_in_pool(args: &RunArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
+    crate::check_out_dir(&out, "--out")?;
     let robots = scenario.config.squads.iter().map(|s| s.start.len()).sum();
     let opts = trace_options(args, &scenario, robots)?;
     let start = Instant::now();

@@ -93,6 +93,7 @@ pub fn write_array(args: &SweepArgs, o: &ArrayOptions) -> Result<()> {
     let (text, _) = sweep::load_text(&args.file)?;
     let jobs = sweep::job_count(&args.file)?;
     let out = absolute(&args.out)?;
+    crate::check_out_dir(&out, "--out")?;
     check_options(o, &out)?;
     if o.shards > jobs {
         return Err(BadInput(format!(

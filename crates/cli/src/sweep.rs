@@ -93,7 +93,7 @@ fn load(file: &Path) -> Result<SweepFile> {
 
 /// The sweep file at `file`: its text, and the sweep it describes, checked.
 pub(crate) fn load_text(file: &Path) -> Result<(String, SweepFile)> {
-    let text = std::fs::read_to_string(file)
+    let text = formica_scenario::limits::read_text(file, formica_scenario::limits::FILE_BYTES)
         .map_err(|e| BadInput(format!("{}: cannot read: {e}", file.display())))?;
     let sweep: SweepFile = toml::from_str(&text)
         .map_err(|e| BadInput(format!("{}: {}", file.display(), e.to_string().trim_end())))?;
@@ -272,6 +272,7 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
     if let Some((k, n)) = shard {
         jobs.retain(|j| j.index % n == k - 1);
     }
+    crate::check_out_dir(&args.out, "--out")?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let text = std::fs::read_to_string(&args.file).unwrap_or_default();
@@ -545,7 +546,7 @@ pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<()> {
     let mut rows: Vec<ResultRow> = Vec::new();
     let mut sweep: Option<(Manifest, &PathBuf)> = None;
     for f in inputs {
-        let text = std::fs::read_to_string(f)
+        let text = formica_scenario::limits::read_text(f, formica_scenario::limits::TABLE_BYTES)
             .map_err(|e| BadInput(format!("{}: cannot read: {e}", f.display())))?;
         if !text.is_empty() && !text.ends_with('\n') {
             let why = format!(
@@ -580,6 +581,7 @@ pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<()> {
         }
     }
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        crate::check_out_dir(dir, "--out")?;
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
     write_results(out, &rows)?;

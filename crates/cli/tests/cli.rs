@@ -351,6 +351,31 @@ fn bad_input_exits_with_2_and_names_the_key() {
         "{}",
         text(&o)
     );
+    // An output folder that is a file, and a file that never ends.
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    for out in [file.clone(), file.join("sub")] {
+        let o = run(&["run", "--out", out.to_str().unwrap(), "-q", "--no-render"]);
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+        assert!(
+            text(&o).contains("a-file is a file; expected a folder"),
+            "{}",
+            text(&o)
+        );
+    }
+    #[cfg(unix)]
+    for cmd in ["run", "validate", "sweep"] {
+        let o = run(
+            &[cmd, "/dev/zero", "--out", dir.join("z").to_str().unwrap()]
+                [..if cmd == "validate" { 2 } else { 4 }],
+        );
+        assert_eq!(o.status.code(), Some(2), "{cmd}: {}", text(&o));
+        assert!(
+            text(&o).contains("/dev/zero: cannot read: larger than the 256 MiB"),
+            "{}",
+            text(&o)
+        );
+    }
     // More threads than any machine starts: refused, not a panic.
     for cmd in [
         &["run", "--threads", "100000"][..],

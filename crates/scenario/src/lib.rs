@@ -39,7 +39,7 @@ pub enum ScenarioError {
 /// Reads and validates the scenario file at `path`.
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+    let text = limits::read_text(path, limits::FILE_BYTES).map_err(|source| ScenarioError::Io {
         file: file.clone(),
         source,
     })?;

@@ -18,3 +18,31 @@ pub const FORMULA_CHARS: usize = 4_096;
 /// Instances of one sweep family, and runs of a whole sweep.
 pub const FAMILY_INSTANCES: u32 = 100_000;
 pub const SWEEP_RUNS: u64 = 10_000_000;
+/// Bytes of a scenario or sweep file (a million obstacles written out fit).
+pub const FILE_BYTES: u64 = 256 << 20;
+/// Bytes of a results table a command reads whole (`compare`, `merge`).
+pub const TABLE_BYTES: u64 = 4 << 30;
+
+/// The text of the file at `path`, read whole but no further than `limit`
+/// bytes: a larger file, or a device that never ends (`/dev/zero`), is an
+/// error saying the limit (reading it would otherwise never end, or fill
+/// the memory).
+pub fn read_text(path: &std::path::Path, limit: u64) -> std::io::Result<String> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?
+        .take(limit + 1)
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("larger than the {} MiB a file may be", limit >> 20),
+        ));
+    }
+    String::from_utf8(bytes).map_err(|_| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            "stream did not contain valid UTF-8",
+        )
+    })
+}
