@@ -24,7 +24,7 @@ use crate::formation::gradient;
 use crate::formation::passage::{Commanded, PassageFit};
 use crate::formation::trail::{Trail, TrailMode};
 use crate::formation::{Formation, Slot};
-use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
+use crate::geometry::{wrap_angle, Vec2};
 use crate::navigation::recovery::{Headway, Recovery};
 use crate::robot::{Command, Limits, Pose, RobotId, SquadId};
 use crate::sensing::{Beam, Neighbour};
@@ -62,37 +62,7 @@ pub struct Body {
     pub dt: f64,
 }
 
-/// A leader's route, as its controller follows it.
-#[derive(Clone, Copy, Debug)]
-pub struct RouteAhead<'a> {
-    /// From where the leader was when it was planned to the target.
-    pub points: &'a [Vec2],
-    /// How far ahead along it the leader steers, m.
-    pub lookahead_m: f64,
-}
-
-impl RouteAhead<'_> {
-    /// The point `lookahead_m` on along the route from its point nearest
-    /// `at`; `None` when the route's end (the target) is within reach.
-    pub fn carrot(&self, at: Vec2) -> Option<Vec2> {
-        let pts = self.points;
-        let nearest = (0..pts.len().saturating_sub(1))
-            .map(|k| (k, nearest_on_segment(at, pts[k], pts[k + 1])))
-            .min_by(|a, b| a.1.distance(at).total_cmp(&b.1.distance(at)))?;
-        let (mut k, mut from) = nearest;
-        let mut left = self.lookahead_m;
-        while k + 1 < pts.len() {
-            let step = from.distance(pts[k + 1]);
-            if step >= left {
-                return Some(from + (pts[k + 1] - from) * (left / step));
-            }
-            left -= step;
-            from = pts[k + 1];
-            k += 1;
-        }
-        None
-    }
-}
+pub use crate::navigation::ahead::{RouteAhead, CORNER_RAD};
 
 /// The leader's broadcast to its followers.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -551,7 +521,11 @@ impl Method for Paper {
         mem.prev_desired = Some(desired);
         // Dropped out of formation, it steers along its own route back
         // to its slot until the slot is within reach.
-        let reference = match view.route.and_then(|r| r.carrot(pose.pos)) {
+        let corner = self.params.drive.track_radius_m;
+        let reference = match view
+            .route
+            .and_then(|r| r.carrot_round_corners(pose.pos, corner))
+        {
             Some(c) => Reference {
                 pose: Pose {
                     pos: c,

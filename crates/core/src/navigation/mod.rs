@@ -5,6 +5,7 @@
 //! does; and a stuck leader's recovery ([`recovery`]). The gap rule (eqs
 //! 16-21) stays the local step.
 
+pub mod ahead;
 pub mod map;
 pub mod recovery;
 pub mod route;

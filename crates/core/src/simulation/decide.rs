@@ -388,7 +388,15 @@ fn crossing_event(e: &CrossingEvent, sq: &Squad) -> (EventKind, String) {
                 ),
             )
         }
-        CrossingEvent::Ended => (EventKind::CrossingEnded, String::new()),
+        CrossingEvent::Ended { left_behind: 0 } => (EventKind::CrossingEnded, String::new()),
+        CrossingEvent::Ended { left_behind: n } => (
+            EventKind::CrossingEnded,
+            format!(
+                "{n} follower{} not through after {:.0} s: rejoining",
+                if *n == 1 { "" } else { "s" },
+                crate::avoidance::crossing::STRAGGLER_WAIT_S
+            ),
+        ),
         CrossingEvent::Refused {
             width,
             mid,

@@ -79,12 +79,22 @@ impl Crossing {
         let clear = self.exit_arc + params.exit_clearance_m + input.radius;
         let trail = &self.trail;
         let leader_out = trail.length() > clear;
-        let out = leader_out && input.followers.iter().all(|&f| trail.arc_of(f) > clear);
+        // Followers still in it once the leader is the formation's reach
+        // out, and waited for there: stuck; they rejoin ([`super::exit`]).
+        let left = input
+            .followers
+            .iter()
+            .filter(|&&f| trail.arc_of(f) <= clear)
+            .count();
+        let (arc, bound) = (trail.length(), self.axis_bound(clear, input));
+        let out =
+            leader_out && (left == 0 || self.waited_for_stragglers(arc, bound, left, input.t));
         if out && (self.passage.is_none() || input.t - self.last_switch_t >= params.hold_s) {
             if let Some(gap) = self.gap {
                 self.crossed.push(gap.mid);
             }
-            events.push(CrossingEvent::Ended);
+            events.push(CrossingEvent::Ended { left_behind: left });
+            self.stragglers_since = None;
             self.stage = Stage::Free;
             self.bent = false;
             self.exit_heading = None;
@@ -190,7 +200,9 @@ mod tests {
                 claims: &[],
             };
             let plan = c.plan(&input, &p);
-            ended |= plan.events.contains(&CrossingEvent::Ended);
+            ended |= plan
+                .events
+                .contains(&CrossingEvent::Ended { left_behind: 0 });
             if plan.trail == TrailMode::Follow && followed.is_none() {
                 assert!(plan.formation.is_some(), "the line is held round the bend");
                 followed = Some(pose);
@@ -224,7 +236,11 @@ mod tests {
             claims: &[],
         };
         let plan = c.plan(&input, &p);
-        assert!(plan.events.contains(&CrossingEvent::Ended), "{plan:?}");
+        assert!(
+            plan.events
+                .contains(&CrossingEvent::Ended { left_behind: 0 }),
+            "{plan:?}"
+        );
         assert_eq!(plan.trail, TrailMode::Off);
     }
 

@@ -105,6 +105,7 @@ impl Crossing {
         passable: f64,
         input: &PilotInput,
         params: &CrossingParams,
+        bound: f64,
     ) -> Goal {
         let through = self.through_point(gap);
         let across = Vec2::new(-gap.normal.y, gap.normal.x);
@@ -112,7 +113,10 @@ impl Crossing {
         let slack = 0.5 * (self.usable_width(gap, input) - passable);
         let along = match self.stage {
             Stage::Approach if off > slack => (s + params.lookahead_m).min(slack - off),
-            _ => s + params.lookahead_m,
+            // No farther than the axis bound ([`super::exit`]); a
+            // bound that moves behind the leader (the passage read deeper)
+            // holds it where it is, without turning back.
+            _ => (s + params.lookahead_m).min(bound.max(s - 1.0)),
         };
         Goal::Waypoint(Pose {
             pos: through + gap.normal * along,

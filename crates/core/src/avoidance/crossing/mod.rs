@@ -31,8 +31,10 @@
 mod back_off;
 mod bend;
 mod chain;
+mod exit;
 mod held;
 mod lanes;
+pub use exit::WAIT_S as STRAGGLER_WAIT_S;
 
 pub use super::detour::detour_bearing;
 pub use super::gap::{gaps_in_scan, Gap};
@@ -120,7 +122,11 @@ pub enum CrossingEvent {
         formation: Option<Commanded>,
         lane: bool,
     },
-    Ended,
+    /// `left_behind`: followers not through when it ended, after the
+    /// leader had waited for them ([`exit`]); they rejoin.
+    Ended {
+        left_behind: usize,
+    },
     /// `back_off`: the leader backs off it first ([`back_off`]).
     Refused {
         width: f64,
@@ -256,6 +262,9 @@ pub struct Crossing {
     started_t: f64,
     lane: Option<f64>,
     waiting_since: Option<f64>,
+    /// Since when the leader has waited at the axis bound for followers
+    /// not yet through ([`exit`]).
+    stragglers_since: Option<f64>,
     /// The gap it gives way at, while another squad holds it.
     yielding: Option<Gap>,
 }
@@ -295,6 +304,7 @@ impl Default for Crossing {
             started_t: f64::NEG_INFINITY,
             lane: None,
             waiting_since: None,
+            stragglers_since: None,
             yielding: None,
         }
     }
@@ -525,6 +535,7 @@ impl Crossing {
             }
             self.started_t = input.t;
             self.waiting_since = None;
+            self.stragglers_since = None;
             let certain = self.usable_width(&best.gap, input);
             let choice = input.fit.choose(certain);
             let line = choice != input.fit.travel;
@@ -633,33 +644,6 @@ impl Crossing {
         }
     }
 
-    /// Crossed in the travel formation (nothing to switch back), a gap the
-    /// target has stayed `behind` for the hold time, further than the
-    /// clearance, is left: driving on along its axis until the whole
-    /// formation is past takes the squad away from the target.
-    fn leave_if_target_behind(
-        &mut self,
-        gap: &Gap,
-        behind: bool,
-        input: &PilotInput,
-        params: &CrossingParams,
-        events: &mut Vec<CrossingEvent>,
-    ) -> Option<Goal> {
-        self.target_behind = (self.stage == Stage::Through && self.passage.is_none() && behind)
-            .then(|| self.target_behind.unwrap_or(input.t));
-        if !self
-            .target_behind
-            .is_some_and(|since| input.t - since >= params.hold_s)
-        {
-            return None;
-        }
-        self.target_behind = None;
-        self.crossed.push(gap.mid);
-        self.stage = Stage::Free;
-        events.push(CrossingEvent::Ended);
-        Some(self.free_goal(input, params, events))
-    }
-
     /// Whether a lost robot the leader senses stands in gap `g` and leaves
     /// neither side of it `passable` m wide: a gap plugged by a robot is a
     /// gap too narrow.
@@ -743,25 +727,18 @@ impl Crossing {
         if let Some(goal) = self.leave_if_target_behind(&gap, behind, input, params, events) {
             return goal;
         }
+        let bound = self.axis_bound(clear, input);
+        let left = input
+            .followers
+            .iter()
+            .filter(|&&f| past(f) <= clear)
+            .count();
         if self.stage == Stage::Through
             && s > clear
-            && input.followers.iter().all(|&f| past(f) > clear)
+            && (left == 0 || self.waited_for_stragglers(s, bound, left, input.t))
             && (self.passage.is_none() || input.t - self.last_switch_t >= params.hold_s)
         {
-            self.crossed.push(gap.mid);
-            events.push(CrossingEvent::Ended);
-            if let Some(next) = self
-                .ahead
-                .take()
-                .filter(|g| Self::uncleared(input, params, g))
-            {
-                return self.chain_to(next, input, params, events);
-            }
-            self.stage = Stage::Free;
-            if self.passage.is_some() {
-                self.last_switch_t = input.t;
-            }
-            return self.free_goal(input, params, events);
+            return self.end_through(gap, left, input, params, events);
         }
         if self.stage == Stage::Through
             && s > input.radius
@@ -770,7 +747,7 @@ impl Crossing {
             self.bend(input, params);
             return self.bent_goal(input, params, events);
         }
-        self.carrot(&gap, s, passable, input, params)
+        self.carrot(&gap, s, passable, input, params, bound)
     }
 }
 

@@ -256,7 +256,9 @@ fn crossing_ends_only_when_followers_are_through() {
     let through = [Vec2::new(7.0, 0.0)];
     let plan = c.plan(&input(ahead, &s2, 5.1, &through), &p);
     assert_eq!(c.stage, Stage::Free);
-    assert!(plan.events.contains(&CrossingEvent::Ended));
+    assert!(plan
+        .events
+        .contains(&CrossingEvent::Ended { left_behind: 0 }));
 }
 
 #[test]
@@ -334,7 +336,11 @@ fn a_crossing_in_the_travel_formation_is_left_once_the_target_stays_behind() {
     assert_eq!(c.stage, Stage::Through, "{plan:?}");
     // ... but once it has stayed behind for the hold time.
     let plan = at(&mut c, through, back, 5.5 + p.hold_s, &behind);
-    assert!(plan.events.contains(&CrossingEvent::Ended), "{plan:?}");
+    assert!(
+        plan.events
+            .contains(&CrossingEvent::Ended { left_behind: 0 }),
+        "{plan:?}"
+    );
     assert_eq!(c.stage, Stage::Free);
 }
 

@@ -1,0 +1,128 @@
+//! How a crossing ends: when the leader and every follower are through
+//! (then on to the next gap of a chain, or free), when the target has
+//! stayed behind a gap crossed in the travel formation, or without the
+//! followers that do not come through.
+//!
+//! Followers that do not come through (issue #15): the leader drives on
+//! along a gap's axis no further than the formation needs for every slot
+//! to be past the passage, its reach and [`SLACK_M`]. There it waits for
+//! them (round a bend, measured along its trail, it goes on at its exit
+//! heading meanwhile); one still not through after [`WAIT_S`] is stuck
+//! (a concave obstacle's notch, a lost robot in its way), and the
+//! crossing ends without it: it drops out of formation and rejoins on its
+//! own route (`simulation/rejoin.rs`). Before, the leader drove on along
+//! the axis for as long as one follower was not past, away from its
+//! target for minutes (drawn worlds: a star-shaped polygon beside a gap).
+
+use super::{Crossing, CrossingEvent, CrossingParams, Gap, Goal, PilotInput, Stage};
+
+/// How much farther than its formation's reach past a passage the
+/// leader goes while followers come through, m: they lag their slots.
+pub(super) const SLACK_M: f64 = 2.0;
+
+/// How long the leader waits at that bound for followers not yet through
+/// before the crossing ends without them, s: longer than a follower takes
+/// to drop out when stuck (rejoin's 5 s) and to come the slack.
+pub const WAIT_S: f64 = 15.0;
+
+impl Crossing {
+    /// Crossed in the travel formation (nothing to switch back), a gap the
+    /// target has stayed `behind` for the hold time, further than the
+    /// clearance, is left: driving on along its axis until the whole
+    /// formation is past takes the squad away from the target.
+    pub(super) fn leave_if_target_behind(
+        &mut self,
+        gap: &Gap,
+        behind: bool,
+        input: &PilotInput,
+        params: &CrossingParams,
+        events: &mut Vec<CrossingEvent>,
+    ) -> Option<Goal> {
+        self.target_behind = (self.stage == Stage::Through && self.passage.is_none() && behind)
+            .then(|| self.target_behind.unwrap_or(input.t));
+        if !self
+            .target_behind
+            .is_some_and(|since| input.t - since >= params.hold_s)
+        {
+            return None;
+        }
+        self.target_behind = None;
+        self.crossed.push(gap.mid);
+        self.stage = Stage::Free;
+        events.push(CrossingEvent::Ended { left_behind: 0 });
+        Some(self.free_goal(input, params, events))
+    }
+
+    /// How far past the gap's midline, m, the leader drives along its
+    /// axis: `clear` (past the passage itself), the commanded
+    /// formation's reach at its scale and [`SLACK_M`].
+    pub(super) fn axis_bound(&self, clear: f64, input: &PilotInput) -> f64 {
+        let c = self.passage.unwrap_or(input.fit.travel);
+        let reach = input.fit.table.get(c.formation).map_or(0.0, |f| f.reach());
+        clear + reach * c.scale + SLACK_M
+    }
+
+    /// The leader, `s` m past the gap's midline, at the axis bound:
+    /// whether it has waited there [`WAIT_S`] for the followers still
+    /// `left` behind (the time kept from the first step there).
+    pub(super) fn waited_for_stragglers(
+        &mut self,
+        s: f64,
+        bound: f64,
+        left: usize,
+        t: f64,
+    ) -> bool {
+        if left == 0 || s < bound - 1.0 {
+            self.stragglers_since = None;
+            return false;
+        }
+        let since = *self.stragglers_since.get_or_insert(t);
+        t - since >= WAIT_S
+    }
+}
+
+impl Crossing {
+    /// The leader and its followers (but `left` of them) are through
+    /// `gap`: the crossing ends, on to the next gap of a chain or free.
+    pub(super) fn end_through(
+        &mut self,
+        gap: Gap,
+        left: usize,
+        input: &PilotInput,
+        params: &CrossingParams,
+        events: &mut Vec<CrossingEvent>,
+    ) -> Goal {
+        self.crossed.push(gap.mid);
+        self.stragglers_since = None;
+        events.push(CrossingEvent::Ended { left_behind: left });
+        if let Some(next) = self
+            .ahead
+            .take()
+            .filter(|g| Self::uncleared(input, params, g))
+        {
+            return self.chain_to(next, input, params, events);
+        }
+        self.stage = Stage::Free;
+        if self.passage.is_some() {
+            self.last_switch_t = input.t;
+        }
+        self.free_goal(input, params, events)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_wait_counts_only_at_the_bound_and_with_followers_left() {
+        let mut c = Crossing::default();
+        assert!(!c.waited_for_stragglers(5.0, 10.0, 2, 0.0), "short of it");
+        assert!(c.stragglers_since.is_none());
+        assert!(!c.waited_for_stragglers(9.5, 10.0, 2, 1.0), "there: starts");
+        assert!(!c.waited_for_stragglers(10.0, 10.0, 2, 1.0 + WAIT_S - 0.1));
+        assert!(c.waited_for_stragglers(10.0, 10.0, 2, 1.0 + WAIT_S));
+        assert!(!c.waited_for_stragglers(10.0, 10.0, 0, 100.0), "none left");
+        assert!(c.stragglers_since.is_none(), "reset");
+    }
+}
