@@ -392,7 +392,7 @@ fn crossing_event(e: &CrossingEvent, sq: &Squad) -> (EventKind, String) {
         CrossingEvent::Ended { left_behind: n } => (
             EventKind::CrossingEnded,
             format!(
-                "{n} follower{} not through after {:.0} s: rejoining",
+                "{n} follower{} not through after {:.0} s",
                 if *n == 1 { "" } else { "s" },
                 crate::avoidance::crossing::STRAGGLER_WAIT_S
             ),

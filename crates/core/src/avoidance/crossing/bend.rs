@@ -81,14 +81,18 @@ impl Crossing {
         let leader_out = trail.length() > clear;
         // Followers still in it once the leader is the formation's reach
         // out, and waited for there: stuck; they rejoin ([`super::exit`]).
+        // A leader held at its target inside the passage (walled in by
+        // clutter round the target) waits so too, then ends it.
         let left = input
             .followers
             .iter()
             .filter(|&&f| trail.arc_of(f) <= clear)
             .count();
         let (arc, bound) = (trail.length(), self.axis_bound(clear, input));
-        let out =
-            leader_out && (left == 0 || self.waited_for_stragglers(arc, bound, left, input.t));
+        let held = !leader_out && input.at_target();
+        let waited = (held || leader_out && left > 0)
+            && self.waited_for_stragglers(arc, bound, left.max(1), input.at_target(), input.t);
+        let out = (leader_out && left == 0) || waited;
         if out && (self.passage.is_none() || input.t - self.last_switch_t >= params.hold_s) {
             if let Some(gap) = self.gap {
                 self.crossed.push(gap.mid);

@@ -5,7 +5,8 @@
 //!
 //! Followers that do not come through (issue #15): the leader drives on
 //! along a gap's axis no further than the formation needs for every slot
-//! to be past the passage, its reach and [`SLACK_M`]. There it waits for
+//! to be past the passage, its reach and [`SLACK_M`]. There (or at its
+//! target, if that is nearer the mouth) it waits for
 //! them (round a bend, measured along its trail, it goes on at its exit
 //! heading meanwhile); one still not through after [`WAIT_S`] is stuck
 //! (a concave obstacle's notch, a lost robot in its way), and the
@@ -62,22 +63,34 @@ impl Crossing {
         clear + reach * c.scale + SLACK_M
     }
 
-    /// The leader, `s` m past the gap's midline, at the axis bound:
-    /// whether it has waited there [`WAIT_S`] for the followers still
-    /// `left` behind (the time kept from the first step there).
+    /// The leader, `s` m past the gap's midline, at the axis bound or
+    /// `at_target` (there it goes no further: a target near the mouth):
+    /// whether it has waited so [`WAIT_S`] for the followers still `left`
+    /// behind (the time kept from the first step of the wait).
     pub(super) fn waited_for_stragglers(
         &mut self,
         s: f64,
         bound: f64,
         left: usize,
+        at_target: bool,
         t: f64,
     ) -> bool {
-        if left == 0 || s < bound - 1.0 {
+        if left == 0 || (s < bound - 1.0 && !at_target) {
             self.stragglers_since = None;
             return false;
         }
         let since = *self.stragglers_since.get_or_insert(t);
         t - since >= WAIT_S
+    }
+}
+
+/// Within this distance of its target, m, a leader goes no further.
+const AT_TARGET_M: f64 = 1.0;
+
+impl PilotInput<'_> {
+    /// Whether the leader is at its target.
+    pub(super) fn at_target(&self) -> bool {
+        self.target.distance(self.pose.pos) < AT_TARGET_M
     }
 }
 
@@ -117,12 +130,24 @@ mod tests {
     #[test]
     fn the_wait_counts_only_at_the_bound_and_with_followers_left() {
         let mut c = Crossing::default();
-        assert!(!c.waited_for_stragglers(5.0, 10.0, 2, 0.0), "short of it");
+        assert!(
+            !c.waited_for_stragglers(5.0, 10.0, 2, false, 0.0),
+            "short of it"
+        );
         assert!(c.stragglers_since.is_none());
-        assert!(!c.waited_for_stragglers(9.5, 10.0, 2, 1.0), "there: starts");
-        assert!(!c.waited_for_stragglers(10.0, 10.0, 2, 1.0 + WAIT_S - 0.1));
-        assert!(c.waited_for_stragglers(10.0, 10.0, 2, 1.0 + WAIT_S));
-        assert!(!c.waited_for_stragglers(10.0, 10.0, 0, 100.0), "none left");
+        assert!(
+            !c.waited_for_stragglers(9.5, 10.0, 2, false, 1.0),
+            "there: starts"
+        );
+        assert!(!c.waited_for_stragglers(10.0, 10.0, 2, false, 1.0 + WAIT_S - 0.1));
+        assert!(c.waited_for_stragglers(10.0, 10.0, 2, false, 1.0 + WAIT_S));
+        assert!(
+            !c.waited_for_stragglers(10.0, 10.0, 0, false, 100.0),
+            "none left"
+        );
         assert!(c.stragglers_since.is_none(), "reset");
+        // Short of the bound but at its target: it waits there too.
+        assert!(!c.waited_for_stragglers(3.0, 10.0, 1, true, 200.0));
+        assert!(c.waited_for_stragglers(3.0, 10.0, 1, true, 200.0 + WAIT_S));
     }
 }

@@ -735,7 +735,7 @@ impl Crossing {
             .count();
         if self.stage == Stage::Through
             && s > clear
-            && (left == 0 || self.waited_for_stragglers(s, bound, left, input.t))
+            && (left == 0 || self.waited_for_stragglers(s, bound, left, input.at_target(), input.t))
             && (self.passage.is_none() || input.t - self.last_switch_t >= params.hold_s)
         {
             return self.end_through(gap, left, input, params, events);
