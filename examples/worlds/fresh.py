@@ -1,0 +1,212 @@
+"""Worlds drawn fresh from docs/scenario.md, unlike the battery's families
+(issue #15: "generate many worlds of your own"): the success rate of the
+paper's method with its navigation layer on them.
+
+Families: `rooms` (1-3 walls of thin segments, tilted, each with a door
+0.65-3.5 m wide; walls may cross), `clutter` (8-30 discs and concave star
+polygons), `stars` (only star polygons), `multi` (2-3 squads from around
+the clutter to the far side) and `params` (a gap between two discs with
+robots, sensors and steps varied: dt 0.02-0.1 s, speeds, turn rates,
+rays, field of view, range). 3-30 robots, radius 0.1-0.25 m, spacing
+0.7-1.5 m (more for big robots), any built-in formation, passage lists,
+schedules that scale and turn the formation, fixed, line and polyline
+targets, known or sensed maps. Each world claims `caught = true` and its
+formation restored at the end (`final_formation`), judged by `formica run
+--check`; a run succeeds when every claim holds (no contact is checked
+always).
+
+    python3 examples/worlds/fresh.py --worlds 20 --seed 1
+
+writes the worlds and runs under --out (default runs/fresh) and prints the
+rate per family and the failures. Needs only the standard library and the
+`formica` binary (--formica; default this checkout's target/release/formica,
+else formica on PATH).
+"""
+import argparse
+import concurrent.futures
+import json
+import math
+import os
+import random
+import subprocess
+import sys
+
+FAMILIES = ["rooms", "clutter", "stars", "multi", "params"]
+FAMILY_SALT = {f: 101 * (k + 1) for k, f in enumerate(FAMILIES)}
+
+
+def fmt(x): return f"{x:.3f}"
+def pt(p): return f"[{fmt(p[0])}, {fmt(p[1])}]"
+
+def star(rng, c, r):
+    n = rng.randint(5, 9)
+    pts = []
+    for k in range(n):
+        a = 2*math.pi*k/n + rng.uniform(-0.2, 0.2)
+        rr = r*(1.0 if k % 2 == 0 else rng.uniform(0.35, 0.7))
+        pts.append((c[0]+rr*math.cos(a), c[1]+rr*math.sin(a)))
+    return pts
+
+def far(p, q, d): return math.hypot(p[0]-q[0], p[1]-q[1]) > d
+
+def world(rng, family):
+    """One world of `family`, drawn with `rng`: the scenario text."""
+    radius = rng.choice([0.1, 0.15, 0.15, 0.2, 0.25])
+    robots = rng.choice([3, 4, 6, 8, 10, 15, 20, 25, 30])
+    spacing = rng.choice([0.7, 1.0, 1.0, 1.2, 1.5]) * max(1.0, radius/0.15)
+    obstacles = []
+    squads = []
+    L = rng.uniform(20, 35)
+    spawn_box = ((-4.0, -3.0), (0.0, 3.0))
+    goal = (L, rng.uniform(-6, 6))
+    keep = [((-3.0, 0.0), 5.0 + 0.25*robots), (goal, 2.5)]
+    def clear(p, r):
+        return all(far(p, c, r + rr) for c, rr in keep)
+    if family == "rooms":
+        walls = rng.randint(1, 3)
+        for k in range(walls):
+            x = (k+1)*L/(walls+1) + rng.uniform(-1, 1)
+            door = rng.uniform(2*radius+0.35, 3.5)
+            y0 = rng.uniform(-5, 5)
+            tilt = rng.uniform(-0.4, 0.4)
+            dx, dy = math.sin(tilt), math.cos(tilt)
+            a = (x + dx*(y0+door/2), dy*(y0+door/2))
+            b = (x + dx*(y0-door/2), dy*(y0-door/2))
+            obstacles.append(f'kind = "segment"\nfrom = {pt(a)}\nto = {pt((a[0]+dx*(30-a[1]), 30))}')
+            obstacles.append(f'kind = "segment"\nfrom = {pt(b)}\nto = {pt((b[0]+dx*(-30-b[1]), -30))}')
+    elif family in ("clutter", "stars", "multi"):
+        n = rng.randint(8, 30)
+        for _ in range(n):
+            for _try in range(30):
+                c = (rng.uniform(1, L), rng.uniform(-10, 10))
+                r = rng.uniform(0.3, 2.2)
+                if clear(c, r):
+                    break
+            else:
+                continue
+            keep.append((c, r + 2*radius + 0.4))
+            if family == "stars" or rng.random() < 0.3:
+                p = star(rng, c, r)
+                obstacles.append("kind = \"polygon\"\npoints = [" + ", ".join(pt(q) for q in p) + "]")
+            else:
+                obstacles.append(f'kind = "circle"\ncenter = {pt(c)}\nradius = {fmt(r)}')
+    elif family == "params":
+        w = rng.uniform(2*radius+0.4, 2.5)
+        x = L/2
+        r1, r2 = rng.uniform(0.5, 2), rng.uniform(0.5, 2)
+        y = rng.uniform(-2, 2)
+        obstacles.append(f'kind = "circle"\ncenter = {pt((x, y+w/2+r1))}\nradius = {fmt(r1)}')
+        obstacles.append(f'kind = "circle"\ncenter = {pt((x, y-w/2-r2))}\nradius = {fmt(r2)}')
+    nsq = rng.randint(2, 3) if family == "multi" else 1
+    forms = ["triangle", "triangle", "wedge", "columns", "grid", "ring", "line"]
+    rb_all = robots
+    f = rng.choice(forms)
+    for s in range(nsq):
+        if nsq == 1:
+            lo, hi = (-6.0 - 0.15*rb_all, -3.0 - 0.05*rb_all), (0.0, 3.0 + 0.05*rb_all)
+            g = goal
+        else:
+            ang = 2*math.pi*s/nsq + rng.uniform(-0.3, 0.3)
+            cx, cy = L/2 - (L/2+2)*math.cos(ang), -(L/2+2)*math.sin(ang)
+            lo, hi = (cx-3, cy-3), (cx+3, cy+3)
+            g = (L/2 + (L/2+2)*math.cos(ang), (L/2+2)*math.sin(ang))
+        rb = robots if nsq == 1 else rng.choice([3, 6, 10])
+        tgt = rng.choice(["fixed", "line", "polyline"])
+        if tgt == "fixed":
+            target = f'{{ path = "fixed", point = {pt(g)} }}'
+        elif tgt == "line":
+            target = f'{{ path = "line", from = {pt(((lo[0]+hi[0])/2+4, (lo[1]+hi[1])/2))}, to = {pt(g)}, speed = {fmt(rng.uniform(0.15, 0.5))} }}'
+        else:
+            mid = ((lo[0]+g[0])/2 + rng.uniform(-3, 3), (lo[1]+g[1])/2 + rng.uniform(-5, 5))
+            target = f'{{ path = "polyline", points = [{pt(((lo[0]+hi[0])/2+4, (lo[1]+hi[1])/2))}, {pt(mid)}, {pt(g)}], speed = {fmt(rng.uniform(0.15, 0.5))} }}'
+        pf = rng.choice(['[]', '["columns"]', '["wedge", "columns"]', '[]'])
+        sq = f'[[squads]]\nrobots = {rb}\nformation = "{f}"\nspacing = {fmt(spacing)}\npassage_formations = {pf}\n'
+        sq += f'spawn = {{ kind = "random", min = {pt(lo)}, max = {pt(hi)}, gap = {fmt(max(0.3, radius*2+0.05))} }}\ntarget = {target}\n'
+        if rng.random() < 0.3:
+            t = rng.uniform(5, 40)
+            sq += f'schedule = [{{ t = {fmt(t)}, scale = {fmt(rng.uniform(0.7, 1.4))}, rotation_deg = {fmt(rng.uniform(-60, 60))} }}, {{ t = {fmt(t+rng.uniform(5, 30))}, scale = 1.0, rotation_deg = 0.0 }}]\n'
+        squads.append((sq, f))
+    dt = rng.choice([0.05, 0.05, 0.02, 0.1]) if family == "params" else 0.05
+    ms = rng.choice([0.6, 1.0, 1.0, 1.5]) if family == "params" else 1.0
+    tr = rng.choice([1.0, 2.0, 2.0, 3.0]) if family == "params" else 2.0
+    out = f'name = "fresh"\nseed = {rng.randint(1, 10**6)}\n[sim]\ndt = {dt}\nduration = 400.0\nafter_catch = 150.0\n'
+    out += f'[robot]\nradius = {radius}\nmax_speed = {ms}\nmax_turn_rate = {tr}\n'
+    if family == "params":
+        out += f'[robot.sensor]\nrays = {rng.choice([31, 91, 181])}\nfov_deg = {rng.choice([120, 180, 270, 360])}\nrange = {rng.choice([3.0, 5.0, 8.0])}\n'
+    out += f'[navigation]\nmap = "{rng.choice(["known", "known", "sensed"])}"\n'
+    for o in obstacles:
+        out += "[[obstacles]]\n" + o + "\n"
+    for sq, f in squads:
+        out += sq
+    out += f'[expect]\ncaught = true\nfinal_formation = "{f}"\n'
+    return out, squads
+
+
+
+def default_formica():
+    here = os.path.dirname(os.path.abspath(__file__))
+    built = os.path.join(here, "..", "..", "target", "release", "formica")
+    return built if os.path.exists(built) else "formica"
+
+
+def run(formica, path, out):
+    """Runs one world with its claims checked: (ok, summary, failed claims)."""
+    p = subprocess.run([formica, "run", path, "--out", out, "--no-render", "-q", "--check"],
+                       capture_output=True, text=True)
+    try:
+        with open(os.path.join(out, "summary.json")) as f:
+            summary = json.load(f)
+    except (OSError, ValueError):
+        summary = {}
+    fails = [l for l in (p.stdout + p.stderr).splitlines() if l.startswith("FAIL")]
+    if p.returncode == 2:
+        fails.append(p.stderr.strip())
+    return p.returncode == 0, summary, fails
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--worlds", type=int, default=20, help="worlds per family")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--families", default=",".join(FAMILIES))
+    ap.add_argument("--out", default=os.path.join("runs", "fresh"))
+    ap.add_argument("--formica", default=default_formica())
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    a = ap.parse_args()
+    families = [f for f in a.families.split(",") if f]
+    bad = [f for f in families if f not in FAMILIES]
+    if bad or a.worlds < 1:
+        sys.exit(f"error: --families {','.join(bad)}: expected some of {','.join(FAMILIES)}; --worlds at least 1")
+    worlds = os.path.join(a.out, "worlds")
+    os.makedirs(worlds, exist_ok=True)
+    jobs = []
+    for fam in families:
+        for k in range(a.worlds):
+            rng = random.Random(a.seed * 100003 + k * 7 + FAMILY_SALT[fam])
+            text, _ = world(rng, fam)
+            path = os.path.join(worlds, f"{fam}-{k}.toml")
+            with open(path, "w") as f:
+                f.write(text)
+            jobs.append((fam, k, path, os.path.join(a.out, "runs", f"{fam}-{k}")))
+    results = {}
+    with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
+        futs = {pool.submit(run, a.formica, p, o): (fam, k) for fam, k, p, o in jobs}
+        for n, fut in enumerate(concurrent.futures.as_completed(futs), 1):
+            results[futs[fut]] = fut.result()
+            print(f"\r{n}/{len(jobs)} worlds run", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    total = 0
+    for fam in families:
+        ok = sum(results[(fam, k)][0] for k in range(a.worlds))
+        total += ok
+        print(f"{fam:8s} {ok}/{a.worlds}")
+    print(f"{'all':8s} {total}/{len(jobs)}")
+    for fam, k, _, out in jobs:
+        good, s, fails = results[(fam, k)]
+        if not good:
+            why = "; ".join(fails) or "exit non-zero"
+            print(f"  {fam}-{k}: caught {s.get('caught')}, stalled {s.get('stalled')}: {why}")
+
+
+if __name__ == "__main__":
+    main()
