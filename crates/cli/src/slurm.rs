@@ -139,7 +139,7 @@ pub fn write_array(args: &SweepArgs, o: &ArrayOptions) -> Result<()> {
     let script = out.join("sweep.sbatch");
     std::fs::write(&script, s).with_context(|| format!("cannot write {}", script.display()))?;
     let manifest = serde_json::json!({
-        "sweep": format!("{:016x}", sweep::fingerprint(&text)),
+        "sweep": format!("{:016x}", sweep::sweep_id(&text)),
         "jobs": jobs,
         "shards": n,
         "file": file.display().to_string(),

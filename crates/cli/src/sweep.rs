@@ -278,13 +278,13 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
     let text = std::fs::read_to_string(&args.file).unwrap_or_default();
     let stamp = format!(
         "# formica sweep {:016x} shard {}",
-        fingerprint(&text),
+        sweep_id(&text),
         args.shard.as_deref().unwrap_or("all")
     );
     let partial_path = args.out.join("results.partial.csv");
     let shard_name = args.shard.as_deref().unwrap_or("all").to_string();
     let manifest = Manifest {
-        sweep: format!("{:016x}", fingerprint(&text)),
+        sweep: format!("{:016x}", sweep_id(&text)),
         jobs: total,
         shard: Some(shard_name),
     };
@@ -391,10 +391,25 @@ fn finished(out: &Path, m: &Manifest) -> std::collections::BTreeMap<usize, Resul
     rows.into_iter().map(|r| (r.job, r)).collect()
 }
 
-pub(crate) fn fingerprint(text: &str) -> u64 {
-    text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+fn fnv(start: u64, bytes: &[u8]) -> u64 {
+    (bytes.iter()).fold(start, |h, &b| {
         (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
     })
+}
+
+/// What a sweep's tables are known by: its file's text and the formica
+/// build that runs it (a hash of the running executable), so that a
+/// table or partial table another build left in `--out` is not taken for
+/// this one's: run again after a rebuild, a sweep reruns its jobs rather
+/// than keep the old build's rows (it did, silently), and `merge` refuses
+/// shards of two builds.
+pub(crate) fn sweep_id(text: &str) -> u64 {
+    static BUILD: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+    let build = *BUILD.get_or_init(|| {
+        (std::env::current_exe().and_then(std::fs::read))
+            .map_or(0, |exe| fnv(0xcbf2_9ce4_8422_2325, &exe))
+    });
+    fnv(build, text.as_bytes())
 }
 
 /// `params.csv` in `out`: the drawn parameters of `rows`' jobs, a column

@@ -331,3 +331,56 @@ fn params_csv_has_a_column_a_parameter_and_merges_as_the_whole_sweeps() {
         text
     );
 }
+
+/// A finished table of the same sweep is kept when the sweep is run again
+/// into its folder (a job array submitted again); one another formica
+/// build wrote is not: its jobs are run afresh (a sweep run again after a
+/// rebuild kept the old build's rows, silently). The build here is told
+/// apart by the manifest's sweep id (the file's text and a hash of the
+/// executable), which is what another build writes differently.
+#[test]
+fn a_table_another_build_left_is_run_again_not_kept() {
+    let s = scratch("another-build");
+    let out = s.join("out");
+    let run = || {
+        formica(&[
+            "sweep",
+            &smoke(),
+            "--out",
+            out.to_str().unwrap(),
+            "--shard",
+            "1/8",
+            "-q",
+        ])
+    };
+    run();
+    let results = out.join("results.csv");
+    let mark = |table: &Path| {
+        let text = std::fs::read_to_string(table).unwrap();
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        let header: Vec<&str> = lines[0].split(',').collect();
+        let k = header.iter().position(|h| *h == "steps").unwrap();
+        let mut row: Vec<String> = lines[1].split(',').map(String::from).collect();
+        row[k] = "424242".into();
+        lines[1] = row.join(",");
+        std::fs::write(table, lines.join("\n") + "\n").unwrap();
+    };
+    // This build's own finished table: kept as it is.
+    mark(&results);
+    run();
+    assert!(std::fs::read_to_string(&results)
+        .unwrap()
+        .contains(",424242,"));
+    // The same table as another build would have left it.
+    let manifest = out.join("sweep.json");
+    let m = std::fs::read_to_string(&manifest).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&m).unwrap();
+    let other = m.replace(v["sweep"].as_str().unwrap(), "0123456789abcdef");
+    std::fs::write(&manifest, other).unwrap();
+    run();
+    let after = std::fs::read_to_string(&results).unwrap();
+    assert!(!after.contains(",424242,"), "{after}");
+    let again: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+    assert_eq!(again["sweep"], v["sweep"], "this build's id again");
+}
