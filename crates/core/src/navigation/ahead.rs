@@ -4,7 +4,7 @@
 
 use crate::geometry::{nearest_on_segment, Vec2};
 
-/// A leader's route, as its controller follows it.
+/// A route, as a robot follows it (a leader its own, a rejoining follower its way back to its slot).
 #[derive(Clone, Copy, Debug)]
 pub struct RouteAhead<'a> {
     /// From where the leader was when it was planned to the target.
@@ -17,26 +17,9 @@ impl RouteAhead<'_> {
     /// The point `lookahead_m` on along the route from its point nearest
     /// `at`; `None` when the route's end (the target) is within reach.
     pub fn carrot(&self, at: Vec2) -> Option<Vec2> {
-        let pts = self.points;
-        let nearest = (0..pts.len().saturating_sub(1))
-            .map(|k| (k, nearest_on_segment(at, pts[k], pts[k + 1])))
-            .min_by(|a, b| a.1.distance(at).total_cmp(&b.1.distance(at)))?;
-        let (mut k, mut from) = nearest;
-        let mut left = self.lookahead_m;
-        while k + 1 < pts.len() {
-            let step = from.distance(pts[k + 1]);
-            if step >= left {
-                return Some(from + (pts[k + 1] - from) * (left / step));
-            }
-            left -= step;
-            from = pts[k + 1];
-            k += 1;
-        }
-        None
+        self.walk(at, None)
     }
-}
 
-impl RouteAhead<'_> {
     /// As [`Self::carrot`], round corners: the carrot goes no further
     /// than the first vertex where the route has turned more than
     /// [`CORNER_RAD`] from the way it goes where the robot is, so that the
@@ -45,12 +28,18 @@ impl RouteAhead<'_> {
     /// pressed the follower into the tip, turning on the spot for
     /// minutes). Vertices within `passed_m` of `at` count as passed.
     pub fn carrot_round_corners(&self, at: Vec2, passed_m: f64) -> Option<Vec2> {
+        self.walk(at, Some(passed_m))
+    }
+
+    /// The walk along the route both carrots take; `corners`: stop at
+    /// corners, those within this distance of `at` passed.
+    fn walk(&self, at: Vec2, corners: Option<f64>) -> Option<Vec2> {
         let pts = self.points;
-        let nearest = (0..pts.len().saturating_sub(1))
+        let (mut k, mut from) = (0..pts.len().saturating_sub(1))
             .map(|k| (k, nearest_on_segment(at, pts[k], pts[k + 1])))
             .min_by(|a, b| a.1.distance(at).total_cmp(&b.1.distance(at)))?;
-        let (mut k, mut from) = nearest;
-        while k + 2 < pts.len() && at.distance(pts[k + 1]) < passed_m {
+        let passed = corners.unwrap_or(0.0);
+        while k + 2 < pts.len() && at.distance(pts[k + 1]) < passed {
             k += 1;
             from = pts[k];
         }
@@ -62,10 +51,9 @@ impl RouteAhead<'_> {
                 return Some(from + (pts[k + 1] - from) * (left / step));
             }
             left -= step;
-            let next = pts
-                .get(k + 2)
-                .map(|&p| (p - pts[k + 1]).normalized_or_zero());
-            if next.is_some_and(|n| n.dot(way) < CORNER_RAD.cos()) {
+            let turn =
+                |&p: &Vec2| (p - pts[k + 1]).normalized_or_zero().dot(way) < CORNER_RAD.cos();
+            if corners.is_some() && pts.get(k + 2).is_some_and(turn) {
                 return Some(pts[k + 1]);
             }
             from = pts[k + 1];
