@@ -281,3 +281,28 @@ def test_the_example_script_runs_and_plots(tmp_path):
         assert "matplotlib is not installed" in p.stdout
     else:
         assert (tmp_path / "paper.png").stat().st_size > 10_000
+
+
+def elf_sections(data):
+    """The section names of a 64-bit little-endian ELF file."""
+    import struct
+    shoff, = struct.unpack_from("<Q", data, 0x28)
+    shentsize, shnum, shstrndx = struct.unpack_from("<HHH", data, 0x3A)
+    def header(k):
+        name, _type, _flags, _addr, offset, size = struct.unpack_from("<IIQQQQ", data, shoff + k * shentsize)
+        return name, offset, size
+    _, stroff, strsize = header(shstrndx)
+    names = data[stroff:stroff + strsize]
+    return [names[n:names.index(b"\0", n)].decode() for n, _, _ in map(header, range(shnum))]
+
+
+def test_the_installed_extension_is_stripped_of_debug_info():
+    # pyproject's [tool.maturin] strip: the release profile's line tables
+    # (kept for profiling the command line) stay out of the wheel.
+    so = Path(formica._formica.__file__)
+    data = so.read_bytes()
+    if not data.startswith(b"\x7fELF\x02\x01"):
+        pytest.skip("not a 64-bit little-endian ELF extension")
+    sections = elf_sections(data)
+    assert ".text" in sections, sections
+    assert not [s for s in sections if s.startswith(".debug")], (so, sections)
