@@ -33,6 +33,19 @@ fn smoke() -> String {
         .to_string()
 }
 
+/// The smoke sweep's shard `shard` (`K/N`) into `out`.
+fn smoke_shard(out: &Path, shard: &str) -> std::process::Output {
+    formica(&[
+        "sweep",
+        &smoke(),
+        "--out",
+        out.to_str().unwrap(),
+        "--shard",
+        shard,
+        "-q",
+    ])
+}
+
 /// The table without its wall-time column.
 fn table(path: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(path).unwrap();
@@ -69,24 +82,8 @@ fn sweep_is_the_same_for_any_threads_and_shards() {
         "2",
         "-q",
     ]);
-    formica(&[
-        "sweep",
-        &smoke(),
-        "--out",
-        s1.to_str().unwrap(),
-        "--shard",
-        "1/2",
-        "-q",
-    ]);
-    formica(&[
-        "sweep",
-        &smoke(),
-        "--out",
-        s2.to_str().unwrap(),
-        "--shard",
-        "2/2",
-        "-q",
-    ]);
+    smoke_shard(&s1, "1/2");
+    smoke_shard(&s2, "2/2");
     let merged_dir = scratch("merged");
     let merged = merged_dir.join("results.csv");
     std::fs::create_dir_all(merged.parent().unwrap()).unwrap();
@@ -117,15 +114,7 @@ fn sweep_is_the_same_for_any_threads_and_shards() {
 #[test]
 fn overlapping_shards_do_not_merge() {
     let s = scratch("dup");
-    formica(&[
-        "sweep",
-        &smoke(),
-        "--out",
-        s.to_str().unwrap(),
-        "--shard",
-        "1/3",
-        "-q",
-    ]);
+    smoke_shard(&s, "1/3");
     let r = s.join("results.csv");
     let o = Command::new(env!("CARGO_BIN_EXE_formica"))
         .args([
@@ -211,15 +200,7 @@ fn potential_field_is_stalled_in_a_u_shaped_trap() {
 fn merge_joins_only_one_sweeps_whole_tables_into_any_folder() {
     let s = scratch("two-sweeps");
     let (a, b) = (s.join("a"), s.join("b"));
-    formica(&[
-        "sweep",
-        &smoke(),
-        "--out",
-        a.to_str().unwrap(),
-        "--shard",
-        "1/2",
-        "-q",
-    ]);
+    smoke_shard(&a, "1/2");
     // Another sweep: the smoke sweep with one more seed.
     let other = s.join("other.toml");
     let text = std::fs::read_to_string(smoke()).unwrap();
@@ -307,15 +288,7 @@ fn params_csv_has_a_column_a_parameter_and_merges_as_the_whole_sweeps() {
     for k in 1..=2 {
         let shard = format!("{k}/2");
         let out = dir.join(format!("s{k}"));
-        formica(&[
-            "sweep",
-            &smoke(),
-            "--out",
-            out.to_str().unwrap(),
-            "--shard",
-            &shard,
-            "-q",
-        ]);
+        smoke_shard(&out, &shard);
     }
     let joined = dir.join("joined/results.csv");
     let (s1, s2) = (dir.join("s1/results.csv"), dir.join("s2/results.csv"));
@@ -342,17 +315,7 @@ fn params_csv_has_a_column_a_parameter_and_merges_as_the_whole_sweeps() {
 fn a_table_another_build_left_is_run_again_not_kept() {
     let s = scratch("another-build");
     let out = s.join("out");
-    let run = || {
-        formica(&[
-            "sweep",
-            &smoke(),
-            "--out",
-            out.to_str().unwrap(),
-            "--shard",
-            "1/8",
-            "-q",
-        ])
-    };
+    let run = || smoke_shard(&out, "1/8");
     run();
     let results = out.join("results.csv");
     let mark = |table: &Path| {

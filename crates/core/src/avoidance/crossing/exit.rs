@@ -82,19 +82,7 @@ impl Crossing {
         let since = *self.stragglers_since.get_or_insert(t);
         t - since >= WAIT_S
     }
-}
 
-/// Within this distance of its target, m, a leader goes no further.
-const AT_TARGET_M: f64 = 1.0;
-
-impl PilotInput<'_> {
-    /// Whether the leader is at its target.
-    pub(super) fn at_target(&self) -> bool {
-        self.target.distance(self.pose.pos) < AT_TARGET_M
-    }
-}
-
-impl Crossing {
     /// The leader and its followers (but `left` of them) are through
     /// `gap`: the crossing ends, on to the next gap of a chain or free.
     pub(super) fn end_through(
@@ -120,6 +108,16 @@ impl Crossing {
             self.last_switch_t = input.t;
         }
         self.free_goal(input, params, events)
+    }
+}
+
+/// Within this distance of its target, m, a leader goes no further.
+const AT_TARGET_M: f64 = 1.0;
+
+impl PilotInput<'_> {
+    /// Whether the leader is at its target.
+    pub(super) fn at_target(&self) -> bool {
+        self.target.distance(self.pose.pos) < AT_TARGET_M
     }
 }
 
