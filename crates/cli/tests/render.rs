@@ -41,10 +41,13 @@ fn count(img: &image::DynamicImage, c: [u8; 3], tol: i32) -> usize {
 #[test]
 fn every_picture_is_there_valid_and_not_blank() {
     let out = run_paper("all", &[]);
+    // Sized for a two-column paper at 300 dpi: the trajectories and the
+    // stacked panels the page's width (7.16 in), the single panels one
+    // column's (3.5 in).
     let traj = image::open(out.join("trajectories.png")).unwrap();
-    assert_eq!(traj.width(), 1400);
+    assert_eq!(traj.width(), 2148);
     assert!(
-        traj.height() > 300 && traj.height() < 1200,
+        traj.height() > 600 && traj.height() < 2400,
         "{}",
         traj.height()
     );
@@ -59,14 +62,16 @@ fn every_picture_is_there_valid_and_not_blank() {
     }
     let grey = count(&traj, [150, 150, 150], 25);
     assert!(grey > 5000, "obstacles: {grey} grey pixels");
-    for (f, w, h) in [
-        ("curves.png", 1200, 900),
-        ("posture_error.png", 1200, 900),
-        ("lyapunov.png", 1200, 500),
-        ("formation_error.png", 1200, 500),
+    for (f, w, (h0, h1)) in [
+        ("curves", 2148, (1500, 1800)),
+        ("posture_error", 2148, (1500, 1800)),
+        ("lyapunov", 1050, (700, 1100)),
+        ("formation_error", 1050, (700, 1100)),
     ] {
-        let img = image::open(out.join(f)).unwrap();
-        assert_eq!((img.width(), img.height()), (w, h), "{f}");
+        let img = image::open(out.join(format!("{f}.png"))).unwrap();
+        let h = img.height();
+        assert_eq!(img.width(), w, "{f}");
+        assert!(h0 <= h && h <= h1, "{f}: {h} px high");
         let white = count(&img, [255, 255, 255], 0);
         let total = (w * h) as usize;
         assert!(
@@ -75,16 +80,21 @@ fn every_picture_is_there_valid_and_not_blank() {
         );
         assert!(white > total / 3, "{f} is all ink");
     }
-    let svg = std::fs::read_to_string(out.join("trajectories.svg")).unwrap();
-    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
-    assert!(
-        svg.matches("<polygon").count() > 50,
-        "too few shapes in the SVG"
-    );
-    assert!(
-        svg.contains("\nleader\n") && svg.contains("\ntarget\n"),
-        "legend text missing"
-    );
+    // Each figure as SVG too, sized in inches, its text as outlines (it
+    // needs no font where it is opened).
+    for f in [
+        "trajectories",
+        "curves",
+        "posture_error",
+        "lyapunov",
+        "formation_error",
+    ] {
+        let svg = std::fs::read_to_string(out.join(format!("{f}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg width=\"") && svg.trim_end().ends_with("</svg>"));
+        assert!(svg[..60].contains("in\" height="), "{f}: {}", &svg[..60]);
+        assert!(svg.matches("<path").count() > 50, "{f}: too few shapes");
+        assert!(!svg.contains("<text"), "{f}: text not outlined");
+    }
     let gif = std::fs::File::open(out.join("animation.gif")).unwrap();
     let frames = image::codecs::gif::GifDecoder::new(gif).unwrap();
     let frames: Vec<_> = image::AnimationDecoder::into_frames(frames)
@@ -155,7 +165,7 @@ fn slot_lines_are_drawn_only_when_asked_for() {
         image::open(lines.join("trajectories.png")).unwrap(),
     );
     // The lines are thin and black: more dark pixels with them.
-    let dark = |img: &image::DynamicImage| count(img, [0, 0, 0], 60);
+    let dark = |img: &image::DynamicImage| count(img, [0, 0, 0], 90);
     assert!(
         dark(&b) > dark(&a) + 500,
         "{} vs {} dark pixels",

@@ -167,7 +167,7 @@ fn draw_frame<DB: DrawingBackend>(
         .y_desc("y (m)")
         .draw()
         .map_err(draw_err)?;
-    draw_obstacles(&mut chart, data)?;
+    draw_obstacles(&mut chart, data, 1)?;
     chart
         .draw_series(LineSeries::new(sc.tpath.iter().copied(), TARGET.mix(0.3)))
         .map_err(draw_err)?;
@@ -216,7 +216,7 @@ fn draw_frame<DB: DrawingBackend>(
         }
     }
     if let Some(t) = data.target_at(0, f.t) {
-        draw_robot(&mut chart, t.x, t.y, t.theta, r, TARGET, 1.0)?;
+        draw_robot(&mut chart, (t.x, t.y, t.theta), r, TARGET, 1.0, 1)?;
     }
     for row in &f.robots {
         let color = if row.role == Role::Leader {
@@ -224,7 +224,7 @@ fn draw_frame<DB: DrawingBackend>(
         } else {
             FOLLOWER
         };
-        draw_robot(&mut chart, row.x, row.y, row.theta, r, color, 1.0)?;
+        draw_robot(&mut chart, (row.x, row.y, row.theta), r, color, 1.0, 1)?;
     }
     root.present().map_err(draw_err)
 }

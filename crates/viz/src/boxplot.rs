@@ -4,8 +4,9 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::plots::palette;
-use crate::{draw_err, finish, register_font, tmp_path, VizError};
+use crate::figure::{self, pt, tick, Size, LABEL, TICK};
+use crate::plots::{palette, FONT_NAME};
+use crate::{draw_err, VizError};
 
 /// Quartiles (min, q1, median, q3, max) of `v` (sorted in place); `None`
 /// when empty.
@@ -31,12 +32,12 @@ pub type Panel = (String, String, Vec<(String, Vec<f64>)>);
 
 /// Writes `name` in `dir`: the panels side by side.
 pub fn boxplots(dir: &Path, name: &str, panels: &[Panel]) -> Result<(), VizError> {
-    register_font();
-    let path = tmp_path(dir, name);
-    {
-        let root =
-            BitMapBackend::new(&path, (520 * panels.len().max(1) as u32, 480)).into_drawing_area();
-        root.fill(&WHITE).map_err(draw_err)?;
+    let size = Size {
+        width_in: 2.4 * panels.len().max(1) as f64,
+        height_in: 2.6,
+    };
+    let stem = name.trim_end_matches(".png");
+    figure::write(dir, stem, size, false, |root| {
         let areas = root.split_evenly((1, panels.len().max(1)));
         for (area, (title, unit, groups)) in areas.iter().zip(panels) {
             let mut stats: Vec<(String, Option<[f64; 5]>, usize)> = groups
@@ -63,10 +64,10 @@ pub fn boxplots(dir: &Path, name: &str, panels: &[Panel]) -> Result<(), VizError
             let pad = 0.08 * (hi - lo);
             let n = stats.len();
             let mut chart = ChartBuilder::on(area)
-                .caption(title.as_str(), ("sans-serif", 18))
-                .margin(10)
-                .x_label_area_size(50)
-                .y_label_area_size(60)
+                .caption(title.as_str(), (FONT_NAME, LABEL))
+                .margin(pt(6.0))
+                .x_label_area_size(pt(20.0))
+                .y_label_area_size(pt(35.0))
                 .build_cartesian_2d(-0.5..(n as f64 - 0.5), (lo - pad)..(hi + pad))
                 .map_err(draw_err)?;
             let labels: Vec<String> = stats
@@ -85,6 +86,13 @@ pub fn boxplots(dir: &Path, name: &str, panels: &[Panel]) -> Result<(), VizError
                         String::new()
                     }
                 })
+                .y_label_formatter(&tick)
+                .label_style((FONT_NAME, TICK))
+                .axis_desc_style((FONT_NAME, LABEL))
+                .bold_line_style(BLACK.mix(0.12).stroke_width(pt(0.5)))
+                .axis_style(BLACK.mix(0.8).stroke_width(pt(0.8)))
+                .set_all_tick_mark_size(pt(3.0))
+                .light_line_style(TRANSPARENT)
                 .y_desc(unit.as_str())
                 .draw()
                 .map_err(draw_err)?;
@@ -103,7 +111,7 @@ pub fn boxplots(dir: &Path, name: &str, panels: &[Panel]) -> Result<(), VizError
                 chart
                     .draw_series(std::iter::once(Rectangle::new(
                         [(x - 0.25, q1), (x + 0.25, q3)],
-                        c.stroke_width(2),
+                        c.stroke_width(pt(1.0)),
                     )))
                     .map_err(draw_err)?;
                 for seg in [
@@ -116,15 +124,14 @@ pub fn boxplots(dir: &Path, name: &str, panels: &[Panel]) -> Result<(), VizError
                     chart
                         .draw_series(std::iter::once(PathElement::new(
                             seg,
-                            BLACK.stroke_width(2),
+                            BLACK.stroke_width(pt(1.0)),
                         )))
                         .map_err(draw_err)?;
                 }
             }
         }
-        root.present().map_err(draw_err)?;
-    }
-    finish(dir, name)
+        Ok(())
+    })
 }
 
 #[cfg(test)]

@@ -1,8 +1,8 @@
 //! formica-viz: pictures of a finished run, made from its files alone.
 //!
-//! - [`plots`] draws `trajectories.png`/`.svg` (the paper's Fig. 7),
-//!   `curves.png`, `posture_error.png`, `lyapunov.png` and
-//!   `formation_error.png`;
+//! - [`plots`] draws `trajectories` (the paper's Fig. 7), `curves`,
+//!   `posture_error`, `lyapunov` and `formation_error`, each as PNG and
+//!   SVG, sized for a two-column paper ([`figure`]);
 //! - [`anim`] draws `animation.gif`;
 //! - [`html`] writes `viewer.html`, one self-contained file that replays
 //!   the run.
@@ -14,6 +14,7 @@
 pub mod anim;
 pub mod boxplot;
 pub mod data;
+pub mod figure;
 pub mod html;
 pub mod localization;
 pub mod plots;
@@ -54,7 +55,7 @@ pub(crate) fn draw_err<E: std::fmt::Display>(e: E) -> VizError {
     VizError::Draw(e.to_string())
 }
 
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+pub(crate) static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 /// Registers the bundled font as "sans-serif" (once).
 pub fn register_font() {
@@ -87,17 +88,22 @@ impl Default for Options {
     }
 }
 
-/// The files [`render`] writes, in order.
 /// With `[localization]`: each robot's estimate error in its band.
 pub const LOCALIZATION_PNG: &str = "localization.png";
 
-pub const OUTPUTS: [&str; 8] = [
+/// The files [`render`] writes, in order: each figure as PNG (300 dpi)
+/// and SVG (text as outlines), the viewer, the animation.
+pub const OUTPUTS: [&str; 12] = [
     "trajectories.png",
     "trajectories.svg",
     "curves.png",
+    "curves.svg",
     "posture_error.png",
+    "posture_error.svg",
     "lyapunov.png",
+    "lyapunov.svg",
     "formation_error.png",
+    "formation_error.svg",
     "viewer.html",
     "animation.gif",
 ];
@@ -126,7 +132,7 @@ pub fn render(
         progress(name, 0, 0);
         f()?;
     }
-    written.extend(OUTPUTS[..7].iter().map(|s| s.to_string()));
+    written.extend(OUTPUTS[..11].iter().map(|s| s.to_string()));
     if !data.estimates.is_empty() {
         progress(LOCALIZATION_PNG, 0, 0);
     }

@@ -293,7 +293,7 @@ pub fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall_s: f64) -> Valu
 /// and exports): what an earlier run left there, and the `.tmp` files of
 /// an interrupted one, are removed before a new run begins. Nothing else
 /// in the folder is touched.
-pub const RUN_FILES: [&str; 16] = [
+pub const RUN_FILES: [&str; 20] = [
     SUMMARY_JSON,
     WORLD_JSON,
     TRACE_CSV,
@@ -305,9 +305,13 @@ pub const RUN_FILES: [&str; 16] = [
     "trajectories.png",
     "trajectories.svg",
     "formation_error.png",
+    "formation_error.svg",
     "posture_error.png",
+    "posture_error.svg",
     "lyapunov.png",
+    "lyapunov.svg",
     "curves.png",
+    "curves.svg",
     "animation.gif",
     "viewer.html",
 ];
