@@ -57,6 +57,7 @@ test("scene and poses are valid Foxglove messages", () => {
     "foxglove.PoseInFrame": foxglove.PoseInFrame,
     "foxglove.Log": foxglove.Log,
     "foxglove.FrameTransform": foxglove.FrameTransform,
+    "foxglove.LaserScan": foxglove.LaserScan,
   };
   const validators = Object.fromEntries(
     Object.entries(want).map(([name, s]) => [name, ajv.compile(s)]),
@@ -77,6 +78,13 @@ test("scene and poses are valid Foxglove messages", () => {
   assert.ok(seen["foxglove.SceneUpdate"] > 10, `scene messages: ${seen["foxglove.SceneUpdate"]}`);
   assert.ok(seen["foxglove.PoseInFrame"] > 100, `pose messages: ${seen["foxglove.PoseInFrame"]}`);
   assert.equal(seen["foxglove.FrameTransform"], seen["foxglove.PoseInFrame"], "a transform a pose");
+  // The leader's scan as it read it: a LaserScan a recorded scan, as many
+  // ranges as the sensor has rays.
+  const scans = readFileSync(resolve(run, "scans.csv"), "utf8").trim().split("\n").slice(1);
+  const world = JSON.parse(readFileSync(resolve(run, "world.json"), "utf8"));
+  assert.equal(seen["foxglove.LaserScan"] * world.sensor.rays, scans.length, "a LaserScan a recorded scan");
+  const scan = messages.find((m) => schemas.get(channels.get(m.channelId).schemaId)?.name === "foxglove.LaserScan");
+  assert.equal(JSON.parse(decoder.decode(scan.data)).ranges.length, world.sensor.rays);
   // Every event of events.csv is a log line.
   const events = readFileSync(resolve(run, "events.csv"), "utf8").trim().split("\n").length - 1;
   assert.equal(seen["foxglove.Log"], events, "events as foxglove.Log");

@@ -178,3 +178,26 @@ test("keys, events, the timeline, the cursor and the synced plot", async () => {
     await browser.close();
   }
 });
+
+test("the leader's rays are drawn as it read them", async () => {
+  const { browser, page, errors } = await open();
+  try {
+    assert.equal(await page.evaluate(() => window.formica.raySource()), "as read");
+    assert.equal((await page.textContent("#raysource")).trim(), "as read");
+    // At some frame the first ray read hits something, at another nothing
+    // (null): the distances are the recorded ones, not re-cast.
+    const n = await page.evaluate(() => window.formica.frames);
+    const [leader] = await page.evaluate(() => window.formica.scanned());
+    assert.notEqual(leader, undefined, "no robot has a recorded scan");
+    const seen = new Set();
+    for (let f = 0; f < n; f += Math.max(1, Math.floor(n / 60))) {
+      await page.evaluate((f) => window.formica.setFrame(f), f);
+      const d = await page.evaluate((id) => window.formica.ray(id), leader);
+      if (d !== undefined) seen.add(d === null ? "miss" : "hit");
+    }
+    assert.ok(seen.has("hit") && seen.has("miss"), `rays read: ${[...seen]}`);
+    assert.deepEqual(errors, []);
+  } finally {
+    await browser.close();
+  }
+});

@@ -3,10 +3,13 @@
 //! Topics:
 //! - `/scene` (`foxglove.SceneUpdate`): obstacles, each robot its own
 //!   entity `robot/<id>` (blue leader, green followers, black lost; its
-//!   slot; a leader's range-sensor rays), the target, as a 3D scene;
+//!   slot; a leader's rays as it read them, re-cast from the obstacles
+//!   only in a run with no `scans.csv`), the target, as a 3D scene;
 //! - `/robots/<id>/pose` (`foxglove.PoseInFrame`): each robot's pose;
 //! - `/tf` (`foxglove.FrameTransform`): `world` -> `robot_<id>`, each
 //!   robot at each sample;
+//! - `/robots/<id>/scan` (`foxglove.LaserScan`, frame `robot_<id>`): what
+//!   each leader read, from `scans.csv` (a miss at the sensor's range);
 //! - `/events` (`foxglove.Log`): the run's events (elections, crossings,
 //!   switches, faults, the catch) as log lines;
 //! - `/metrics` (`formica.Metrics`): range to the target, RMS formation
@@ -24,6 +27,7 @@ use anyhow::{anyhow, Context, Result};
 use formica_core::robot::Pose;
 use formica_core::sensing::{Beam, RangeSensor};
 use formica_core::world::World;
+use formica_scenario::output::ScanRow;
 use formica_viz::data::{Frame, RunData, Shape};
 use mcap::records::MessageHeader;
 use serde_json::{json, Value};
@@ -107,11 +111,12 @@ fn obstacles_entity(data: &RunData) -> Value {
 
 /// Each robot its own entity (so that each can be shown or hidden), and
 /// the target's.
+/// `(world, sensor)`: what a leader's rays are re-cast with in a run
+/// that recorded no scans.
 fn robot_entities(
     data: &RunData,
     f: &Frame,
-    world: &World,
-    sensor: &RangeSensor,
+    (world, sensor): (&World, &RangeSensor),
     beams: &mut Vec<Beam>,
 ) -> Vec<Value> {
     let r = data.robot_radius();
@@ -134,7 +139,8 @@ fn robot_entities(
         }
         let mut lines = Vec::new();
         if row.role == Role::Leader {
-            sensor.scan(world, Pose::new(row.x, row.y, row.theta), beams);
+            let at = (row.id, f.t, Pose::new(row.x, row.y, row.theta));
+            data.rays(at, world, sensor, beams);
             for b in beams.iter().step_by(3) {
                 let a = row.theta + b.bearing;
                 let alpha = if b.obstacle.is_some() { 0.6 } else { 0.15 };
@@ -191,6 +197,17 @@ const SCENE_SCHEMA: &str = include_str!("foxglove/SceneUpdate.json");
 const POSE_SCHEMA: &str = include_str!("foxglove/PoseInFrame.json");
 const LOG_SCHEMA: &str = include_str!("foxglove/Log.json");
 const TF_SCHEMA: &str = include_str!("foxglove/FrameTransform.json");
+const SCAN_SCHEMA: &str = include_str!("foxglove/LaserScan.json");
+
+/// A leader's scan as a `foxglove.LaserScan` in its own frame.
+fn laser_scan(t: f64, id: u32, sensor: &RangeSensor, read: &[ScanRow]) -> Value {
+    let ranges: Vec<f64> = read.iter().map(|r| r.distance).collect();
+    let (a, b) = (
+        sensor.bearing(0),
+        sensor.bearing(sensor.rays.saturating_sub(1)),
+    );
+    json!({"timestamp": stamp(t), "frame_id": format!("robot_{id}"), "pose": pose(0.0, 0.0, 0.0, 0.0), "start_angle": a, "end_angle": b, "ranges": ranges, "intensities": []})
+}
 
 /// Writes `run.mcap` in `dir` from the run's files.
 pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
@@ -215,16 +232,22 @@ pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
         "jsonschema",
         TF_SCHEMA.as_bytes(),
     )?;
+    let scan_schema = w.add_schema("foxglove.LaserScan", "jsonschema", SCAN_SCHEMA.as_bytes())?;
     let scene = w.add_channel(scene_schema, "/scene", "json", &none)?;
     let metrics = w.add_channel(metrics_schema, "/metrics", "json", &none)?;
     let events = w.add_channel(log_schema, "/events", "json", &none)?;
     let tf = w.add_channel(tf_schema, "/tf", "json", &none)?;
     let mut pose_channels = BTreeMap::new();
+    let mut scan_channels = BTreeMap::new();
     for id in data.ids() {
         pose_channels.insert(
             id,
             w.add_channel(pose_schema, &format!("/robots/{id}/pose"), "json", &none)?,
         );
+        if data.scans.iter().any(|r| r.id == id) {
+            let topic = format!("/robots/{id}/scan");
+            scan_channels.insert(id, w.add_channel(scan_schema, &topic, "json", &none)?);
+        }
     }
     let world = formica_viz::anim::world_of(&data);
     let sensor = formica_viz::anim::sensor_of(&data);
@@ -258,6 +281,11 @@ pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
             let q = quat(row.theta);
             let msg = json!({"timestamp": stamp(f.t), "parent_frame_id": "world", "child_frame_id": format!("robot_{}", row.id), "translation": {"x": row.x, "y": row.y, "z": 0.0}, "rotation": q});
             put(&mut w, tf, f.t, &msg)?;
+            let read = data.scan_of(row.id, f.t);
+            if !read.is_empty() {
+                let msg = laser_scan(f.t, row.id, &sensor, read);
+                put(&mut w, scan_channels[&row.id], f.t, &msg)?;
+            }
         }
         let lead = f.leader(0);
         let range = lead
@@ -280,7 +308,8 @@ pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
         if tick > last_tick {
             last_tick = tick;
             let mut entities = vec![obstacles_entity(&data)];
-            entities.extend(robot_entities(&data, f, &world, &sensor, &mut beams));
+            let rays = (&world, &sensor);
+            entities.extend(robot_entities(&data, f, rays, &mut beams));
             put(
                 &mut w,
                 scene,

@@ -177,3 +177,29 @@ fn a_scenario_set_up_again_with_a_seed_is_the_one_parsed_with_it() {
     let (_, sc) = formica_scenario::Reseedable::parse(&fixed, "f.toml", "f").unwrap();
     assert!(!sc.seed_places);
 }
+
+#[test]
+fn a_leaders_recorded_scan_is_what_it_read() {
+    // With range noise and rays dropping out: the scan `leader_scans`
+    // gives after a step is the one the leader's decision read as the
+    // step began (which `observe` with the robots' own sensor gives then).
+    let text = format!("{}ray_dropout = 0.1\n", noisy());
+    let mut sim = sim(&text);
+    let sensor = sim.config().robot.sensor;
+    let (mut obs, mut scans) = (Vec::new(), Vec::new());
+    let mut compared = 0;
+    for _ in 0..600 {
+        sim.observe(Some(&sensor), &mut obs);
+        sim.step();
+        sim.leader_scans(&mut scans);
+        assert!(!scans.is_empty(), "no leader's scan at t = {}", sim.time());
+        for s in &scans {
+            let o = &obs[s.id.index()];
+            assert_eq!(o.role, Role::Leader);
+            assert_eq!(s.beams, o.scan, "robot {} at t = {}", s.id.0, s.t);
+            let dropped = s.beams.iter().filter(|b| b.obstacle.is_none()).count();
+            compared += (dropped < s.beams.len()) as usize;
+        }
+    }
+    assert!(compared > 100, "only {compared} scans saw anything");
+}

@@ -186,8 +186,8 @@ fn draw_frame<DB: DrawingBackend>(
             .draw_series(LineSeries::new(trail, color.mix(0.5)))
             .map_err(draw_err)?;
         if row.role == Role::Leader {
-            sc.sensor
-                .scan(&sc.world, Pose::new(row.x, row.y, row.theta), beams);
+            let at = (row.id, f.t, Pose::new(row.x, row.y, row.theta));
+            data.rays(at, &sc.world, &sc.sensor, beams);
             let rays = beams.iter().step_by(3).map(|b| {
                 let a = row.theta + b.bearing;
                 let end = (row.x + b.distance * a.cos(), row.y + b.distance * a.sin());

@@ -29,6 +29,9 @@ pub struct RunData {
     pub events: Vec<EventRow>,
     /// Each robot's estimate of its pose, if the run localized them.
     pub estimates: Vec<formica_scenario::output::EstimateRow>,
+    /// What the leaders read, beam by beam (`scans.csv`; empty in a run
+    /// from before it was written).
+    pub scans: Vec<formica_scenario::output::ScanRow>,
     /// How far a value read back may be from the one computed, m (or
     /// m/s): 0 for `trace.csv` (shortest round-trip decimals), a few f32
     /// ulps of the largest coordinate for `trace.bin`.
@@ -89,8 +92,41 @@ impl RunData {
             targets: files.targets,
             events: files.events,
             estimates: files.estimates,
+            scans: files.scans,
             resolution,
         })
+    }
+
+    /// Robot `id`'s recorded scan at time `t` (`scans.csv`'s rows, ray
+    /// by ray; none if it recorded none then).
+    pub fn scan_of(&self, id: u32, t: f64) -> &[formica_scenario::output::ScanRow] {
+        // Written in time order, leaders by id at each time.
+        let lo = (self.scans).partition_point(|r| (r.t, r.id) < (t, id));
+        let n = self.scans[lo..].partition_point(|r| r.t == t && r.id == id);
+        &self.scans[lo..lo + n]
+    }
+
+    /// Robot `id`'s rays at time `t` from pose `p` into `beams`: as it
+    /// read them, or, in a run with no `scans.csv` then, `sensor` re-cast
+    /// on `world` (which shows what the sensor could see, not noise or
+    /// dropouts).
+    pub fn rays(
+        &self,
+        (id, t, p): (u32, f64, formica_core::robot::Pose),
+        world: &formica_core::world::World,
+        sensor: &formica_core::sensing::RangeSensor,
+        beams: &mut Vec<formica_core::sensing::Beam>,
+    ) {
+        let read = self.scan_of(id, t);
+        if read.is_empty() {
+            return sensor.scan(world, p, beams);
+        }
+        beams.clear();
+        beams.extend(read.iter().map(|r| formica_core::sensing::Beam {
+            bearing: sensor.bearing(r.ray as usize),
+            distance: r.distance,
+            obstacle: r.obstacle.map(formica_core::world::ObstacleId),
+        }));
     }
 
     pub fn num(&self, key: &str) -> f64 {

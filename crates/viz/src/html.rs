@@ -62,7 +62,8 @@ pub fn viewer_data(data: &RunData) -> Value {
     let estimates: std::collections::HashMap<(u32, u64), _> = (data.estimates.iter())
         .map(|e| ((e.id, e.t.to_bits()), e))
         .collect();
-    for &fi in &picked {
+    let scans = Scans::of(data, picked.len());
+    for (pk, &fi) in picked.iter().enumerate() {
         let f = &data.frames[fi];
         ts.push(q(f.t));
         let t = data.target_at(0, f.t);
@@ -95,6 +96,10 @@ pub fn viewer_data(data: &RunData) -> Value {
             e.entry("V")
                 .or_default()
                 .push(r.map_or(Value::Null, |r| json!(r.lyapunov)));
+            if scans.any {
+                let read = scans.at(data, *id, f.t, pk);
+                e.entry("scan").or_default().push(read);
+            }
             if !estimates.is_empty() {
                 let est = estimates.get(&(*id, f.t.to_bits()));
                 e.entry("ex").or_default().push(qo(est.map(|x| x.est_x)));
@@ -112,6 +117,7 @@ pub fn viewer_data(data: &RunData) -> Value {
         "radius": data.robot_radius(),
         "trail_s": 6.0,
         "sensor": {"rays": sensor["rays"].as_u64().unwrap_or(91), "fov": sensor["fov"].as_f64().unwrap_or(std::f64::consts::PI), "range": sensor["range"].as_f64().unwrap_or(5.0)},
+        "scan_stride": scans.stride,
         "obstacles": data.world["obstacles"],
         "bounds": [x0, y0, x1, y1],
         "ids": ids,
@@ -123,6 +129,47 @@ pub fn viewer_data(data: &RunData) -> Value {
         "gap": {"x": gx, "y": gy},
         "events": data.events.iter().map(|e| json!([e.t, e.kind, e.detail])).collect::<Vec<_>>(),
     })
+}
+
+/// The leaders' scans as the viewer draws them: every `stride`-th ray
+/// (the viewer draws about 45 of a fan), at every `every`-th frame it
+/// picked (so that the page holds about [`SCAN_VALUES`] numbers).
+struct Scans {
+    any: bool,
+    stride: usize,
+    every: usize,
+}
+
+/// The most scan distances a viewer page holds.
+const SCAN_VALUES: usize = 400_000;
+
+impl Scans {
+    fn of(data: &RunData, frames: usize) -> Scans {
+        let rays = data.world["sensor"]["rays"].as_u64().unwrap_or(91) as usize;
+        let stride = (rays / 45).max(1);
+        let leaders = (data.scans.iter().map(|r| r.id))
+            .collect::<std::collections::BTreeSet<_>>()
+            .len();
+        let values = frames * leaders * rays.div_ceil(stride);
+        Scans {
+            any: !data.scans.is_empty(),
+            stride,
+            every: values.div_ceil(SCAN_VALUES).max(1),
+        }
+    }
+
+    /// Robot `id`'s scan at time `t` (the `k`-th frame picked), as the
+    /// viewer reads it: the distances (centimetres), a miss as null; null
+    /// when it has none.
+    fn at(&self, data: &RunData, id: u32, t: f64, k: usize) -> Value {
+        let read = data.scan_of(id, t);
+        if !k.is_multiple_of(self.every) || read.is_empty() {
+            return Value::Null;
+        }
+        (read.iter().step_by(self.stride))
+            .map(|r| r.obstacle.map(|_| (r.distance * 100.0).round() / 100.0))
+            .collect()
+    }
 }
 
 fn html_escape(s: &str) -> String {

@@ -55,7 +55,7 @@ use crate::world::World;
 
 pub use manual::{CommandError, Manual};
 pub use observe::Observation;
-pub use record::{run, run_while, Recorder, RobotSample};
+pub use record::{run, run_while, LeaderScan, Recorder, RobotSample};
 pub use state::{Role, Squad};
 
 use state::{Mind, Robot};

@@ -144,6 +144,16 @@ impl RobotSample {
     }
 }
 
+/// What a leader read at a sampled time: its range scan, beam by beam
+/// (bearing order), as its decision saw it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LeaderScan {
+    /// s
+    pub t: f64,
+    pub id: RobotId,
+    pub beams: Vec<crate::sensing::Beam>,
+}
+
 /// Receives what a run produces, at the edge of the core.
 pub trait Recorder {
     /// One sampled time: a row per robot and a state per target.
@@ -153,6 +163,15 @@ pub trait Recorder {
     /// at the frame just given (`robots`, the same rows), by id.
     fn estimates(&mut self, robots: &[RobotSample], estimates: &[crate::localization::Localizer]) {
         let _ = (robots, estimates);
+    }
+    /// Whether it records what the leaders read ([`Recorder::scans`]) at
+    /// the frame about to be given (asked before each).
+    fn wants_scans(&mut self) -> bool {
+        false
+    }
+    /// Each leader's scan at the frame just given, by id.
+    fn scans(&mut self, scans: &[LeaderScan]) {
+        let _ = scans;
     }
 }
 
@@ -180,6 +199,7 @@ pub fn run_while(
     mut go_on: impl FnMut(f64) -> bool,
 ) -> Option<Summary> {
     let every = every.max(1);
+    let mut scans = Vec::new();
     for e in sim.drain_events() {
         rec.event(&e);
     }
@@ -189,6 +209,10 @@ pub fn run_while(
             rec.frame(sim.samples(), sim.target_samples());
             if !sim.localizers().is_empty() {
                 rec.estimates(sim.samples(), sim.localizers());
+            }
+            if rec.wants_scans() {
+                sim.leader_scans(&mut scans);
+                rec.scans(&scans);
             }
         }
         for e in sim.drain_events() {
@@ -203,6 +227,37 @@ pub fn run_while(
 }
 
 impl Simulation {
+    /// What each leader read in the step just taken, into `out` (one a
+    /// leader of the step's rows, buffers reused): its scan again, from
+    /// the pose its row gives, of the world (which does not move), under
+    /// the step's noise stream, so the very readings its decision had.
+    pub fn leader_scans(&self, out: &mut Vec<LeaderScan>) {
+        let step = self.steps.saturating_sub(1);
+        let leaders = self.samples.iter().filter(|s| s.role == Role::Leader);
+        let mut k = 0;
+        for s in leaders {
+            if out.len() == k {
+                out.push(LeaderScan {
+                    t: 0.0,
+                    id: s.id,
+                    beams: Vec::new(),
+                });
+            }
+            let o = &mut out[k];
+            (o.t, o.id) = (s.t, s.id);
+            super::sense::scan(
+                &self.cfg,
+                &self.world,
+                s.id.index(),
+                s.pose,
+                step,
+                &mut o.beams,
+            );
+            k += 1;
+        }
+        out.truncate(k);
+    }
+
     /// One row per robot, by id, before anything is decided: written here
     /// for the lost only, since the decide and control phases write every
     /// leader's and follower's; [`Simulation::bare_rows`] writes all of

@@ -31,7 +31,9 @@ pub use read::{read, ReadError, RunFiles};
 pub use record::{
     auto_format, formation_codes, RunRecorder, TraceFormat, TraceOptions, AUTO_BINARY_ROWS,
 };
-pub use rows::{EstimateRow, EventRow, Frame, Row, TargetRow, ESTIMATE_COLUMNS};
+pub use rows::{
+    EstimateRow, EventRow, Frame, Row, ScanRow, TargetRow, ESTIMATE_COLUMNS, SCAN_COLUMNS,
+};
 
 /// The files of a run folder.
 pub const TRACE_CSV: &str = "trace.csv";
@@ -41,6 +43,12 @@ pub const EVENTS_CSV: &str = "events.csv";
 /// Each robot's estimate of its pose (with `[localization]` other than
 /// the truth): [`EstimateRow`]s.
 pub const ESTIMATE_CSV: &str = "estimate.csv";
+/// What each leader read, beam by beam, at the sampled times
+/// ([`ScanRow`]s; at most [`SCAN_ROWS`] in all, so every few frames on a
+/// long run of many squads).
+pub const SCANS_CSV: &str = "scans.csv";
+/// The most rows `scans.csv` is planned to hold (about 20 MB).
+pub const SCAN_ROWS: u64 = 1_000_000;
 /// Its picture: each robot's estimate error with its 3-sigma band.
 pub const LOCALIZATION_PNG: &str = "localization.png";
 pub const WORLD_JSON: &str = "world.json";
@@ -293,7 +301,7 @@ pub fn summary_json(s: &Summary, sc: &Scenario, hash: &str, wall_s: f64) -> Valu
 /// and exports): what an earlier run left there, and the `.tmp` files of
 /// an interrupted one, are removed before a new run begins. Nothing else
 /// in the folder is touched.
-pub const RUN_FILES: [&str; 20] = [
+pub const RUN_FILES: [&str; 21] = [
     SUMMARY_JSON,
     WORLD_JSON,
     TRACE_CSV,
@@ -301,6 +309,7 @@ pub const RUN_FILES: [&str; 20] = [
     "target.csv",
     "events.csv",
     ESTIMATE_CSV,
+    SCANS_CSV,
     LOCALIZATION_PNG,
     "trajectories.png",
     "trajectories.svg",

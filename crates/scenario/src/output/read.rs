@@ -8,9 +8,10 @@ use std::path::Path;
 use serde::de::DeserializeOwned;
 use serde_json::Value;
 
-use super::rows::{push_row, EstimateRow, EventRow, Frame, Row, TargetRow, TraceLine};
+use super::rows::{push_row, EstimateRow, EventRow, Frame, Row, ScanRow, TargetRow, TraceLine};
 use super::{
-    binary, TraceFormat, ESTIMATE_CSV, EVENTS_CSV, TARGET_CSV, TRACE_BIN, TRACE_CSV, WORLD_JSON,
+    binary, TraceFormat, ESTIMATE_CSV, EVENTS_CSV, SCANS_CSV, TARGET_CSV, TRACE_BIN, TRACE_CSV,
+    WORLD_JSON,
 };
 
 /// Why a run folder could not be read.
@@ -37,6 +38,9 @@ pub struct RunFiles {
     /// `estimate.csv`'s rows, if the run localized its robots (empty if
     /// it has none).
     pub estimates: Vec<EstimateRow>,
+    /// `scans.csv`'s rows: what the leaders read (empty if the run has
+    /// none: no sensor, or a run from before it was written).
+    pub scans: Vec<ScanRow>,
 }
 
 /// Reads the run in `dir` (its binary trace if it has one).
@@ -56,12 +60,18 @@ pub fn read(dir: &Path) -> Result<RunFiles, ReadError> {
         format,
         targets: table(&bytes(dir, TARGET_CSV)?, TARGET_CSV)?,
         events: table(&bytes(dir, EVENTS_CSV)?, EVENTS_CSV)?,
-        estimates: if dir.join(ESTIMATE_CSV).exists() {
-            table(&bytes(dir, ESTIMATE_CSV)?, ESTIMATE_CSV)?
-        } else {
-            Vec::new()
-        },
+        estimates: optional(dir, ESTIMATE_CSV)?,
+        scans: optional(dir, SCANS_CSV)?,
     })
+}
+
+/// The rows of table `name` in `dir`, none if it is not there.
+fn optional<T: DeserializeOwned>(dir: &Path, name: &str) -> Result<Vec<T>, ReadError> {
+    if dir.join(name).exists() {
+        table(&bytes(dir, name)?, name)
+    } else {
+        Ok(Vec::new())
+    }
 }
 
 fn bytes(dir: &Path, name: &str) -> Result<Vec<u8>, ReadError> {

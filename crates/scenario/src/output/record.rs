@@ -7,15 +7,16 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use formica_core::events::Event;
-use formica_core::simulation::{Recorder, RobotSample, Role, Simulation};
+use formica_core::simulation::{LeaderScan, Recorder, RobotSample, Role, Simulation};
 use formica_core::target::TargetState;
 
 use super::rows::{
-    EstimateRow, EventRow, TargetRow, TraceLine, ESTIMATE_COLUMNS, EVENT_COLUMNS, TARGET_COLUMNS,
-    TRACE_COLUMNS,
+    EstimateRow, EventRow, ScanRow, TargetRow, TraceLine, ESTIMATE_COLUMNS, EVENT_COLUMNS,
+    SCAN_COLUMNS, TARGET_COLUMNS, TRACE_COLUMNS,
 };
 use super::{
-    binary, context, AtomicFile, Result, ESTIMATE_CSV, EVENTS_CSV, TARGET_CSV, TRACE_BIN, TRACE_CSV,
+    binary, context, AtomicFile, Result, ESTIMATE_CSV, EVENTS_CSV, SCANS_CSV, TARGET_CSV,
+    TRACE_BIN, TRACE_CSV,
 };
 use formica_core::localization::{LocalizationKind, Localizer};
 
@@ -82,6 +83,53 @@ enum Trace {
     Binary(AtomicFile<BufWriter<File>>),
 }
 
+/// `scans.csv` and which frames it takes.
+struct Scans {
+    file: CsvFile,
+    /// Every `every`-th frame (so that the file holds about
+    /// [`super::SCAN_ROWS`] rows at most).
+    every: u64,
+    frames: u64,
+}
+
+impl Scans {
+    /// For a run of `sim`, if its robots have a sensor.
+    fn open(dir: &Path, sim: &Simulation) -> Result<Option<Scans>> {
+        let cfg = sim.config();
+        let rays = cfg.robot.sensor.rays as u64;
+        if rays == 0 {
+            return Ok(None);
+        }
+        let frames = (cfg.duration / cfg.dt).ceil().clamp(1.0, 1e15) as u64;
+        let rows = frames
+            .saturating_mul(sim.squads().len() as u64)
+            .saturating_mul(rays);
+        let mut file = AtomicFile::csv(&dir.join(SCANS_CSV))?;
+        file.writer().write_record(SCAN_COLUMNS).map_err(csv_io)?;
+        Ok(Some(Scans {
+            file,
+            every: rows.div_ceil(super::SCAN_ROWS).max(1),
+            frames: 0,
+        }))
+    }
+
+    fn rows(&mut self, scans: &[LeaderScan], clock: &super::StepClock) -> Result<()> {
+        for s in scans {
+            for (k, b) in s.beams.iter().enumerate() {
+                let row = ScanRow {
+                    t: clock.time(s.t),
+                    id: s.id.0,
+                    ray: k as u32,
+                    distance: b.distance,
+                    obstacle: b.obstacle.map(|o| o.0),
+                };
+                self.file.writer().serialize(row).map_err(csv_io)?;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Streams a run into the files of the output contract.
 pub struct RunRecorder {
     trace: Trace,
@@ -91,6 +139,8 @@ pub struct RunRecorder {
     events: CsvFile,
     /// `estimate.csv`, with `[localization]` other than the truth.
     estimate: Option<CsvFile>,
+    /// `scans.csv`, when the robots have a range sensor.
+    scans: Option<Scans>,
     /// Formation names of each squad, by index.
     names: Vec<Vec<String>>,
     /// Binary formation code of each squad's formations.
@@ -146,6 +196,7 @@ impl RunRecorder {
                 LocalizationKind::Truth => None,
                 _ => Some(AtomicFile::csv(&dir.join(ESTIMATE_CSV))?),
             },
+            scans: Scans::open(dir, sim)?,
             names,
             codes,
             clock: super::StepClock::new(sim.config().dt),
@@ -220,6 +271,9 @@ impl RunRecorder {
         if let Some(f) = self.estimate {
             f.commit()?;
         }
+        if let Some(s) = self.scans {
+            s.file.commit()?;
+        }
         self.events.commit()
     }
 }
@@ -251,6 +305,22 @@ impl Recorder for RunRecorder {
         };
         if let Err(e) = self.events.writer().serialize(row) {
             self.error = Some(csv_io(e));
+        }
+    }
+
+    fn wants_scans(&mut self) -> bool {
+        let Some(s) = &mut self.scans else {
+            return false;
+        };
+        s.frames += 1;
+        self.error.is_none() && (s.frames - 1).is_multiple_of(s.every)
+    }
+
+    fn scans(&mut self, scans: &[LeaderScan]) {
+        if let Some(s) = &mut self.scans {
+            if let Err(e) = s.rows(scans, &self.clock) {
+                self.error = Some(e);
+            }
         }
     }
 

@@ -206,6 +206,22 @@ impl Frame {
     }
 }
 
+/// The columns of `scans.csv`: [`ScanRow`]'s fields.
+pub const SCAN_COLUMNS: [&str; 5] = ["t", "id", "ray", "distance", "obstacle"];
+
+/// One beam of a leader's range scan at a sampled time, as it read it:
+/// ray `ray` (counter-clockwise from the right edge of the field of view,
+/// `world.json`'s sensor), the distance read (the range when it saw
+/// nothing), the obstacle it hit (none when it saw nothing or dropped out).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScanRow {
+    pub t: f64,
+    pub id: u32,
+    pub ray: u32,
+    pub distance: f64,
+    pub obstacle: Option<u32>,
+}
+
 /// The columns of `estimate.csv`: [`EstimateRow`]'s fields.
 pub const ESTIMATE_COLUMNS: [&str; 12] = [
     "t",
