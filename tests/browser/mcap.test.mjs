@@ -13,6 +13,7 @@ import assert from "node:assert/strict";
 import { readFileSync } from "node:fs";
 import { resolve } from "node:path";
 import { McapStreamReader } from "@mcap/core";
+import lz4 from "lz4js";
 import Ajv from "ajv";
 import { createRequire } from "node:module";
 
@@ -22,7 +23,15 @@ const foxglove = createRequire(import.meta.url)("@foxglove/schemas/jsonschema");
 const run = resolve(process.env.FORMICA_RUN ?? "../../runs/browser-test");
 
 function records() {
-  const reader = new McapStreamReader();
+  let compressed = 0;
+  const reader = new McapStreamReader({
+    decompressHandlers: {
+      lz4: (buffer, size) => {
+        compressed += 1;
+        return lz4.decompress(buffer, Number(size));
+      },
+    },
+  });
   reader.append(new Uint8Array(readFileSync(resolve(run, "run.mcap"))));
   const schemas = new Map();
   const channels = new Map();
@@ -33,6 +42,7 @@ function records() {
     if (r.type === "Message") messages.push(r);
   }
   assert.ok(reader.done(), "the file ends with its footer and magic");
+  assert.ok(compressed > 0, "no chunk is compressed with lz4");
   return { schemas, channels, messages };
 }
 

@@ -44,3 +44,21 @@ def test_topics_schemas_and_counts(run_dir):
     assert schemas["/robots/0/pose"] == "foxglove.PoseInFrame"
     assert counts["/robots/0/pose"] == frames
     assert counts["/scene"] > 10
+
+
+def test_chunks_are_compressed_and_the_leaders_scans_are_there(run_dir):
+    with open(os.path.join(run_dir, "run.mcap"), "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        chunks = summary.chunk_indexes
+        assert chunks and all(c.compression == "lz4" for c in chunks)
+        assert sum(c.compressed_size for c in chunks) * 3 < sum(c.uncompressed_size for c in chunks)
+        scans = [
+            json.loads(m.data)
+            for s, c, m in reader.iter_messages()
+            if s.name == "foxglove.LaserScan"
+        ]
+    world = json.load(open(os.path.join(run_dir, "world.json")))
+    assert len(scans) > 100
+    assert all(len(s["ranges"]) == world["sensor"]["rays"] for s in scans)
+    assert all(0.0 <= r <= world["sensor"]["range"] for s in scans for r in s["ranges"])

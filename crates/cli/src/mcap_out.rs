@@ -1,4 +1,5 @@
-//! `run.mcap`: a finished run as a Foxglove MCAP log (JSON encoding).
+//! `run.mcap`: a finished run as a Foxglove MCAP log (JSON encoding,
+//! chunks compressed with LZ4).
 //!
 //! Topics:
 //! - `/scene` (`foxglove.SceneUpdate`): obstacles, each robot its own
@@ -216,7 +217,11 @@ pub fn export(dir: &Path) -> Result<std::path::PathBuf> {
     let file = std::io::BufWriter::new(
         std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?,
     );
-    let mut w = mcap::Writer::new(file)?;
+    // Chunks compressed with LZ4 (the JSON shrinks several times over;
+    // Foxglove, the `mcap` CLI and the Python reader read it).
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Lz4))
+        .create(file)?;
     let none = BTreeMap::new();
     let scene_schema = w.add_schema(
         "foxglove.SceneUpdate",
