@@ -15,6 +15,8 @@ mod compare;
 mod mcap_out;
 pub mod render;
 mod results;
+#[cfg(feature = "mcap")]
+mod ros2;
 mod run;
 mod slurm;
 mod sweep;
@@ -57,13 +59,16 @@ enum Command {
         #[arg(required = true)]
         inputs: Vec<PathBuf>,
     },
-    /// Export a finished run: `--mcap` writes run.mcap for Foxglove.
+    /// Export a finished run: `--mcap` writes run.mcap for Foxglove, `--ros2 DIR` a ROS 2 bag.
     Export {
         /// A run folder written by `formica run`.
         dir: PathBuf,
         /// Write run.mcap (Foxglove's log format: 3D scene, poses, metrics).
         #[arg(long)]
         mcap: bool,
+        /// Write a ROS 2 bag (rosbag2, MCAP, CDR) into this folder, for `ros2 bag play`.
+        #[arg(long, value_name = "DIR")]
+        ros2: Option<PathBuf>,
     },
     /// Judge a finished run from its files: limits, slip, contacts, and the scenario's claims.
     Check {
@@ -119,8 +124,12 @@ fn validate(files: &[PathBuf]) -> anyhow::Result<()> {
     }
 }
 
-/// `formica export`.
-pub fn export(dir: &std::path::Path, mcap: bool, quiet: bool) -> anyhow::Result<()> {
+/// `formica export`: `run.mcap` (`mcap`), a ROS 2 bag (`ros2`), or both.
+pub fn export(
+    dir: &std::path::Path,
+    (mcap, ros2): (bool, Option<&std::path::Path>),
+    quiet: bool,
+) -> anyhow::Result<()> {
     if !dir.join("summary.json").exists() {
         return Err(BadInput(format!(
             "{}: no summary.json: not a finished run",
@@ -128,20 +137,28 @@ pub fn export(dir: &std::path::Path, mcap: bool, quiet: bool) -> anyhow::Result<
         ))
         .into());
     }
-    if !mcap {
-        return Err(BadInput("export: say what to export (--mcap)".into()).into());
+    if !mcap && ros2.is_none() {
+        return Err(BadInput("export: say what to export (--mcap, --ros2 DIR)".into()).into());
     }
     #[cfg(feature = "mcap")]
     {
-        let out = mcap_out::export(dir)?;
+        let mut written = Vec::new();
+        if mcap {
+            written.push(mcap_out::export(dir)?);
+        }
+        if let Some(out) = ros2 {
+            written.push(ros2::export(dir, out)?);
+        }
         if !quiet {
-            println!("  -> {}", out.display());
+            for out in written {
+                println!("  -> {}", out.display());
+            }
         }
         Ok(())
     }
     #[cfg(not(feature = "mcap"))]
     {
-        let _ = quiet;
+        let _ = (quiet, ros2);
         Err(BadInput("this formica was built without the `mcap` feature".into()).into())
     }
 }
@@ -271,7 +288,7 @@ where
         Command::Run(args) => run::run(&args),
         Command::Validate { files } => validate(&files),
         Command::Check { dir, quiet } => check_dir(&dir, quiet),
-        Command::Export { dir, mcap } => export(&dir, mcap, false),
+        Command::Export { dir, mcap, ros2 } => export(&dir, (mcap, ros2.as_deref()), false),
         Command::Sweep(args) => sweep::sweep(&args),
         Command::Bench(args) => bench::bench(&args),
         Command::Compare(args) => compare::compare(&args),

@@ -125,7 +125,7 @@ fn run_in_pool(args: &RunArgs) -> Result<()> {
         crate::render::render(&out, &args.render, args.quiet)?;
     }
     if args.mcap {
-        crate::export(&out, true, args.quiet)?;
+        crate::export(&out, (true, None), args.quiet)?;
     }
     if args.check {
         crate::check_dir(&out, args.quiet)?;
