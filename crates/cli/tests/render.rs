@@ -5,7 +5,46 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use image::{GenericImageView, Rgba};
+/// A decoded picture: its size and RGBA pixels.
+struct Img {
+    width: u32,
+    height: u32,
+    rgba: Vec<u8>,
+}
+
+impl Img {
+    fn open(path: &Path) -> Img {
+        let bytes = std::fs::read(path).unwrap();
+        let p = resvg::tiny_skia::Pixmap::decode_png(&bytes).unwrap();
+        // Opaque pictures: premultiplied is plain RGBA.
+        Img {
+            width: p.width(),
+            height: p.height(),
+            rgba: p.data().to_vec(),
+        }
+    }
+    fn pixels(&self) -> impl Iterator<Item = &[u8]> {
+        self.rgba.chunks_exact(4)
+    }
+}
+
+/// The frames of a GIF, as full RGBA pictures.
+fn gif_frames(path: &Path) -> Vec<Img> {
+    let mut opts = gif::DecodeOptions::new();
+    opts.set_color_output(gif::ColorOutput::RGBA);
+    let mut d = opts.read_info(std::fs::File::open(path).unwrap()).unwrap();
+    let (w, h) = (d.width() as u32, d.height() as u32);
+    let mut frames = Vec::new();
+    while let Some(f) = d.read_next_frame().unwrap() {
+        assert_eq!((f.width as u32, f.height as u32), (w, h), "a partial frame");
+        frames.push(Img {
+            width: w,
+            height: h,
+            rgba: f.buffer.to_vec(),
+        });
+    }
+    frames
+}
 
 fn run_paper(name: &str, extra: &[&str]) -> PathBuf {
     let out = std::env::temp_dir().join(format!("formica-render-{}-{name}", std::process::id()));
@@ -32,9 +71,9 @@ fn run_paper(name: &str, extra: &[&str]) -> PathBuf {
 }
 
 /// Pixels within `tol` of `c` (per channel).
-fn count(img: &image::DynamicImage, c: [u8; 3], tol: i32) -> usize {
+fn count(img: &Img, c: [u8; 3], tol: i32) -> usize {
     img.pixels()
-        .filter(|(_, _, Rgba(p))| (0..3).all(|i| (p[i] as i32 - c[i] as i32).abs() <= tol))
+        .filter(|p| (0..3).all(|i| (p[i] as i32 - c[i] as i32).abs() <= tol))
         .count()
 }
 
@@ -44,13 +83,9 @@ fn every_picture_is_there_valid_and_not_blank() {
     // Sized for a two-column paper at 300 dpi: the trajectories and the
     // stacked panels the page's width (7.16 in), the single panels one
     // column's (3.5 in).
-    let traj = image::open(out.join("trajectories.png")).unwrap();
-    assert_eq!(traj.width(), 2148);
-    assert!(
-        traj.height() > 600 && traj.height() < 2400,
-        "{}",
-        traj.height()
-    );
+    let traj = Img::open(&out.join("trajectories.png"));
+    assert_eq!(traj.width, 2148);
+    assert!(traj.height > 600 && traj.height < 2400, "{}", traj.height);
     // Leader blue, follower green, target red, obstacle grey: each drawn.
     for (what, c, least) in [
         ("leader", [30, 80, 220], 500),
@@ -68,9 +103,9 @@ fn every_picture_is_there_valid_and_not_blank() {
         ("lyapunov", 1050, (700, 1100)),
         ("formation_error", 1050, (700, 1100)),
     ] {
-        let img = image::open(out.join(format!("{f}.png"))).unwrap();
-        let h = img.height();
-        assert_eq!(img.width(), w, "{f}");
+        let img = Img::open(&out.join(format!("{f}.png")));
+        let h = img.height;
+        assert_eq!(img.width, w, "{f}");
         assert!(h0 <= h && h <= h1, "{f}: {h} px high");
         let white = count(&img, [255, 255, 255], 0);
         let total = (w * h) as usize;
@@ -95,14 +130,10 @@ fn every_picture_is_there_valid_and_not_blank() {
         assert!(svg.matches("<path").count() > 50, "{f}: too few shapes");
         assert!(!svg.contains("<text"), "{f}: text not outlined");
     }
-    let gif = std::fs::File::open(out.join("animation.gif")).unwrap();
-    let frames = image::codecs::gif::GifDecoder::new(gif).unwrap();
-    let frames: Vec<_> = image::AnimationDecoder::into_frames(frames)
-        .collect::<Result<_, _>>()
-        .unwrap();
+    let frames = gif_frames(&out.join("animation.gif"));
     assert_eq!(frames.len(), 12);
-    let (a, b) = (frames[0].buffer(), frames[frames.len() - 1].buffer());
-    assert_eq!(a.width(), 400);
+    let (a, b) = (&frames[0], &frames[frames.len() - 1]);
+    assert_eq!(a.width, 400);
     let changed = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
     assert!(
         changed > 500,
@@ -122,19 +153,19 @@ fn every_picture_is_there_valid_and_not_blank() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-fn diff_fraction(a: &image::DynamicImage, b: &image::DynamicImage) -> f64 {
-    assert_eq!(a.dimensions(), b.dimensions(), "sizes differ");
+fn diff_fraction(a: &Img, b: &Img) -> f64 {
+    assert_eq!((a.width, a.height), (b.width, b.height), "sizes differ");
     let n = a
         .pixels()
         .zip(b.pixels())
-        .filter(|((_, _, Rgba(p)), (_, _, Rgba(q)))| {
+        .filter(|(p, q)| {
             (0..3)
                 .map(|i| (p[i] as i32 - q[i] as i32).abs())
                 .sum::<i32>()
                 > 60
         })
         .count();
-    n as f64 / (a.width() * a.height()) as f64
+    n as f64 / (a.width * a.height) as f64
 }
 
 #[test]
@@ -142,11 +173,10 @@ fn paper_trajectories_match_the_golden_image() {
     // Regenerate after a deliberate change of behaviour or style with
     //   cargo run --release -- run --out runs/six && cp runs/six/trajectories.png docs/img/paper-six-robots.png
     let out = run_paper("golden", &["--no-gif"]);
-    let got = image::open(out.join("trajectories.png")).unwrap();
-    let golden = image::open(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/img/paper-six-robots.png"),
-    )
-    .unwrap();
+    let got = Img::open(&out.join("trajectories.png"));
+    let golden = Img::open(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/img/paper-six-robots.png"),
+    );
     let d = diff_fraction(&got, &golden);
     assert!(
         d < 0.01,
@@ -161,11 +191,11 @@ fn slot_lines_are_drawn_only_when_asked_for() {
     let plain = run_paper("no-slot-lines", &["--no-gif"]);
     let lines = run_paper("slot-lines", &["--no-gif", "--slot-lines"]);
     let (a, b) = (
-        image::open(plain.join("trajectories.png")).unwrap(),
-        image::open(lines.join("trajectories.png")).unwrap(),
+        Img::open(&plain.join("trajectories.png")),
+        Img::open(&lines.join("trajectories.png")),
     );
     // The lines are thin and black: more dark pixels with them.
-    let dark = |img: &image::DynamicImage| count(img, [0, 0, 0], 90);
+    let dark = |img: &Img| count(img, [0, 0, 0], 90);
     assert!(
         dark(&b) > dark(&a) + 500,
         "{} vs {} dark pixels",
