@@ -18,7 +18,7 @@ const run = resolve(process.env.FORMICA_RUN ?? "../../runs/browser-test");
 const page_url = pathToFileURL(resolve(run, "viewer.html")).href;
 const executablePath = process.env.CHROMIUM ?? "/usr/bin/chromium";
 
-async function open() {
+async function open(url = page_url) {
   const browser = await chromium.launch({
     executablePath,
     headless: true,
@@ -31,7 +31,7 @@ async function open() {
   page.on("pageerror", (e) => errors.push(String(e)));
   const requests = [];
   page.on("request", (r) => { if (!r.url().startsWith("file:") && !r.url().startsWith("data:")) requests.push(r.url()); });
-  await page.goto(page_url);
+  await page.goto(url);
   await page.waitForFunction(() => window.formica && window.formica.frames > 1);
   return { browser, page, errors, requests };
 }
@@ -197,6 +197,42 @@ test("the leader's rays are drawn as it read them", async () => {
     }
     assert.ok(seen.has("hit") && seen.has("miss"), `rays read: ${[...seen]}`);
     assert.deepEqual(errors, []);
+  } finally {
+    await browser.close();
+  }
+});
+
+// A run with [localization] (FORMICA_RUN_LOCALIZED, which .ci/run fills
+// with the paper run under an EKF): each robot's estimate drawn as a
+// dashed 3-sd ring, toggled by its own box.
+const localized = process.env.FORMICA_RUN_LOCALIZED;
+test("a localized run shows each robot's estimate in its 3-sd ring", { skip: !localized }, async () => {
+  const { browser, page, errors } = await open(pathToFileURL(resolve(localized, "viewer.html")).href);
+  try {
+    assert.equal(await page.evaluate(() => window.formica.localized()), true);
+    assert.ok(await page.isVisible("#estbox"), "no estimates box");
+    assert.ok(await page.isVisible("#estleg"), "no estimate legend");
+    const n = await page.evaluate(() => window.formica.frames);
+    await page.evaluate((f) => window.formica.setFrame(f), Math.floor(n / 2));
+    const ring = await page.evaluate(() => window.formica.ring(0));
+    assert.ok(ring && ring[2] >= 3, `ring ${ring}`);
+    await page.uncheck("#rays");
+    await page.uncheck("#trails");
+    const withRings = await shot(page);
+    await page.uncheck("#est");
+    const without = await shot(page);
+    assert.ok(await differs(page, withRings, without) > 0.0002, "the rings are not drawn");
+    assert.deepEqual(errors, []);
+  } finally {
+    await browser.close();
+  }
+});
+
+test("a run without localization has no estimates box", async () => {
+  const { browser, page } = await open();
+  try {
+    assert.equal(await page.evaluate(() => window.formica.localized()), false);
+    assert.equal(await page.isVisible("#estbox"), false);
   } finally {
     await browser.close();
   }
