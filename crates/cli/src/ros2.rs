@@ -168,87 +168,97 @@ struct Topic {
     count: u64,
 }
 
-/// Writes the bag of the run in `run` into `out`; the MCAP file's path.
-pub fn export(run: &Path, out: &Path) -> Result<PathBuf> {
-    prepare(out)?;
-    let data = RunData::read(run).map_err(|e| anyhow!("{e}"))?;
-    // The file is named after the scenario, as far as its name is made of
-    // letters, digits, '-' and '_' (world.json is the run's, not trusted).
-    let stem: String = (data.world["scenario"].as_str().unwrap_or("run").chars())
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .take(64)
-        .collect();
-    let file_name = format!("{stem}_0.mcap");
-    let tmp = out.join(format!("{stem}_0.tmp.mcap"));
-    let file = std::io::BufWriter::new(
-        std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?,
-    );
-    let mut w = mcap::WriteOptions::new()
-        .profile("ros2")
-        .compression(Some(mcap::Compression::Lz4))
-        .create(file)?;
-    let mut topics: Vec<Topic> = Vec::new();
-    let mut schemas: BTreeMap<&'static str, u16> = BTreeMap::new();
-    let mut add = |w: &mut mcap::Writer<_>, name: String, ty: &'static str| -> Result<usize> {
-        let sid = match schemas.get(ty) {
+/// The bag's MCAP file as it is written: its topics, their schemas.
+struct Bag<W: std::io::Write + std::io::Seek> {
+    w: mcap::Writer<W>,
+    topics: Vec<Topic>,
+    schemas: BTreeMap<&'static str, u16>,
+    seq: u32,
+}
+
+impl<W: std::io::Write + std::io::Seek> Bag<W> {
+    /// A topic `name` of type `ty` (`pkg/Type`), its schema written once:
+    /// its index.
+    fn add(&mut self, name: String, ty: &'static str) -> Result<usize> {
+        let sid = match self.schemas.get(ty) {
             Some(&s) => s,
             None => {
                 let full = ty.replacen('/', "/msg/", 1);
-                let s = w.add_schema(&full, "ros2msg", schema(ty).as_bytes())?;
-                schemas.insert(ty, s);
+                let s = self.w.add_schema(&full, "ros2msg", schema(ty).as_bytes())?;
+                self.schemas.insert(ty, s);
                 s
             }
         };
-        let channel = w.add_channel(sid, &name, "cdr", &BTreeMap::new())?;
-        topics.push(Topic {
+        let channel = self.w.add_channel(sid, &name, "cdr", &BTreeMap::new())?;
+        self.topics.push(Topic {
             name,
             ty,
             channel,
             count: 0,
         });
-        Ok(topics.len() - 1)
+        Ok(self.topics.len() - 1)
+    }
+
+    /// Message `msg` on topic `k` at `t` s.
+    fn put(&mut self, k: usize, t: f64, msg: Cdr) -> Result<()> {
+        let ns = (t * 1e9).round() as u64;
+        self.seq += 1;
+        let topic = &mut self.topics[k];
+        topic.count += 1;
+        let header = MessageHeader {
+            channel_id: topic.channel,
+            sequence: self.seq,
+            log_time: ns,
+            publish_time: ns,
+        };
+        self.w.write_to_known_channel(&header, &msg.0)?;
+        Ok(())
+    }
+}
+
+/// The bag's MCAP file named after the scenario, as far as its name is
+/// made of letters, digits, '-' and '_' (world.json is the run's, not
+/// trusted).
+fn file_stem(data: &RunData) -> String {
+    let name = data.world["scenario"].as_str().unwrap_or("run");
+    let keep = |c: char| c.is_ascii_alphanumeric() || c == '-' || c == '_';
+    (name.chars().map(|c| if keep(c) { c } else { '_' }))
+        .take(64)
+        .collect()
+}
+
+/// Writes the bag of the run in `run` into `out`; the MCAP file's path.
+pub fn export(run: &Path, out: &Path) -> Result<PathBuf> {
+    prepare(out)?;
+    let data = RunData::read(run).map_err(|e| anyhow!("{e}"))?;
+    let stem = file_stem(&data);
+    let file_name = format!("{stem}_0.mcap");
+    let tmp = out.join(format!("{stem}_0.tmp.mcap"));
+    let file = std::io::BufWriter::new(
+        std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?,
+    );
+    let w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .compression(Some(mcap::Compression::Lz4))
+        .create(file)?;
+    let mut bag = Bag {
+        w,
+        topics: Vec::new(),
+        schemas: BTreeMap::new(),
+        seq: 0,
     };
-    let tf = add(&mut w, "/tf".into(), "tf2_msgs/TFMessage")?;
-    let markers = add(&mut w, "/markers".into(), "visualization_msgs/MarkerArray")?;
-    let mut poses = BTreeMap::new();
-    let mut scans = BTreeMap::new();
+    let tf = bag.add("/tf".into(), "tf2_msgs/TFMessage")?;
+    let markers = bag.add("/markers".into(), "visualization_msgs/MarkerArray")?;
+    let (mut poses, mut scans) = (BTreeMap::new(), BTreeMap::new());
     for id in data.ids() {
-        let pose = add(
-            &mut w,
-            format!("/robots/{id}/pose"),
-            "geometry_msgs/PoseStamped",
-        )?;
+        let pose = bag.add(format!("/robots/{id}/pose"), "geometry_msgs/PoseStamped")?;
         poses.insert(id, pose);
         if data.scans.iter().any(|r| r.id == id) {
-            let scan = add(
-                &mut w,
-                format!("/robots/{id}/scan"),
-                "sensor_msgs/LaserScan",
-            )?;
+            let scan = bag.add(format!("/robots/{id}/scan"), "sensor_msgs/LaserScan")?;
             scans.insert(id, scan);
         }
     }
     let sensor = formica_viz::anim::sensor_of(&data);
-    let mut seq = 0u32;
-    let mut put = |w: &mut mcap::Writer<_>, topic: &mut Topic, t: f64, msg: Cdr| -> Result<()> {
-        let ns = (t * 1e9).round() as u64;
-        seq += 1;
-        topic.count += 1;
-        let header = MessageHeader {
-            channel_id: topic.channel,
-            sequence: seq,
-            log_time: ns,
-            publish_time: ns,
-        };
-        w.write_to_known_channel(&header, &msg.0)?;
-        Ok(())
-    };
     let mut last_tick = i64::MIN;
     for f in &data.frames {
         for row in &f.robots {
@@ -256,27 +266,23 @@ pub fn export(run: &Path, out: &Path) -> Result<PathBuf> {
             m.header(f.t, "world");
             m.xyz(row.x, row.y, 0.0);
             m.yaw(row.theta);
-            put(&mut w, &mut topics[poses[&row.id]], f.t, m)?;
+            bag.put(poses[&row.id], f.t, m)?;
             let read = data.scan_of(row.id, f.t);
             if let (false, Some(&k)) = (read.is_empty(), scans.get(&row.id)) {
                 let ranges: Vec<f64> = read.iter().map(|r| r.distance).collect();
-                put(
-                    &mut w,
-                    &mut topics[k],
-                    f.t,
-                    laser_scan(f.t, row.id, &sensor, &ranges),
-                )?;
+                bag.put(k, f.t, laser_scan(f.t, row.id, &sensor, &ranges))?;
             }
         }
-        put(&mut w, &mut topics[tf], f.t, transforms(f))?;
+        bag.put(tf, f.t, transforms(f))?;
         let tick = (f.t * MARKER_HZ + 1e-6).floor() as i64;
         if tick > last_tick {
             last_tick = tick;
-            put(&mut w, &mut topics[markers], f.t, marker_array(&data, f))?;
+            bag.put(markers, f.t, marker_array(&data, f))?;
         }
     }
-    w.finish()?;
-    drop(w);
+    bag.w.finish()?;
+    let topics = bag.topics;
+    drop(bag.w);
     let mcap_path = out.join(&file_name);
     std::fs::rename(&tmp, &mcap_path)
         .with_context(|| format!("cannot rename {}", tmp.display()))?;
