@@ -11,8 +11,8 @@ use formica_core::simulation::{LeaderScan, Recorder, RobotSample, Role, Simulati
 use formica_core::target::TargetState;
 
 use super::rows::{
-    EstimateRow, EventRow, ScanRow, TargetRow, TraceLine, ESTIMATE_COLUMNS, EVENT_COLUMNS,
-    SCAN_COLUMNS, TARGET_COLUMNS, TRACE_COLUMNS,
+    EstimateRow, EventRow, TargetRow, TraceLine, ESTIMATE_COLUMNS, EVENT_COLUMNS, SCAN_COLUMNS,
+    TARGET_COLUMNS, TRACE_COLUMNS,
 };
 use super::{
     binary, context, AtomicFile, Result, ESTIMATE_CSV, EVENTS_CSV, SCANS_CSV, TARGET_CSV,
@@ -113,17 +113,33 @@ impl Scans {
         }))
     }
 
+    /// The scans as [`super::ScanRow`]s, written field by field with the
+    /// number formatters serde uses (ryu, itoa), not through serde: a
+    /// scan is a hundred rows a step, and serialising each as a struct
+    /// doubled the paper run's time. The same text either way (a test
+    /// reads it back as `ScanRow`s).
     fn rows(&mut self, scans: &[LeaderScan], clock: &super::StepClock) -> Result<()> {
+        let (mut f, mut i) = (ryu::Buffer::new(), itoa::Buffer::new());
+        let mut record = csv::ByteRecord::new();
+        let (mut t, mut id) = (Vec::new(), Vec::new());
         for s in scans {
+            (t.clear(), id.clear());
+            t.extend_from_slice(f.format(clock.time(s.t)).as_bytes());
+            id.extend_from_slice(i.format(s.id.0).as_bytes());
             for (k, b) in s.beams.iter().enumerate() {
-                let row = ScanRow {
-                    t: clock.time(s.t),
-                    id: s.id.0,
-                    ray: k as u32,
-                    distance: b.distance,
-                    obstacle: b.obstacle.map(|o| o.0),
-                };
-                self.file.writer().serialize(row).map_err(csv_io)?;
+                record.clear();
+                record.push_field(&t);
+                record.push_field(&id);
+                record.push_field(i.format(k).as_bytes());
+                record.push_field(f.format(b.distance).as_bytes());
+                match b.obstacle {
+                    Some(o) => record.push_field(i.format(o.0).as_bytes()),
+                    None => record.push_field(b""),
+                }
+                self.file
+                    .writer()
+                    .write_byte_record(&record)
+                    .map_err(csv_io)?;
             }
         }
         Ok(())
