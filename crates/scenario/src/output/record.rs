@@ -123,7 +123,8 @@ impl Scans {
         let mut record = csv::ByteRecord::new();
         let (mut t, mut id) = (Vec::new(), Vec::new());
         for s in scans {
-            (t.clear(), id.clear());
+            t.clear();
+            id.clear();
             t.extend_from_slice(f.format(clock.time(s.t)).as_bytes());
             id.extend_from_slice(i.format(s.id.0).as_bytes());
             for (k, b) in s.beams.iter().enumerate() {
