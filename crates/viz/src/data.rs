@@ -235,6 +235,12 @@ impl RunData {
                 .fold(f64::NEG_INFINITY, f64::max)
         };
         let m = 0.8;
-        ((lo(&xs) - m, hi(&xs) + m), (lo(&ys) - m, hi(&ys) + m))
+        // Nothing finite to frame (a run whose every position is NaN):
+        // a few metres round the origin, so that a picture is still made.
+        let span = |v: &[f64]| match (lo(v), hi(v)) {
+            (a, b) if a.is_finite() && b.is_finite() => (a - m, b + m),
+            _ => (-2.0, 2.0),
+        };
+        (span(&xs), span(&ys))
     }
 }
