@@ -104,3 +104,12 @@ def test_a_folder_holding_something_else_is_refused(bag, tmp_path):
     assert done.returncode == 2
     assert "something other than a bag" in done.stderr
     assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_a_file_given_as_the_bag_folder_is_refused(bag, tmp_path):
+    run, _ = bag
+    f = tmp_path / "bag"
+    f.write_text("not a folder")
+    done = subprocess.run([BIN, "export", str(run), "--ros2", str(f)], capture_output=True, text=True)
+    assert done.returncode == 2 and "not a folder" in done.stderr
+    assert f.read_text() == "not a folder"
