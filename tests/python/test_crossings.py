@@ -3,21 +3,13 @@ run as a user runs it, from another folder: it generates the worlds, runs
 each together and each squad alone, and reports the slowest squad's
 ratio; bad arguments end with a message, not a traceback.
 """
-import os
-import subprocess
-import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = ROOT / "examples" / "traffic" / "crossings.py"
-BIN = os.environ.get("FORMICA_BIN", str(ROOT / "target" / "release" / "formica"))
+from example_run import run_example
 
 
 def crossings(tmp_path, *args):
-    return subprocess.run(
-        [sys.executable, str(SCRIPT), "--formica", str(Path(BIN).resolve()), "--out", str(tmp_path / "runs"), *args],
-        capture_output=True, text=True, cwd=tmp_path,
-    )
+    return run_example(Path("examples/traffic/crossings.py"), tmp_path, *args)
 
 
 def test_one_world_at_right_angles_is_judged_against_each_squad_alone(tmp_path):

@@ -3,22 +3,15 @@ schema), run as a user runs it, from another folder: every world it draws
 is a valid scenario, each is run with its claims checked, and the rate is
 reported per family; bad arguments end with a message, not a traceback.
 """
-import os
 import re
 import subprocess
-import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = ROOT / "examples" / "worlds" / "fresh.py"
-BIN = os.environ.get("FORMICA_BIN", str(ROOT / "target" / "release" / "formica"))
+from example_run import BIN, run_example
 
 
 def fresh(tmp_path, *args):
-    return subprocess.run(
-        [sys.executable, str(SCRIPT), "--formica", str(Path(BIN).resolve()), "--out", str(tmp_path / "runs"), *args],
-        capture_output=True, text=True, cwd=tmp_path,
-    )
+    return run_example(Path("examples/worlds/fresh.py"), tmp_path, *args)
 
 
 def test_every_family_draws_valid_worlds_that_are_run_and_judged(tmp_path):

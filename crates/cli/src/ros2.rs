@@ -43,21 +43,22 @@ impl Cdr {
     fn u8(&mut self, v: u8) {
         self.0.push(v);
     }
+    /// A primitive of `N` bytes, aligned to its size.
+    fn prim<const N: usize>(&mut self, bytes: [u8; N]) {
+        self.align(N);
+        self.0.extend_from_slice(&bytes);
+    }
     fn i32(&mut self, v: i32) {
-        self.align(4);
-        self.0.extend_from_slice(&v.to_le_bytes());
+        self.prim(v.to_le_bytes());
     }
     fn u32(&mut self, v: u32) {
-        self.align(4);
-        self.0.extend_from_slice(&v.to_le_bytes());
+        self.prim(v.to_le_bytes());
     }
     fn f32(&mut self, v: f32) {
-        self.align(4);
-        self.0.extend_from_slice(&v.to_le_bytes());
+        self.prim(v.to_le_bytes());
     }
     fn f64(&mut self, v: f64) {
-        self.align(8);
-        self.0.extend_from_slice(&v.to_le_bytes());
+        self.prim(v.to_le_bytes());
     }
     /// A string: its length with the terminating NUL, bytes, NUL.
     fn string(&mut self, s: &str) {
