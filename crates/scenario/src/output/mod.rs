@@ -62,11 +62,30 @@ fn context(e: std::io::Error, what: &str, path: &Path) -> std::io::Error {
 }
 
 /// A file written under a temporary name and renamed into place, through
-/// a writer `W` (buffered, or a CSV writer).
+/// a writer `W` (buffered, or a CSV writer). One dropped uncommitted (an
+/// error on the way, a full disk) removes its temporary file: a failed run
+/// leaves nothing behind.
 pub struct AtomicFile<W = BufWriter<File>> {
-    tmp: PathBuf,
+    tmp: Temporary,
     path: PathBuf,
     out: W,
+}
+
+/// A temporary file's name, removed when dropped unless it was renamed.
+struct Temporary(Option<PathBuf>);
+
+impl Temporary {
+    fn path(&self) -> &Path {
+        self.0.as_deref().unwrap_or(Path::new(""))
+    }
+}
+
+impl Drop for Temporary {
+    fn drop(&mut self) {
+        if let Some(p) = self.0.take() {
+            let _ = fs::remove_file(p);
+        }
+    }
 }
 
 /// A writer whose file an [`AtomicFile`] commits: it flushes and hands
@@ -88,11 +107,11 @@ impl IntoFile for csv::Writer<File> {
 }
 
 /// `path`'s temporary name, and the file opened under it.
-fn temporary(path: &Path) -> Result<(PathBuf, File)> {
+fn temporary(path: &Path) -> Result<(Temporary, File)> {
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     let tmp = path.with_extension(format!("{ext}.tmp"));
     let f = File::create(&tmp).map_err(|e| context(e, "cannot create", &tmp))?;
-    Ok((tmp, f))
+    Ok((Temporary(Some(tmp)), f))
 }
 
 impl AtomicFile {
@@ -125,18 +144,25 @@ impl<W: IntoFile> AtomicFile<W> {
         &mut self.out
     }
 
+    /// The file's name once committed (for messages).
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
     /// Flushes, syncs and renames the file into place.
     pub fn commit(self) -> Result<()> {
-        let tmp = self.tmp;
+        let mut tmp = self.tmp;
         let f = self
             .out
             .into_file()
-            .map_err(|e| context(e, "cannot write", &tmp))?;
+            .map_err(|e| context(e, "cannot write", tmp.path()))?;
         f.sync_all().ok();
-        fs::rename(&tmp, &self.path).map_err(|e| {
-            let to = format!("cannot rename {} to", tmp.display());
+        fs::rename(tmp.path(), &self.path).map_err(|e| {
+            let to = format!("cannot rename {} to", tmp.path().display());
             context(e, &to, &self.path)
-        })
+        })?;
+        tmp.0 = None;
+        Ok(())
     }
 }
 
@@ -345,7 +371,30 @@ pub fn begin(dir: &Path, sim: &Simulation, scenario: &Scenario) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::StepClock;
+    use super::{AtomicFile, StepClock};
+    use std::io::Write;
+
+    #[test]
+    fn an_atomic_file_dropped_uncommitted_leaves_nothing() {
+        let dir = std::env::temp_dir().join(format!("formica-atomic-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("trace.csv");
+        let tmp = dir.join("trace.csv.tmp");
+        let mut f = AtomicFile::create(&path).unwrap();
+        f.writer().write_all(b"t,id\n").unwrap();
+        assert!(tmp.exists(), "written under its temporary name");
+        drop(f);
+        assert!(
+            !tmp.exists() && !path.exists(),
+            "an error on the way left a file"
+        );
+        let mut f = AtomicFile::create(&path).unwrap();
+        f.writer().write_all(b"t,id\n").unwrap();
+        f.commit().unwrap();
+        assert!(!tmp.exists());
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "t,id\n");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn a_steps_time_prints_at_the_steps_decimals() {

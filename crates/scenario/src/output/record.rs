@@ -105,7 +105,9 @@ impl Scans {
             .saturating_mul(sim.squads().len() as u64)
             .saturating_mul(rays);
         let mut file = AtomicFile::csv(&dir.join(SCANS_CSV))?;
-        file.writer().write_record(SCAN_COLUMNS).map_err(csv_io)?;
+        file.writer()
+            .write_record(SCAN_COLUMNS)
+            .map_err(|e| csv_io(e, file.path()))?;
         Ok(Some(Scans {
             file,
             every: rows.div_ceil(super::SCAN_ROWS).max(1),
@@ -140,7 +142,7 @@ impl Scans {
                 self.file
                     .writer()
                     .write_byte_record(&record)
-                    .map_err(csv_io)?;
+                    .map_err(|e| csv_io(e, self.file.path()))?;
             }
         }
         Ok(())
@@ -226,17 +228,21 @@ impl RunRecorder {
     /// The CSV files' headers, written even if no row follows.
     fn headers(&mut self) -> Result<()> {
         if let Trace::Csv(f) = &mut self.trace {
-            f.writer().write_record(TRACE_COLUMNS).map_err(csv_io)?;
+            f.writer()
+                .write_record(TRACE_COLUMNS)
+                .map_err(|e| csv_io(e, f.path()))?;
         }
         (self.target.writer())
             .write_record(TARGET_COLUMNS)
-            .map_err(csv_io)?;
+            .map_err(|e| csv_io(e, self.target.path()))?;
         if let Some(f) = &mut self.estimate {
-            f.writer().write_record(ESTIMATE_COLUMNS).map_err(csv_io)?;
+            f.writer()
+                .write_record(ESTIMATE_COLUMNS)
+                .map_err(|e| csv_io(e, f.path()))?;
         }
         (self.events.writer())
             .write_record(EVENT_COLUMNS)
-            .map_err(csv_io)
+            .map_err(|e| csv_io(e, self.events.path()))
     }
 
     fn kept(&self, s: &RobotSample) -> bool {
@@ -258,18 +264,25 @@ impl RunRecorder {
             match &mut self.trace {
                 Trace::Csv(f) => {
                     let line = TraceLine::of(s, &self.names[squad][formation]);
-                    f.writer().serialize(line).map_err(csv_io)?;
+                    f.writer()
+                        .serialize(line)
+                        .map_err(|e| csv_io(e, f.path()))?;
                 }
                 Trace::Binary(f) => {
                     let code = self.codes[squad][formation];
-                    f.writer().write_all(&binary::row(s, code))?;
+                    f.writer()
+                        .write_all(&binary::row(s, code))
+                        .map_err(|e| context(e, "cannot write", f.path()))?;
                 }
             }
         }
         let t = self.clock.time(robots.first().map_or(0.0, |s| s.t));
         for (k, ts) in targets.iter().enumerate() {
             let row = TargetRow::of(t, k as u32, ts);
-            self.target.writer().serialize(row).map_err(csv_io)?;
+            self.target
+                .writer()
+                .serialize(row)
+                .map_err(|e| csv_io(e, self.target.path()))?;
         }
         Ok(())
     }
@@ -277,8 +290,7 @@ impl RunRecorder {
     /// Commits the three files; the caller writes `summary.json` after.
     pub fn finish(self) -> Result<()> {
         if let Some(e) = self.error {
-            let message = format!("cannot write the trace: {e}");
-            return Err(std::io::Error::new(e.kind(), message));
+            return Err(e);
         }
         match self.trace {
             Trace::Csv(f) => f.commit()?,
@@ -295,12 +307,13 @@ impl RunRecorder {
     }
 }
 
-/// A CSV write's error as the I/O error it is.
-fn csv_io(e: csv::Error) -> std::io::Error {
-    match e.into_kind() {
+/// A CSV write's error as the I/O error it is, naming the file.
+fn csv_io(e: csv::Error, path: &Path) -> std::io::Error {
+    let e = match e.into_kind() {
         csv::ErrorKind::Io(e) => e,
         other => std::io::Error::other(format!("{other:?}")),
-    }
+    };
+    context(e, "cannot write", path)
 }
 
 impl Recorder for RunRecorder {
@@ -321,7 +334,7 @@ impl Recorder for RunRecorder {
             ..EventRow::of(e)
         };
         if let Err(e) = self.events.writer().serialize(row) {
-            self.error = Some(csv_io(e));
+            self.error = Some(csv_io(e, self.events.path()));
         }
     }
 
@@ -358,7 +371,7 @@ impl Recorder for RunRecorder {
             };
             let f = self.estimate.as_mut().expect("checked above");
             if let Err(e) = f.writer().serialize(row) {
-                self.error = Some(csv_io(e));
+                self.error = Some(csv_io(e, f.path()));
                 return;
             }
         }
