@@ -575,6 +575,15 @@ impl Crossing {
         }
         let pose = input.pose;
         let reach = Self::reach(input);
+        // On its target (within its own radius, as when it waits at a
+        // still one) nothing lies between: no detour. A corridor that short
+        // is blocked by a hit just beside the leader for one heading and
+        // not for the next, and a leader turning to its rest heading took
+        // a detour every other step, for ever.
+        if reach < input.radius {
+            self.detouring = false;
+            return Goal::Target;
+        }
         let want = wrap_angle((input.target - pose.pos).angle() - pose.theta);
         // A passable gap in the way beyond trigger range is not gone
         // round: its pair is left out of the detour until it is in range

@@ -406,3 +406,44 @@ fn a_gap_the_travel_formation_fits_shrunk_is_crossed_shrunk() {
     assert!((held.scale - want).abs() < 1e-9, "{held:?}, {want}");
     assert!(held.scale < 0.75 && held.scale >= 0.6, "{held:?}");
 }
+
+#[test]
+fn a_leader_on_its_target_takes_no_detour_whatever_its_heading() {
+    // A disc 0.3 m beside a leader that waits on its target (7 mm off): a
+    // corridor that short is blocked by a hit just beside it for one
+    // heading and not for the next, and a leader turning to its rest
+    // heading took a detour every other step.
+    let target = Vec2::new(0.004, 0.006);
+    // The disc square to the way to the target: its hits lie about
+    // nothing ahead along that way.
+    let across = Vec2::new(-target.y, target.x).normalized_or_zero();
+    let w = World::new(vec![Obstacle::Circle {
+        center: across * 1.0,
+        radius: 0.55,
+    }]);
+    let p = CrossingParams::default();
+    for k in 0..126 {
+        let pose = Pose::new(0.0, 0.0, -std::f64::consts::PI + 0.05 * k as f64);
+        let s = scan(&w, pose);
+        let mut c = Crossing::default();
+        let plan = c.plan(
+            &PilotInput {
+                target,
+                ..input(pose, &s, 0.0, &[])
+            },
+            &p,
+        );
+        assert!(
+            matches!(plan.goal, Goal::Target),
+            "heading {}: {:?}",
+            pose.theta,
+            plan.goal
+        );
+        assert!(
+            plan.events.is_empty(),
+            "heading {}: {:?}",
+            pose.theta,
+            plan.events
+        );
+    }
+}
