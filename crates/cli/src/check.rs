@@ -313,14 +313,14 @@ fn leader_of(frame: &[Row]) -> Option<&Row> {
 }
 
 /// Largest distance of a follower from its slot of `formation`, matched
-/// optimally within its squad, at scale and rotation (rad) in its
-/// leader's frame; the worst squad's.
+/// optimally within its squad, in its leader's frame, at the scale and
+/// rotation (rad) claimed, or (`None`) at each squad's own as its
+/// followers record them; the worst squad's.
 pub fn shape_error(
     run: &Run,
     frame: &[Row],
     formation: &str,
-    scale: f64,
-    rotation: f64,
+    scaled: Option<(f64, f64)>,
 ) -> Result<f64> {
     let mut squads: Vec<u32> = frame.iter().map(|r| r.squad).collect();
     squads.sort_unstable();
@@ -337,6 +337,9 @@ pub fn shape_error(
         let slots = run.world["squads"][sq as usize]["formations"][formation]
             .as_array()
             .ok_or_else(|| anyhow!("world.json: squad {sq} has no formation {formation:?}"))?;
+        // As claimed, or as each squad's own followers were commanded (a
+        // schedule scales and turns one squad, not the others).
+        let (scale, rotation) = scaled.unwrap_or((followers[0].scale, followers[0].rotation));
         let (s, c) = leader.theta.sin_cos();
         let cost: Vec<Vec<f64>> = followers
             .iter()
@@ -604,11 +607,7 @@ pub fn judge(dir: &Path) -> Result<Vec<Verdict>> {
             .filter(|r| r.role == Role::Follower)
             .all(|r| r.formation == f);
         let tol = e["final_shape_error"].as_f64().unwrap_or(0.15);
-        let (scale, rot) = last
-            .iter()
-            .find(|r| r.role == Role::Follower)
-            .map_or((1.0, 0.0), |r| (r.scale, r.rotation));
-        let err = shape_error(&run, last, f, scale, rot)?;
+        let err = shape_error(&run, last, f, None)?;
         out.push(verdict(held && err <= tol, format!("at the end the followers hold {f:?} within {err:.3} m of its slots (tolerance {tol} m)")));
     }
     if let Some(f) = e["in_gap_formation"].as_str() {
@@ -650,7 +649,7 @@ pub fn judge(dir: &Path) -> Result<Vec<Verdict>> {
         let rot = s["rotation_deg"].as_f64().unwrap_or(0.0).to_radians();
         let tol = s["tolerance"].as_f64().unwrap_or(0.15);
         let frame = frame_at(&run, t)?;
-        let err = shape_error(&run, frame, f, scale, rot)?;
+        let err = shape_error(&run, frame, f, Some((scale, rot)))?;
         out.push(verdict(
             err <= tol,
             format!("at t = {:.2} s the followers hold {f:?} at scale {scale}, rotation {:.0} deg within {err:.3} m (tolerance {tol} m)", frame[0].t, rot.to_degrees()),
