@@ -107,19 +107,57 @@ pub fn waypoint(pose: Pose, gp: GapPoint) -> Vec2 {
 /// The paper's search for the bottleneck: over every pair (C_i, B_j), keep
 /// the smallest d_ij/2 in d_m (starting at infinity). Returns the indices
 /// of the pair and d_m, or `None` when either side is empty.
+///
+/// Eq 16's d_ij is the distance between the two hits, so the pairs are
+/// first measured between the hits' points (a sine and a cosine a hit,
+/// where eq 16 takes a cosine a pair: this search was the leader's
+/// costliest step); eq 16 itself then decides among the pairs within
+/// rounding of the least, in the paper's order, so the pair and d_m are
+/// those of the search over every pair by eq 16 to the bit (a test keeps
+/// that search to compare).
 pub fn narrowest(cs: &[PolarHit], bs: &[PolarHit]) -> Option<(usize, usize, f64)> {
-    let mut d_m = f64::INFINITY;
-    let mut best = None;
-    for (i, c) in cs.iter().enumerate() {
-        for (j, b) in bs.iter().enumerate() {
-            let half = hit_distance(*c, *b) / 2.0;
-            if half < d_m {
-                d_m = half;
-                best = Some((i, j, d_m));
+    if cs.is_empty() || bs.is_empty() {
+        return None;
+    }
+    let point = |h: &PolarHit| Vec2::from_polar(h.bearing, h.distance);
+    NARROWEST.with_borrow_mut(|points| {
+        points.clear();
+        points.extend(bs.iter().chain(cs).map(point));
+        let (b_points, c_points) = points.split_at(bs.len());
+        let mut least = f64::INFINITY;
+        for c in c_points {
+            for b in b_points {
+                least = least.min((*c - *b).length_squared());
             }
         }
-    }
-    best
+        // Eq 16's rounding is a few ulps of d_C² + d_B² (its cancellation
+        // when the hits are near each other), the points' of their
+        // squared lengths: within this of the least, a pair may be the
+        // one eq 16 finds least.
+        let far = cs.iter().chain(bs).map(|h| h.distance).fold(0.0, f64::max);
+        let within = least + 1e-9 * (far * far).max(1e-300);
+        let mut d_m = f64::INFINITY;
+        let mut best = None;
+        for (i, c) in c_points.iter().enumerate() {
+            for (j, b) in b_points.iter().enumerate() {
+                if (*c - *b).length_squared() > within {
+                    continue;
+                }
+                let half = hit_distance(cs[i], bs[j]) / 2.0;
+                if half < d_m {
+                    d_m = half;
+                    best = Some((i, j, d_m));
+                }
+            }
+        }
+        best
+    })
+}
+
+thread_local! {
+    /// The hits' points of [`narrowest`] (B's, then C's), one buffer a
+    /// thread.
+    static NARROWEST: std::cell::RefCell<Vec<Vec2>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// A gap between two obstacles, in world coordinates.
@@ -370,6 +408,56 @@ mod tests {
         let want = ((cart(c) + cart(b)) * 0.5).length();
         assert!((g.range - want).abs() < 1e-9);
         assert!((printed - want).abs() > 0.05);
+    }
+
+    #[test]
+    fn narrowest_is_the_search_over_every_pair_by_eq_16_to_the_bit() {
+        // The paper's search as written: eq 16 for every pair.
+        fn every_pair(cs: &[PolarHit], bs: &[PolarHit]) -> Option<(usize, usize, f64)> {
+            let mut d_m = f64::INFINITY;
+            let mut best = None;
+            for (i, c) in cs.iter().enumerate() {
+                for (j, b) in bs.iter().enumerate() {
+                    let half = hit_distance(*c, *b) / 2.0;
+                    if half < d_m {
+                        d_m = half;
+                        best = Some((i, j, d_m));
+                    }
+                }
+            }
+            best
+        }
+        let mut rng = Rng::new(21);
+        let mut ties = 0;
+        for case in 0..20_000 {
+            let n = 1 + (rng.unit() * 60.0) as usize;
+            let m = 1 + (rng.unit() * 60.0) as usize;
+            let (far, near) = (rng.uniform(0.1, 8.0), rng.unit());
+            let hit = |rng: &mut Rng, lo: f64, hi: f64| PolarHit {
+                distance: rng.uniform(near * far, far),
+                bearing: rng.uniform(lo, hi),
+            };
+            let cs: Vec<PolarHit> = (0..n).map(|_| hit(&mut rng, 0.0, 1.6)).collect();
+            let mut bs: Vec<PolarHit> = (0..m).map(|_| hit(&mut rng, -1.6, 0.2)).collect();
+            if case % 3 == 0 {
+                // Mirror images of C across the heading: exact ties of eq 16.
+                bs = cs
+                    .iter()
+                    .map(|c| PolarHit {
+                        distance: c.distance,
+                        bearing: -c.bearing,
+                    })
+                    .collect();
+                ties += 1;
+            }
+            let (a, b) = (narrowest(&cs, &bs), every_pair(&cs, &bs));
+            assert_eq!(
+                a.map(|(i, j, d)| (i, j, d.to_bits())),
+                b.map(|(i, j, d)| (i, j, d.to_bits())),
+                "case {case}"
+            );
+        }
+        assert!(ties > 6000);
     }
 
     #[test]
