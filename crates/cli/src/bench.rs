@@ -345,7 +345,7 @@ fn squads_extra(
     let extra = (steps / 4).max(2);
     let mut out = serde_json::Map::new();
     let (outer, inner) = (Arc::new(Tally::default()), Arc::new(Tally::default()));
-    let untimed = sim.replace_method(timed_paper(sim.config(), &outer, &inner)?);
+    let untimed = sim.replace_method(timed_paper(sim.config(), &outer, &inner)?.into());
     for _ in 0..extra {
         sim.step();
     }

@@ -337,3 +337,65 @@ fn no_two_formation_switches_of_a_squad_come_within_the_hold_time() {
     }
     assert!(switches > 40, "too few switches to judge: {switches}");
 }
+
+/// Every bit of a step's samples, for comparing runs exactly.
+fn sample_bits(sim: &Simulation) -> Vec<u64> {
+    sim.samples()
+        .iter()
+        .flat_map(|s| {
+            [
+                s.pose.pos.x.to_bits(),
+                s.pose.pos.y.to_bits(),
+                s.pose.theta.to_bits(),
+                s.cmd.v.to_bits(),
+                s.cmd.omega.to_bits(),
+            ]
+        })
+        .collect()
+}
+
+#[test]
+fn a_copy_of_a_simulation_goes_on_as_the_original_does_bit_for_bit() {
+    // Every scenario, and the paper's with a filter per robot and with a
+    // map of its own scans (their state is the copy's too): copied 10 s in,
+    // the copy and the original stepped in turn to the end, equal to the
+    // bit at every step (a copy that shared anything it writes with the
+    // original, or missed any of its state, would drift from it).
+    let mut worlds: Vec<Scenario> = scenario_files()
+        .iter()
+        .map(|f| load(f).unwrap_or_else(|e| panic!("{e}")))
+        .collect();
+    let paper = |from: &str, to: &str| {
+        let f =
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper-six-robots.toml");
+        let text = std::fs::read_to_string(&f).unwrap();
+        assert!(text.contains(from), "{from}");
+        formica_scenario::parse(&text.replace(from, to), "paper.toml", "paper").unwrap()
+    };
+    let filter = "[localization]\nkind = \"ekf\"\nfix_interval = 1.0\n\n[expect]";
+    worlds.push(paper("[expect]", filter));
+    worlds.push(paper("map = \"none\"", "map = \"sensed\""));
+    for sc in worlds {
+        let mut sim = Simulation::new(sc.config.clone());
+        while sim.time() < 10.0 && !sim.done() {
+            sim.step();
+        }
+        let mut copy = sim.clone();
+        let mut steps = 0;
+        while !sim.done() {
+            sim.step();
+            copy.step();
+            assert_eq!(
+                sample_bits(&copy),
+                sample_bits(&sim),
+                "{} at step {}",
+                sc.name,
+                sim.steps()
+            );
+            steps += 1;
+        }
+        assert!(copy.done() && steps > 0, "{}", sc.name);
+        assert_eq!(copy.summary(), sim.summary(), "{}", sc.name);
+        assert_eq!(copy.drain_events(), sim.drain_events(), "{}", sc.name);
+    }
+}

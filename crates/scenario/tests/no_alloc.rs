@@ -63,9 +63,13 @@ fn a_warm_step_allocates_nothing_per_robot_or_squad() {
         assert!(quiet >= steps / 2, "only {quiet} steps without events");
         // One allocation a squad (or a robot) a step would be 30 (300)
         // in every step; the step allocated 105 times before its buffers
-        // were kept.
+        // were kept. Half a squad's worth: a thread's buffers grow the
+        // first time it is handed a bigger scan or crowd than it ever had,
+        // and which thread gets which squad depends on the load: 3 or 4 on
+        // a quiet machine, up to 9 beside other work (7 failed a CI run
+        // when the bound was a quarter).
         assert!(
-            worst < squads / 4,
+            worst < squads / 2,
             "a step without events allocated {worst} times"
         );
         assert!(

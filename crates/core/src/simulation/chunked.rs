@@ -6,11 +6,13 @@
 pub(super) const CHUNK: usize = 64;
 
 /// A list per robot, kept in chunks of [`CHUNK`] robots.
+#[derive(Clone)]
 pub(super) struct Chunked<T> {
     pub(super) robots: usize,
     pub(super) chunks: Vec<Chunk<T>>,
 }
 
+#[derive(Clone)]
 pub(super) struct Chunk<T> {
     pub(super) items: Vec<T>,
     /// Where each of the chunk's robots' lists ends in `items`.

@@ -23,7 +23,7 @@ use super::state::{Mind, Robot, Role, Squad};
 use super::Simulation;
 
 /// The control phase's buffers, kept from step to step.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(super) struct ControlScratch {
     /// Each robot's report to its leader (followers only).
     reports: Vec<Option<Report>>,

@@ -31,7 +31,7 @@ use super::Simulation;
 /// What a leader leaves for the log: its crossing events, the formation
 /// it switched from, if any, and whether its target was just found
 /// unreachable.
-#[derive(Default)]
+#[derive(Clone, Default)]
 struct LeadEffects {
     events: Vec<CrossingEvent>,
     left: Option<usize>,
@@ -41,7 +41,7 @@ struct LeadEffects {
 }
 
 /// The decide phase's buffers, kept from step to step.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(super) struct DecideScratch {
     /// What each squad's leader left for the log.
     effects: Vec<Option<LeadEffects>>,
@@ -53,7 +53,7 @@ pub(super) struct DecideScratch {
 
 /// Where each squad is bound, by squad, its leader's positions and their
 /// grid.
-#[derive(Default)]
+#[derive(Clone, Default)]
 struct Intents {
     list: Vec<Intent>,
     from: Vec<Vec2>,

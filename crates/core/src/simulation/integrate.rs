@@ -10,7 +10,7 @@ use super::Simulation;
 
 /// What the integrate phase leaves for the measure phase, kept from step
 /// to step.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(super) struct Motion {
     /// Each robot's (effort, state finite) this step.
     pub(super) moved: Vec<(f64, bool)>,

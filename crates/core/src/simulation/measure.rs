@@ -14,7 +14,7 @@ use super::state::Squad;
 use super::Simulation;
 
 /// The measure phase's buffers, kept from step to step.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(super) struct MeasureScratch {
     /// Catches and stalls, per squad.
     marks: Vec<SquadMarks>,

@@ -119,10 +119,13 @@ impl Phase {
 }
 
 /// A running simulation.
+#[derive(Clone)]
 pub struct Simulation {
     cfg: SimConfig,
     world: Arc<World>,
-    method: Box<dyn Method>,
+    /// Shared by copies of the simulation: a method is read only (the
+    /// robots' memories are the simulation's).
+    method: Arc<dyn Method>,
     /// The safety layer's parameters, as the method's filter uses them.
     safety: SafetyParams,
     t: f64,
@@ -198,7 +201,7 @@ impl Simulation {
         let safety = cfg.safety_params();
         let mut sim = Simulation {
             world,
-            method,
+            method: Arc::from(method),
             safety,
             t: 0.0,
             steps: 0,
@@ -248,7 +251,7 @@ impl Simulation {
     /// Runs `method` from the next step on instead of the one it ran (the
     /// robots' memories stay: they are the simulation's), and gives that
     /// one back: how a benchmark times a method from outside.
-    pub fn replace_method(&mut self, method: Box<dyn Method>) -> Box<dyn Method> {
+    pub fn replace_method(&mut self, method: Arc<dyn Method>) -> Arc<dyn Method> {
         std::mem::replace(&mut self.method, method)
     }
 

@@ -19,6 +19,7 @@ use crate::world::World;
 use super::state::Squad;
 
 /// The map the leaders plan on, and what a route needs.
+#[derive(Clone)]
 pub(super) struct Navigator {
     /// The world's map, shared by every leader; `None` where each leader
     /// draws its own ([`RouteState::sensed`]).
@@ -45,7 +46,7 @@ thread_local! {
 }
 
 /// Where the route of a squad stands.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(super) struct RouteState {
     pub(super) route: Option<Route>,
     /// When it was planned, s, and to where.

@@ -31,7 +31,7 @@ use super::Simulation;
 
 /// What every robot shows the others this step, in columns by id, and the
 /// grid of their positions.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(super) struct Perception {
     pub(super) positions: Vec<Vec2>,
     pub(super) grid: RobotGrid,

@@ -35,6 +35,7 @@ impl Role {
 
 /// What every phase reads of a robot, by id (kept small, 48 bytes: a
 /// pass over 10⁵ robots is a pass over memory).
+#[derive(Clone)]
 pub(super) struct Robot {
     pub(super) squad: SquadId,
     pub(super) role: Role,
@@ -54,7 +55,7 @@ impl Robot {
 
 /// What only its control reads and writes, beside [`Robot`]: its slot,
 /// its controller's memory and the last broadcast it heard.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(super) struct Mind {
     pub(super) slot_index: usize,
     pub(super) memory: FollowerMemory,
@@ -64,6 +65,7 @@ pub(super) struct Mind {
 }
 
 /// A squad's state.
+#[derive(Clone)]
 pub struct Squad {
     pub id: SquadId,
     pub name: String,
