@@ -293,6 +293,29 @@ def test_a_restored_simulation_continues_bit_for_bit():
     assert np.array_equal(a.trace()["x"], b.trace()["x"])
 
 
+def test_a_copy_goes_on_bit_for_bit_and_apart_from_the_original():
+    import copy
+
+    a = formica.Simulation.paper()
+    _driven(a, 80)
+    b, c, d = a.copy(), copy.copy(a), copy.deepcopy(a)
+    assert b.steps == c.steps == d.steps == 80
+    assert np.array_equal(a.trace()["x"], b.trace()["x"])
+    # Apart: stepping the copies or commanding them leaves the original be.
+    before = a.state()["x"].copy()
+    _driven(b, 5)
+    assert a.steps == 80 and np.array_equal(a.state()["x"], before)
+    for sim in (a, c, d):
+        _driven(sim, 40)
+        sim.step(200)
+    for key in ("x", "y", "theta", "v", "omega", "xe", "lyapunov"):
+        assert np.array_equal(a.state()[key], c.state()[key], equal_nan=True), key
+        assert np.array_equal(a.state()[key], d.state()[key], equal_nan=True), key
+    assert a.events() == c.events() == d.events()
+    assert np.array_equal(a.trace()["x"], c.trace()["x"])
+    assert not np.array_equal(a.state()["x"], b.state()["x"])
+
+
 def test_bytes_that_are_not_a_snapshot_raise_snapshot_error():
     with pytest.raises(formica.SnapshotError, match="not a formica snapshot"):
         formica.Simulation.restore(b"{}")

@@ -224,6 +224,7 @@ fn squads(n: usize, steps: Option<u64>, localization: &str, json: bool) -> Resul
     sim.step();
     let bytes = rss().saturating_sub(before) as f64 / (squads * 10) as f64;
     let steps = steps.unwrap_or(((2e6 / n as f64) as u64).clamp(5, 400));
+    sim.time_phases();
     let t0 = sim.phase_times();
     let mut laps = Vec::new();
     for _ in 0..steps {

@@ -54,7 +54,7 @@ fn or_nan(v: Option<f64>) -> f64 {
 }
 
 /// The trace, column by column, as `trace.csv` has it.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(crate) struct Trace {
     t: Vec<f64>,
     squad: Vec<u32>,
@@ -179,7 +179,7 @@ impl Trace {
 }
 
 /// The targets' trace, as `target.csv` has it.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(crate) struct Targets {
     t: Vec<f64>,
     squad: Vec<u32>,
@@ -240,6 +240,7 @@ impl Targets {
 
 /// What a run keeps in memory for Python: the trace (every `every`-th
 /// step; none when `every` is 0), the targets and the events.
+#[derive(Clone)]
 pub(crate) struct Memory {
     pub(crate) every: u64,
     /// Times as the files print them.

@@ -52,6 +52,7 @@ pub(crate) fn toml_text(json: &str, name: &str) -> PyResult<String> {
 
 /// A simulation driven from Python.
 #[pyclass(name = "_Simulation", module = "formica._formica")]
+#[derive(Clone)]
 struct Sim {
     sim: Simulation,
     scenario: Scenario,
@@ -428,6 +429,13 @@ impl Sim {
     fn snapshot<'py>(&self, py: Python<'py>) -> Bound<'py, pyo3::types::PyBytes> {
         let bytes = snapshot::encode(&self.source, &self.log, self.sim.steps());
         pyo3::types::PyBytes::new(py, &bytes)
+    }
+
+    /// An independent simulation in this one's state, the trace and log
+    /// so far included: a copy of the state, no replay (what
+    /// [`Sim::restore`] does from bytes).
+    fn copy(&self) -> Sim {
+        self.clone()
     }
 
     /// The run so far written as a run folder in `dir` (as `formica run

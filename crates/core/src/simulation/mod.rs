@@ -160,8 +160,10 @@ pub struct Simulation {
     crossings: u64,
     switches: u64,
     phase_ns: [u64; Phase::ALL.len()],
-    /// When the last timed phase ended.
-    lap: std::time::Instant,
+    /// When the last timed phase ended, if phases are timed
+    /// ([`Simulation::time_phases`]: a dozen clock reads a step, 2 % of a
+    /// small world's step, so only when asked).
+    lap: Option<std::time::Instant>,
     /// Whether [`Simulation::bare_rows`] ran this step.
     bare_rows_written: bool,
     /// Whether steps write their trace rows (see [`Simulation::set_rows`]).
@@ -227,7 +229,7 @@ impl Simulation {
             crossings: 0,
             switches: 0,
             phase_ns: [0; Phase::ALL.len()],
-            lap: std::time::Instant::now(),
+            lap: None,
             bare_rows_written: false,
             rows: true,
             cfg,
@@ -257,7 +259,9 @@ impl Simulation {
 
     /// Advances the run by one step of `dt`: the paper's loop.
     pub fn step(&mut self) {
-        self.lap = std::time::Instant::now();
+        if self.lap.is_some() {
+            self.lap = Some(std::time::Instant::now());
+        }
         self.timed(Phase::Rows, Self::begin_rows);
         self.timed(Phase::Schedule, Self::apply_schedule);
         self.timed(Phase::Faults, Self::apply_faults);
@@ -279,9 +283,11 @@ impl Simulation {
     #[inline]
     fn timed(&mut self, phase: Phase, run: fn(&mut Self)) {
         run(self);
-        let now = std::time::Instant::now();
-        self.phase_ns[phase as usize] += (now - self.lap).as_nanos() as u64;
-        self.lap = now;
+        if let Some(lap) = self.lap {
+            let now = std::time::Instant::now();
+            self.phase_ns[phase as usize] += (now - lap).as_nanos() as u64;
+            self.lap = Some(now);
+        }
     }
 
     /// The clock moves on one step, from the step count, so that time does
@@ -291,7 +297,13 @@ impl Simulation {
         self.t = self.steps as f64 * self.cfg.dt;
     }
 
-    /// Wall time spent in each phase so far, ns, in [`Phase::ALL`] order.
+    /// Times each phase of the steps from now on ([`Simulation::phase_times`]).
+    pub fn time_phases(&mut self) {
+        self.lap.get_or_insert_with(std::time::Instant::now);
+    }
+
+    /// Wall time spent in each phase so far, ns, in [`Phase::ALL`] order
+    /// (zeros unless [`Simulation::time_phases`] was called).
     /// The control phase includes the safety filter and the limits,
     /// which wrap the controller.
     pub fn phase_times(&self) -> [u64; Phase::ALL.len()] {

@@ -369,8 +369,18 @@ class Simulation:
         return (Simulation.restore, (self.snapshot(),))
 
     def copy(self) -> "Simulation":
-        """An independent simulation in the same state."""
-        return Simulation.restore(self.snapshot())
+        """An independent simulation in the same state, its trace and
+        events so far included: the state copied, not replayed, so it costs
+        the state's size whatever the steps taken (a tree search may copy
+        at every node); it goes on bit for bit as this one would.
+        ``copy.copy`` and ``copy.deepcopy`` give the same."""
+        return Simulation(self._sim.copy())
+
+    def __copy__(self) -> "Simulation":
+        return self.copy()
+
+    def __deepcopy__(self, memo: Any) -> "Simulation":
+        return self.copy()
 
     def trace(self) -> Columns:
         """The trace recorded so far, ending with the state now."""
