@@ -67,7 +67,14 @@ pub use crate::navigation::ahead::{RouteAhead, CORNER_RAD};
 /// The leader's broadcast to its followers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LeaderMsg {
+    /// Who sent it.
+    pub from: RobotId,
+    /// Where the leader believes itself.
     pub leader: Pose,
+    /// That belief's position covariance, m² (zero unless the robots
+    /// estimate their poses, `[localization]`): what a follower fusing a
+    /// measurement of its leader needs to know of it.
+    pub leader_cov: [[f64; 2]; 2],
     /// The leader's last command, its velocity.
     pub leader_cmd: Command,
     /// Index of the formation to hold in the squad's table.

@@ -17,6 +17,19 @@ impl Simulation {
     /// parallel).
     pub(super) fn communicate(&mut self) {
         let delay = self.cfg.noise.comm_delay_steps as usize;
+        // A leader that estimates its pose tells its followers how well
+        // it knows it: the covariance of the estimate its broadcast gives.
+        if !self.localizers.is_empty() {
+            for m in self
+                .squads
+                .iter_mut()
+                .filter_map(|sq| sq.broadcast.as_mut())
+            {
+                if let Some(l) = self.localizers.get(m.from.index()) {
+                    m.leader_cov = l.estimate.pos_cov();
+                }
+            }
+        }
         if self.squads.len() < 256 {
             // Too little work to wake a thread for.
             self.squads.iter_mut().for_each(|sq| send(sq, delay));

@@ -335,7 +335,10 @@ fn take_effect(
     sq.gap = d.gap;
     sq.claim = d.claim;
     sq.broadcast = Some(LeaderMsg {
+        from: leader,
         leader: told,
+        // Its covariance goes in as it goes out (`communicate`).
+        leader_cov: [[0.0; 2]; 2],
         leader_cmd: d.cmd,
         formation: sq.active.formation,
         scale: sq.active.scale,

@@ -141,8 +141,6 @@ pub struct Simulation {
     drift: Vec<Option<Command>>,
     /// Each robot's localization, by id (empty with `kind = "truth"`).
     localizers: Vec<crate::localization::Localizer>,
-    /// Each squad's leader's estimate as the step began (scratch).
-    anchors: Vec<Option<localize::Anchor>>,
     /// The estimates' errors so far.
     loc_tally: localize::Tally,
     squads: Vec<Squad>,
@@ -213,7 +211,6 @@ impl Simulation {
             manual_pending: false,
             drift: Vec::new(),
             localizers: Vec::new(),
-            anchors: Vec::new(),
             loc_tally: Default::default(),
             squads: Vec::new(),
             navigator: None,
