@@ -110,3 +110,20 @@ fn bad_localization_keys_are_refused_with_the_key() {
     let e = formica_scenario::parse(&nan, "t.toml", "t").unwrap_err();
     assert!(e.to_string().contains("beacons[0]"), "{e}");
 }
+
+#[test]
+fn a_beacon_out_of_sight_is_not_measured() {
+    // A beacon at the centre of one of the paper's discs is behind that
+    // disc's surface from everywhere: the run is the run with no beacon,
+    // to the bit (not one measurement of it, not one random draw). The
+    // same beacon 1 m above the disc, in sight, changes the estimates.
+    let ekf = paper_with("kind = \"ekf\"");
+    let none = run(&ekf, 2);
+    let hidden = run(&format!("{ekf}\n[[beacons]]\nat = [6.0, 1.25]\n"), 2);
+    assert_eq!(format!("{hidden:?}"), format!("{none:?}"));
+    let seen = run(&format!("{ekf}\n[[beacons]]\nat = [6.0, 3.5]\n"), 2);
+    assert_ne!(
+        loc(&seen).rms_position_error_m,
+        loc(&none).rms_position_error_m
+    );
+}

@@ -17,6 +17,7 @@ use crate::localization::{Estimate, LocalizationKind, LocalizationParams, Locali
 use crate::metrics::LocalizationSummary;
 use crate::rng::Rng;
 use crate::robot::{integrate, Pose};
+use crate::world::World;
 
 use super::state::{Robot, Role};
 use super::Simulation;
@@ -83,7 +84,7 @@ impl Simulation {
             self.cfg.robot.sensor.max_range,
             self.cfg.robot.neighbour_range_m,
         );
-        let (robots, now) = (&self.robots[..], self.t);
+        let (robots, now, world) = (&self.robots[..], self.t, &*self.world);
         let max_age = (self.cfg.noise.comm_delay_steps + 1) as f64 * self.cfg.dt;
         let step_m = self.cfg.robot.limits.v_max * self.cfg.dt;
         let model = p.filter_encoders(step_m, p.horizon_steps(self.cfg.dt));
@@ -107,7 +108,16 @@ impl Simulation {
                     .then(|| Anchor::heard(mind.inbox, robots, now, max_age))
                     .flatten();
                 let ranges = (sensor_range, neighbour_range);
-                measure(p, loc, truth, anchor, ranges, (scan_now, fix_now), &mut g);
+                measure(
+                    p,
+                    world,
+                    loc,
+                    truth,
+                    anchor,
+                    ranges,
+                    (scan_now, fix_now),
+                    &mut g,
+                );
             });
         let tally = &mut self.loc_tally;
         for (loc, r) in self.localizers.iter().zip(&self.robots) {
@@ -120,9 +130,12 @@ impl Simulation {
 
 /// What robot at `truth` measures this step, fused into `loc`: if its
 /// scanner reads now, the beacons within `sensor` m and its leader
-/// (`anchor`) within `neighbour` m; a fix if one is due.
+/// (`anchor`) within `neighbour` m, each if in sight (no obstacle
+/// between); a fix if one is due.
+#[allow(clippy::too_many_arguments)]
 fn measure(
     p: &LocalizationParams,
+    world: &World,
     loc: &mut Localizer,
     truth: Pose,
     anchor: Option<Anchor>,
@@ -132,7 +145,7 @@ fn measure(
 ) {
     let beacons = if scan_now { &p.beacons[..] } else { &[] };
     for &b in beacons {
-        if b.distance(truth.pos) <= sensor {
+        if b.distance(truth.pos) <= sensor && world.in_sight(truth.pos, b) {
             let (range, bearing) = Localizer::measure(p, truth, b, g);
             let m = Measurement::RangeBearing {
                 at: b,
@@ -145,7 +158,7 @@ fn measure(
         }
     }
     if let Some(a) = anchor.filter(|_| scan_now) {
-        if a.truth.distance(truth.pos) <= neighbour {
+        if a.truth.distance(truth.pos) <= neighbour && world.in_sight(truth.pos, a.truth) {
             let (range, bearing) = Localizer::measure(p, truth, a.truth, g);
             let m = Measurement::RangeBearing {
                 at: a.pos,

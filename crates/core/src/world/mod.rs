@@ -266,6 +266,22 @@ impl World {
         best
     }
 
+    /// Whether `to` is in sight from `from`: no obstacle surface crosses
+    /// the segment between them short of `to` (a landmark on a wall is
+    /// seen from the wall's side it faces).
+    pub fn in_sight(&self, from: Vec2, to: Vec2) -> bool {
+        let d = to.distance(from);
+        if d <= 0.0 {
+            return true;
+        }
+        let ray = Ray {
+            origin: from,
+            dir: (to - from) * (1.0 / d),
+        };
+        self.cast_ray(&ray, d)
+            .is_none_or(|h| h.distance >= d - 1e-6)
+    }
+
     /// A fan of rays from `origin`: ray k along `dirs[k]`, whose angle is
     /// `theta0 + k·step` (step > 0; `dirs` may differ from those angles by
     /// rounding). `hits[k]` gets what [`World::cast_ray`] would return for
@@ -417,6 +433,32 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn in_sight_is_blocked_by_a_disc_between_and_not_by_one_beside() {
+        let w = World::new(vec![Obstacle::Circle {
+            center: Vec2::new(5.0, 0.0),
+            radius: 1.0,
+        }]);
+        assert!(
+            !w.in_sight(Vec2::ZERO, Vec2::new(10.0, 0.0)),
+            "through the disc"
+        );
+        assert!(w.in_sight(Vec2::ZERO, Vec2::new(10.0, 3.0)), "past it");
+        assert!(!w.in_sight(Vec2::ZERO, Vec2::new(5.0, 0.0)), "its centre");
+        assert!(
+            w.in_sight(Vec2::ZERO, Vec2::new(4.0, 0.0)),
+            "on its near surface"
+        );
+        assert!(
+            !w.in_sight(Vec2::ZERO, Vec2::new(6.0, 0.0)),
+            "on its far surface"
+        );
+        assert!(
+            w.in_sight(Vec2::new(1.0, 1.0), Vec2::new(1.0, 1.0)),
+            "itself"
+        );
+    }
 
     /// `n` circles, squares and walls in turn, centred within `side` m of
     /// the origin: radii and half-sides drawn from `size`, walls' lengths
