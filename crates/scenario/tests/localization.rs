@@ -51,6 +51,12 @@ fn odometry_alone_drifts_and_the_filter_with_fixes_does_not() {
     // paper's run: metres off.
     assert!(o.rms_position_error_m > 0.5, "odometry {o:?}");
     assert!(o.max_position_error_m > 2.0, "odometry {o:?}");
+    // Metres off in what they believe, and still no contact: the safety
+    // layer works on what a robot senses (relative, put where it believes
+    // itself: a rigid move of the scene), so its margin holds in the
+    // world whatever the estimate's error; it needs no growing with it.
+    assert_eq!(odo.collisions, 0, "odometry {odo:?}");
+    assert!(odo.min_obstacle_clearance >= 0.0, "odometry {odo:?}");
     // The filter: a fix of 0.3 m once a second, the leader's range and
     // bearing for the followers.
     assert!(e.rms_position_error_m < 0.3, "ekf {e:?}");
