@@ -133,6 +133,9 @@ pub struct LeaderView<'a> {
     /// The route to the target on the leader's map (`[navigation]`), if
     /// it has one.
     pub route: Option<RouteAhead<'a>>,
+    /// The leader's map (`[navigation]`: the world's, or the one it draws
+    /// from its scans), if it has one.
+    pub map: Option<&'a crate::navigation::map::ClearanceMap>,
     pub reports: &'a [Report],
     /// The squads its own meets, as the leaders hear each other (with
     /// `[safety] robots = "reciprocal"`).
@@ -340,21 +343,15 @@ impl Paper {
             fit.release();
             return None;
         }
+        if let Some(map) = view.map {
+            fit.note_map(map, target.pos, reach);
+        }
         if !resting || pose.pos.distance(target.pos) > REST_RANGE_M {
             return fit.heading;
         }
         let clear = view.body.radius + self.params.crossing.margin_m;
         let plan = (view.plan.scale, view.plan.rotation);
-        let chosen = match fit.heading {
-            Some(h) => h,
-            None => {
-                let shrink = self.params.crossing.shrink_to;
-                let (h, s) = fit.rest_for(f, plan, target, clear, shrink);
-                fit.scale = (s != view.plan.scale).then_some(s);
-                h
-            }
-        };
-        fit.heading = Some(chosen);
+        let chosen = fit.choose(f, plan, target, clear, self.params.crossing.shrink_to);
         (chosen != target.theta).then_some(chosen)
     }
 

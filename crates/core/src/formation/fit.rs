@@ -17,6 +17,7 @@ use crate::sensing::Beam;
 
 use super::passage::least_scale;
 use super::{gradient, Formation};
+use crate::navigation::map::ClearanceMap;
 
 /// Side of a cell of the local map, m.
 const CELL_M: f64 = 0.1;
@@ -36,6 +37,10 @@ pub struct RestFit {
     pub scale: Option<f64>,
     /// Whether the slots were taken afresh at it.
     reassigned: bool,
+    /// How many cells had been seen when it was chosen.
+    seen_at_choice: usize,
+    /// Whether the leader's map round the target is among what was seen.
+    mapped: bool,
 }
 
 fn cell_of(p: Vec2) -> (i32, i32) {
@@ -57,11 +62,81 @@ impl RestFit {
         }
     }
 
+    /// The heading (and [`RestFit::scale`]) to wait at: the one held, while
+    /// it clears every slot of what has been seen; chosen afresh
+    /// ([`RestFit::rest_for`]) when none is held, or when cells seen since
+    /// block a slot of the one held, and taken if it blocks fewer (the
+    /// followers then take the slots afresh). A rest chosen on arrival was
+    /// held for good: a disc seen only once the leader had turned left
+    /// slots inside it, and the formation was never restored.
+    pub fn choose(
+        &mut self,
+        formation: &Formation,
+        (scale, rotation): (f64, f64),
+        at: Pose,
+        clear: f64,
+        shrink_to: f64,
+    ) -> f64 {
+        let blocked = |fit: &Self, h: f64, s: f64| {
+            fit.blocked_slots(formation, (s, rotation), Pose { theta: h, ..at }, clear)
+        };
+        let held = self
+            .heading
+            .map(|h| (h, blocked(self, h, self.scale.unwrap_or(scale))));
+        match held {
+            Some((h, 0)) => return h,
+            Some((h, _)) if self.cells.len() == self.seen_at_choice => return h,
+            _ => {}
+        }
+        let (h, s) = self.rest_for(formation, (scale, rotation), at, clear, shrink_to);
+        self.seen_at_choice = self.cells.len();
+        if let Some((old, n)) = held {
+            if blocked(self, h, s) >= n {
+                return old;
+            }
+            self.reassigned = false;
+        }
+        self.heading = Some(h);
+        self.scale = (s != scale).then_some(s);
+        h
+    }
+
+    /// Takes the leader's map (`[navigation]`) within `within` m of a
+    /// still target at `centre` among what it has seen, once a rest:
+    /// every cell the map has an obstacle in. What its scans show of the
+    /// ground round the target is what lay in view on the way in; a ring's
+    /// slots behind the leader fell inside a disc it never faced, and the
+    /// formation was never restored. (A sensed map holds only what the
+    /// scans showed, so it adds nothing wrong.)
+    pub fn note_map(&mut self, map: &ClearanceMap, centre: Vec2, within: f64) {
+        if self.mapped {
+            return;
+        }
+        self.mapped = true;
+        let (lo, hi) = (
+            cell_of(centre - Vec2::new(within, within)),
+            cell_of(centre + Vec2::new(within, within)),
+        );
+        for i in lo.0..=hi.0 {
+            for j in lo.1..=hi.1 {
+                let c = Vec2::new((i as f64 + 0.5) * CELL_M, (j as f64 + 0.5) * CELL_M);
+                // The cell's centre nearer an obstacle than half its diagonal:
+                // some of it is inside one.
+                if c.distance(centre) <= within
+                    && map.clearance(c) < CELL_M * std::f64::consts::FRAC_1_SQRT_2
+                {
+                    self.cells.insert((i, j));
+                }
+            }
+        }
+    }
+
     /// The target moves again: no heading is held (what was seen stays).
     pub fn release(&mut self) {
         self.heading = None;
         self.scale = None;
         self.reassigned = false;
+        self.mapped = false;
     }
 
     /// Whether the leader, at heading `theta`, has just turned to the
@@ -227,6 +302,44 @@ mod tests {
         // Nothing seen: it keeps its heading.
         let empty = RestFit::default();
         assert_eq!(empty.heading_for(&f, (1.0, 0.0), at, clear), 0.0);
+    }
+
+    #[test]
+    fn a_disc_on_the_map_but_never_in_view_is_kept_clear_at_rest() {
+        // The same disc behind the leader, never in its scans: nothing seen
+        // blocks its slots, and the rest is chosen at its own heading;
+        // once its map is taken in, the rest held is chosen again and it
+        // turns to a heading whose slots are clear (a second call adds
+        // nothing).
+        let world = World::new(vec![Obstacle::Circle {
+            center: Vec2::new(-1.2, 0.8),
+            radius: 0.5,
+        }]);
+        let region = crate::geometry::Aabb {
+            min: Vec2::new(-10.0, -10.0),
+            max: Vec2::new(10.0, 10.0),
+        };
+        let map = ClearanceMap::of(&world, region, 3.0);
+        let f = Formation::build("triangle", &Shape::Triangle, 5, 1.0);
+        let (at, clear) = (Pose::new(0.0, 0.0, 0.0), 0.25);
+        let mut fit = RestFit::default();
+        assert_eq!(
+            fit.choose(&f, (1.0, 0.0), at, clear, 0.6),
+            0.0,
+            "nothing seen"
+        );
+        fit.note_map(&map, Vec2::ZERO, 4.0);
+        let cells = fit.cells.len();
+        assert!(cells > 0 && fit.blocked_slots(&f, (1.0, 0.0), at, clear) > 0);
+        let h = fit.choose(&f, (1.0, 0.0), at, clear, 0.6);
+        assert!(h.abs() > 0.1, "it turns: {h}");
+        let s = fit.scale.unwrap_or(1.0);
+        assert_eq!(
+            fit.blocked_slots(&f, (s, 0.0), Pose { theta: h, ..at }, clear),
+            0
+        );
+        fit.note_map(&map, Vec2::ZERO, 4.0);
+        assert_eq!(fit.cells.len(), cells);
     }
 
     /// What a leader at the origin saw of `world`, facing each of

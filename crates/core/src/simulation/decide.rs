@@ -265,6 +265,7 @@ fn lead(cx: &Context, sq: &mut Squad, leader: RobotId) -> Option<LeadEffects> {
                 points: &r.points,
                 lookahead_m: cx.cfg.navigation.lookahead_m,
             }),
+            map: cx.navigator.and_then(|n| n.map_of(&sq.route)),
             reports: &sq.reports,
             meeting,
             claims: &senses.claims,

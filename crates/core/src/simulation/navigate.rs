@@ -31,6 +31,14 @@ pub(super) struct Navigator {
     cap: f64,
 }
 
+impl Navigator {
+    /// The map a squad's leader plans on (`rs` its route state): the
+    /// world's, or the one it draws from its scans, once made.
+    pub(super) fn map_of<'a>(&'a self, rs: &'a RouteState) -> Option<&'a ClearanceMap> {
+        (self.known.as_ref()).or(rs.sensed.as_deref().map(SensedMap::map))
+    }
+}
+
 /// On a sensed map, a route is planned again this soon after the last
 /// when a scan has shown something new where the travel formation would
 /// pass, s (the planning budget: a few milliseconds each).
