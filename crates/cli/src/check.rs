@@ -302,9 +302,19 @@ fn check_contacts(run: &Run, allowed: u64) -> Result<Vec<Verdict>> {
         contacts += now.difference(&touching).count() as u64;
         touching = now;
     }
+    let obstacles = if min_clear.is_finite() {
+        format!("least obstacle clearance {min_clear:.3} m")
+    } else {
+        "no obstacle".to_string()
+    };
+    let robots = if min_sep.is_finite() {
+        format!("closest robots {min_sep:.3} m apart (centres)")
+    } else {
+        "no two robots".to_string()
+    };
     Ok(vec![verdict(
         contacts <= allowed,
-        format!("{contacts} contacts (allowed {allowed}); closest robots {min_sep:.3} m apart (centres), least obstacle clearance {min_clear:.3} m"),
+        format!("{contacts} contacts (allowed {allowed}); {robots}, {obstacles}"),
     )])
 }
 
