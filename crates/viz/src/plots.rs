@@ -8,7 +8,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::data::{Frame, RunData, Shape};
+use crate::data::{Frame, RunData, Shape, TargetRow};
 use crate::figure::{
     self, pt, tick, Entry, Mark, Size, DOUBLE_COLUMN_IN, LABEL, PT, SINGLE_COLUMN_IN, TICK,
 };
@@ -145,20 +145,31 @@ pub fn draw_robot<DB: DrawingBackend>(
     Ok(())
 }
 
-/// The formation at one instant: thin lines from the leader to each
-/// follower's slot, and the slots as small rings.
+/// The formation at one instant: thin lines from each squad's leader to
+/// each of its followers' slots, and the slots as small rings.
 pub fn draw_formation<DB: DrawingBackend>(
     chart: &mut Chart<DB>,
     f: &Frame,
     r: f64,
     lw: u32,
 ) -> Result<(), VizError> {
-    let Some(l) = f.leader(0) else { return Ok(()) };
+    // Each squad's leader, by squad (one pass: a frame may hold 10^5).
+    let mut leaders: Vec<Option<(f64, f64)>> = Vec::new();
+    for l in f.robots.iter().filter(|x| x.role == Role::Leader) {
+        let k = l.squad as usize;
+        if leaders.len() <= k {
+            leaders.resize(k + 1, None);
+        }
+        leaders[k] = Some((l.x, l.y));
+    }
     for row in f.robots.iter().filter(|x| x.role == Role::Follower) {
+        let Some(&Some(l)) = leaders.get(row.squad as usize) else {
+            continue;
+        };
         if let Some(g) = row.goal {
             chart
                 .draw_series(std::iter::once(PathElement::new(
-                    vec![(l.x, l.y), g],
+                    vec![l, g],
                     BLACK.mix(0.25).stroke_width(lw),
                 )))
                 .map_err(draw_err)?;
@@ -319,15 +330,24 @@ fn trajectories_on<DB: DrawingBackend>(
             }
         }
     }
-    let tpath: Vec<(f64, f64)> = data
-        .targets
-        .iter()
-        .filter(|t| t.squad == 0)
-        .map(|t| (t.x, t.y))
-        .collect();
-    chart
-        .draw_series(LineSeries::new(tpath, TARGET.stroke_width(pt(1.5))))
-        .map_err(draw_err)?;
+    // Every squad's target, its path and where it was at each instant
+    // drawn (one pass over the rows, which come in time order).
+    let mut targets: Vec<Vec<TargetRow>> = Vec::new();
+    for t in &data.targets {
+        let k = t.squad as usize;
+        if targets.len() <= k {
+            targets.resize(k + 1, Vec::new());
+        }
+        targets[k].push(*t);
+    }
+    for path in &targets {
+        chart
+            .draw_series(LineSeries::new(
+                path.iter().map(|t| (t.x, t.y)),
+                TARGET.stroke_width(pt(1.5)),
+            ))
+            .map_err(draw_err)?;
+    }
     for id in data.ids() {
         let s = data.series(id);
         let leader = s.first().is_some_and(|r| r.role == Role::Leader);
@@ -349,8 +369,13 @@ fn trajectories_on<DB: DrawingBackend>(
             let color = role_color(row.role);
             draw_robot(&mut chart, (row.x, row.y, row.theta), r, color, 0.75, lw)?;
         }
-        if let Some(t) = data.target_at(0, f.t) {
-            draw_robot(&mut chart, (t.x, t.y, t.theta), r, TARGET, 0.75, lw)?;
+        for path in &targets {
+            let k = path
+                .partition_point(|t| t.t < f.t)
+                .min(path.len().saturating_sub(1));
+            if let Some(t) = path.get(k) {
+                draw_robot(&mut chart, (t.x, t.y, t.theta), r, TARGET, 0.75, lw)?;
+            }
         }
     }
     let last = data.frames.last().expect("frames");
