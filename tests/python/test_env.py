@@ -275,6 +275,19 @@ def _driven(sim, steps):
         sim.step()
 
 
+def _go_on_alike(a, *others):
+    """Drives `a` and each of `others` on alike, then asserts they agree to
+    the bit: state, events, and the trace recorded so far."""
+    for sim in (a, *others):
+        _driven(sim, 40)
+        sim.step(200)
+    for other in others:
+        for key in ("x", "y", "theta", "v", "omega", "xe", "lyapunov"):
+            assert np.array_equal(a.state()[key], other.state()[key], equal_nan=True), key
+        assert a.events() == other.events()
+        assert np.array_equal(a.trace()["x"], other.trace()["x"])
+
+
 def test_a_restored_simulation_continues_bit_for_bit():
     a = formica.Simulation.paper()
     _driven(a, 80)
@@ -282,15 +295,7 @@ def test_a_restored_simulation_continues_bit_for_bit():
     b = formica.Simulation.restore(snap)
     c = pickle.loads(pickle.dumps(a))
     assert b.steps == c.steps == a.steps == 80
-    for sim in (a, b, c):
-        _driven(sim, 40)
-        sim.step(200)
-    for key in ("x", "y", "theta", "v", "omega", "xe", "lyapunov"):
-        assert np.array_equal(a.state()[key], b.state()[key], equal_nan=True), key
-        assert np.array_equal(a.state()[key], c.state()[key], equal_nan=True), key
-    assert a.events() == b.events()
-    # The trace recorded so far is the original's too.
-    assert np.array_equal(a.trace()["x"], b.trace()["x"])
+    _go_on_alike(a, b, c)
 
 
 def test_a_copy_goes_on_bit_for_bit_and_apart_from_the_original():
@@ -305,14 +310,7 @@ def test_a_copy_goes_on_bit_for_bit_and_apart_from_the_original():
     before = a.state()["x"].copy()
     _driven(b, 5)
     assert a.steps == 80 and np.array_equal(a.state()["x"], before)
-    for sim in (a, c, d):
-        _driven(sim, 40)
-        sim.step(200)
-    for key in ("x", "y", "theta", "v", "omega", "xe", "lyapunov"):
-        assert np.array_equal(a.state()[key], c.state()[key], equal_nan=True), key
-        assert np.array_equal(a.state()[key], d.state()[key], equal_nan=True), key
-    assert a.events() == c.events() == d.events()
-    assert np.array_equal(a.trace()["x"], c.trace()["x"])
+    _go_on_alike(a, c, d)
     assert not np.array_equal(a.state()["x"], b.state()["x"])
 
 
