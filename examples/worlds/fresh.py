@@ -119,8 +119,11 @@ def world(rng, family):
         else:
             mid = ((lo[0]+g[0])/2 + rng.uniform(-3, 3), (lo[1]+g[1])/2 + rng.uniform(-5, 5))
             target = f'{{ path = "polyline", points = [{pt(((lo[0]+hi[0])/2+4, (lo[1]+hi[1])/2))}, {pt(mid)}, {pt(g)}], speed = {fmt(rng.uniform(0.15, 0.5))} }}'
-        pf = rng.choice(['[]', '["columns"]', '["wedge", "columns"]', '[]'])
-        sq = f'[[squads]]\nrobots = {rb}\nformation = "{f}"\nspacing = {fmt(spacing)}\npassage_formations = {pf}\n'
+        # None: the key left out, as most users would (the default list).
+        pf = rng.choice(['[]', '["columns"]', '["wedge", "columns"]', None])
+        sq = f'[[squads]]\nrobots = {rb}\nformation = "{f}"\nspacing = {fmt(spacing)}\n'
+        if pf is not None:
+            sq += f'passage_formations = {pf}\n'
         sq += f'spawn = {{ kind = "random", min = {pt(lo)}, max = {pt(hi)}, gap = {fmt(max(0.3, radius*2+0.05))} }}\ntarget = {target}\n'
         if rng.random() < 0.3:
             t = rng.uniform(5, 40)

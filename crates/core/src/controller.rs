@@ -369,9 +369,27 @@ impl Paper {
     }
 }
 
+/// Whether the ground from the leader to `other` is open, `room` m either
+/// side of the way: on its map if it has one, else as far as its scan
+/// reaches toward `other` (every ray within 45 degrees of it free to
+/// `other`'s distance or the sensor's reach).
+fn open_between(view: &LeaderView, other: Vec2, room: f64) -> bool {
+    let pose = view.readings.pose;
+    if let Some(map) = view.map {
+        return map.least_along(pose.pos, other) >= room.min(map.cap);
+    }
+    let to = other - pose.pos;
+    let bearing = wrap_angle(to.angle() - pose.theta);
+    let d = to.length();
+    (view.readings.scan.iter())
+        .filter(|b| wrap_angle(b.bearing - bearing).abs() <= std::f64::consts::FRAC_PI_4)
+        .all(|b| b.obstacle.is_none() || b.distance >= d)
+}
+
 impl Paper {
     /// The point round the ring of the squads whose ways cross its own,
-    /// if they make one and its way cuts it.
+    /// if they make one and its way cuts it; else the point that passes a
+    /// squad coming head on.
     fn round(&self, view: &LeaderView) -> Option<Vec2> {
         let pos = view.readings.pose.pos;
         let travel = view.plan.travel();
@@ -383,9 +401,14 @@ impl Paper {
             to: view.target.pose.pos,
             radius: reach * travel.scale + view.body.radius,
         };
-        let ring = roundabout::ring(&own, view.intents)?;
         let to = view.aim().unwrap_or(own.to);
-        roundabout::steer(&ring, pos, to, 2.0 * self.params.crossing.lookahead_m)
+        let ahead = 2.0 * self.params.crossing.lookahead_m;
+        match roundabout::ring(&own, view.intents) {
+            Some(ring) => roundabout::steer(&ring, pos, to, ahead),
+            None => roundabout::pass_right(&own, to, view.intents, ahead, |at, room| {
+                open_between(view, at, room)
+            }),
+        }
     }
 
     /// Stuck, with a route (`routed`): the route alone for a while, in
@@ -425,7 +448,8 @@ impl Method for Paper {
         followers.clear();
         followers.extend(view.reports.iter().map(|r| r.pos));
         // Along its route, the leader steers for a point ahead on it; round
-        // the ring where squads meet from many sides.
+        // the ring where squads meet from many sides; to its right of a squad
+        // coming head on.
         let aim = self.round(view).or(view.aim());
         let fit = self.passage_fit(view);
         let input = PilotInput {

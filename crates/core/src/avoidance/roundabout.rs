@@ -7,6 +7,14 @@
 //! leaves it where the way to its target no longer cuts the ring: squads
 //! that met at one point follow one another round the ring instead.
 //!
+//! Two squads head on (their ways nearly opposite, each ahead of the
+//! other, nearer than one's width to the other's way) pass side by side:
+//! each keeps to its right by half of what their widths need
+//! ([`pass_right`]), so that neither threads its squad through the other.
+//! Both leaders measure the same offset between them, so they agree on
+//! the side without a word: on the right, unless they are already more
+//! than half of the way to passing on the left.
+//!
 //! Squads meet where their ways cross if they come there at about one time
 //! (at one speed). Every leader that hears the same squads finds the same
 //! ring: its centre is the mean of where they meet, its size set by how
@@ -59,19 +67,19 @@ fn crossing(a: (Vec2, Vec2), b: (Vec2, Vec2)) -> Option<Vec2> {
     ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u)).then(|| a.0 + r * t)
 }
 
+/// Where squads `a` and `b` meet: where their ways cross, if they come
+/// there at about one time (at one speed: within their widths and
+/// [`SLACK_M`] of one another along their ways).
+fn meet(a: &Intent, b: &Intent) -> Option<Vec2> {
+    crossing((a.from, a.to), (b.from, b.to)).filter(|x| {
+        (x.distance(a.from) - x.distance(b.from)).abs() <= 2.0 * (a.radius + b.radius) + SLACK_M
+    })
+}
+
 /// The ring of the squads whose ways cross `own`'s, among `heard` (the
 /// other squads): `None` unless [`MIN_SQUADS`] or more ways, `own`'s
 /// with them, cross.
 pub fn ring(own: &Intent, heard: &[Intent]) -> Option<Ring> {
-    let way = |i: &Intent| (i.from, i.to);
-    // Two squads meet where their ways cross, if they come there at about
-    // one time (at one speed: within their widths and [`SLACK_M`] of one
-    // another along their ways).
-    let meet = |a: &Intent, b: &Intent| {
-        crossing(way(a), way(b)).filter(|x| {
-            (x.distance(a.from) - x.distance(b.from)).abs() <= 2.0 * (a.radius + b.radius) + SLACK_M
-        })
-    };
     // Those whose ways meet `own`'s, looked at again rather than kept: a
     // plan allocates nothing.
     let member = |o: &&Intent| meet(own, o).is_some();
@@ -131,6 +139,65 @@ pub fn steer(ring: &Ring, pos: Vec2, target: Vec2, ahead: f64) -> Option<Vec2> {
     Some(c + at.rotated(ahead / r))
 }
 
+/// Two ways are head on when their directions are within this of
+/// opposite (cosine of 35 degrees).
+const HEAD_ON_COS: f64 = 0.82;
+
+/// Room kept between two squads passing head on, m.
+const PASSING_ROOM_M: f64 = 0.3;
+
+/// The point a leader at `own.from`, steering for `toward`, makes for to
+/// pass the nearest squad of `heard` coming head on: `ahead` m on, moved
+/// to the side by its half of what the two squads' widths still need.
+/// `None` when no squad comes head on, or they already pass clear, or a
+/// third squad is as near as that one (traffic of more than two is the
+/// ring's, or the robots' own avoidance's), or the ground between them is
+/// not `open` (asked with the other's position and the room the two need
+/// either side of the way between them: a gap or a corridor between them
+/// is the lanes' ([`crate::avoidance::crossing`])).
+pub fn pass_right(
+    own: &Intent,
+    toward: Vec2,
+    heard: &[Intent],
+    ahead: f64,
+    open: impl Fn(Vec2, f64) -> bool,
+) -> Option<Vec2> {
+    let u = (toward - own.from).normalized_or_zero();
+    let right = Vec2::new(u.y, -u.x);
+    let reach = own.from.distance(own.to);
+    let head_on = |b: &Intent| {
+        let v = (b.to - b.from).normalized_or_zero();
+        let rel = b.from - own.from;
+        let along = u.dot(rel);
+        // Ahead of each other, nearly opposite, short of own target.
+        u.dot(v) < -HEAD_ON_COS && along > 0.0 && v.dot(-rel) > 0.0 && along < reach + b.radius
+    };
+    let (k, b) = (heard.iter().enumerate())
+        .filter(|(_, b)| head_on(b))
+        .min_by(|a, b| {
+            own.from
+                .distance(a.1.from)
+                .total_cmp(&own.from.distance(b.1.from))
+        })?;
+    let near = own.from.distance(b.from);
+    let third = (heard.iter().enumerate())
+        .any(|(j, c)| j != k && own.from.distance(c.from) <= near + c.radius);
+    let need = own.radius + b.radius + PASSING_ROOM_M;
+    if third || !open(b.from, need) {
+        return None;
+    }
+    let lateral = right.dot(b.from - own.from);
+    // Both measure one lateral offset (how far the other is on one's
+    // right, m): each passes with the other on its left unless the other
+    // is already more than half of the way past on its right.
+    let shift = if lateral > 0.5 * need {
+        -(need - lateral).max(0.0)
+    } else {
+        need + lateral
+    };
+    (shift.abs() > 1e-3).then(|| own.from + u * ahead + right * (0.5 * shift))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -179,6 +246,98 @@ mod tests {
         let mut late = squads(3, 20.0);
         late[2].from = late[2].from * 2.0;
         assert_eq!(ring(&late[0], &late[1..]), None);
+    }
+
+    #[test]
+    fn squads_head_on_each_keep_right_by_half_of_what_they_need() {
+        let a = Intent {
+            squad: SquadId(0),
+            from: Vec2::new(-10.0, 0.0),
+            to: Vec2::new(10.0, 0.0),
+            radius: 1.5,
+        };
+        let b = Intent {
+            squad: SquadId(1),
+            from: a.to,
+            to: a.from,
+            radius: 1.0,
+        };
+        // On one line: each moves right (a bound east: south) by half of
+        // 1.5 + 1.0 + the room.
+        let need = 2.5 + PASSING_ROOM_M;
+        let pa = pass_right(&a, a.to, &[b], 2.0, |_, _| true).unwrap();
+        let pb = pass_right(&b, b.to, &[a], 2.0, |_, _| true).unwrap();
+        assert!(
+            (pa - Vec2::new(-8.0, -0.5 * need)).length() < 1e-12,
+            "{pa:?}"
+        );
+        assert!((pb - Vec2::new(8.0, 0.5 * need)).length() < 1e-12, "{pb:?}");
+        // Already their widths apart (here the other on the right): nothing.
+        let apart = Intent {
+            from: Vec2::new(10.0, -need),
+            to: Vec2::new(-10.0, -need),
+            ..b
+        };
+        assert_eq!(pass_right(&a, a.to, &[apart], 2.0, |_, _| true), None);
+        // Most of the way to passing with the other on the right: on to
+        // the left, by the half of what is missing.
+        let left = Intent {
+            from: Vec2::new(10.0, -0.8 * need),
+            to: Vec2::new(-10.0, -0.8 * need),
+            ..b
+        };
+        let p = pass_right(&a, a.to, &[left], 2.0, |_, _| true).unwrap();
+        assert!((p.y - 0.1 * need).abs() < 1e-12, "{p:?}");
+        // Most of the way on the right (the other on the left): on right.
+        let right = Intent {
+            from: Vec2::new(10.0, 0.8 * need),
+            to: Vec2::new(-10.0, 0.8 * need),
+            ..b
+        };
+        let p = pass_right(&a, a.to, &[right], 2.0, |_, _| true).unwrap();
+        assert!((p.y + 0.1 * need).abs() < 1e-12, "{p:?}");
+        // Behind, beyond the target, or crossing at right angles: nothing.
+        let behind = Intent {
+            from: Vec2::new(-15.0, 0.0),
+            to: Vec2::new(-30.0, 0.0),
+            ..b
+        };
+        let beyond = Intent {
+            from: Vec2::new(30.0, 0.0),
+            to: Vec2::new(12.0, 0.0),
+            ..b
+        };
+        let across = Intent {
+            from: Vec2::new(0.0, 10.0),
+            to: Vec2::new(0.0, -10.0),
+            ..b
+        };
+        for o in [behind, beyond, across] {
+            assert_eq!(pass_right(&a, a.to, &[o], 2.0, |_, _| true), None, "{o:?}");
+        }
+        // A third squad as near as the one head on: not two squads alone.
+        let third = Intent {
+            squad: SquadId(2),
+            from: Vec2::new(0.0, 12.0),
+            to: Vec2::new(0.0, -12.0),
+            ..b
+        };
+        assert_eq!(pass_right(&a, a.to, &[b, third], 2.0, |_, _| true), None);
+        let far = Intent {
+            from: Vec2::new(0.0, 40.0),
+            ..third
+        };
+        let open = |_, _| true;
+        assert_eq!(pass_right(&a, a.to, &[b, far], 2.0, open), Some(pa));
+        // Ground between them that is not open (a wall with a gap): the
+        // lanes', not this.
+        let asked = std::cell::Cell::new(None);
+        let walled = |at: Vec2, room: f64| {
+            asked.set(Some((at, room)));
+            false
+        };
+        assert_eq!(pass_right(&a, a.to, &[b], 2.0, walled), None);
+        assert_eq!(asked.get(), Some((b.from, need)));
     }
 
     #[test]

@@ -129,8 +129,8 @@ impl Simulation {
 
     /// Where every squad is bound as the step begins, into `intents` (by
     /// squad: a squad without a leader has radius 0, and is heard by no
-    /// one), and the grid of its leaders' positions, when there are
-    /// squads enough for a roundabout.
+    /// one), and the grid of its leaders' positions, when there are two
+    /// squads or more (two may meet head on, three make a roundabout).
     fn gather_intents(
         &self,
         Intents {
@@ -140,7 +140,7 @@ impl Simulation {
         }: &mut Intents,
     ) {
         intents.clear();
-        if self.squads.len() < roundabout::MIN_SQUADS {
+        if self.squads.len() < 2 {
             return;
         }
         let body = self.cfg.robot.radius;
