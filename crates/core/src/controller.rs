@@ -463,6 +463,7 @@ impl Method for Paper {
             followers: &followers,
             neighbours: view.readings.neighbours,
             route: view.route.map(|r| r.points),
+            map: view.map,
             squad: view.body.squad,
             claims: view.claims,
         };

@@ -465,8 +465,9 @@ pub struct Squad {
     #[serde(default = "default_crossing_formation")]
     pub crossing_formation: String,
     /// The formations a passage may be crossed in (the crossing
-    /// formation with them); none: the crossing formation alone.
-    #[serde(default)]
+    /// formation with them): by default the two columns; `[]`: the
+    /// crossing formation alone.
+    #[serde(default = "default_passage_formations")]
     pub passage_formations: Vec<String>,
     pub spawn: Spawn,
     pub target: Target,
@@ -485,6 +486,10 @@ fn default_spacing() -> f64 {
 fn default_formation() -> String {
     "triangle".into()
 }
+fn default_passage_formations() -> Vec<String> {
+    vec!["columns".into()]
+}
+
 fn default_crossing_formation() -> String {
     "line".into()
 }

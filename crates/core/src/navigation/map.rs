@@ -230,6 +230,51 @@ impl ClearanceMap {
         self.cell_of(p).map_or(self.cap, |(i, j)| self.at(i, j))
     }
 
+    /// The clearance at `p` itself, m, and how much it may overstate the
+    /// truth: exact on a map drawn from the world as it is looked at; a
+    /// cell's (the clearance at its centre, within half its diagonal) on
+    /// one held whole.
+    pub fn clearance_at(&self, p: Vec2) -> (f64, f64) {
+        match &self.clear {
+            Cells::Lazy { world, .. } => (
+                world.clearance_within(p, self.cap).clamp(0.0, self.cap),
+                0.0,
+            ),
+            Cells::Dense(_) => (
+                self.clearance(p),
+                self.cell * std::f64::consts::FRAC_1_SQRT_2,
+            ),
+        }
+    }
+
+    /// The width of the way at `p` across travel along `dir` (a unit
+    /// vector), m: twice the most clearance (less what it may overstate)
+    /// along the cut through `p` square to `dir`, walked out a cell at a
+    /// time to within a cell of a surface on either side (so never
+    /// across one: clearance falls by no more than the distance walked).
+    /// Never wider than the way is there: a point of clearance c has both
+    /// walls at least c from it along the cut. Unbounded where either
+    /// side opens to the cap.
+    pub fn width_across(&self, p: Vec2, dir: Vec2) -> f64 {
+        let across = Vec2::new(-dir.y, dir.x);
+        let (mut most, slack) = self.clearance_at(p);
+        for side in [1.0, -1.0] {
+            let mut s = self.cell;
+            loop {
+                let (c, _) = self.clearance_at(p + across * (side * s));
+                if c >= self.cap {
+                    return f64::INFINITY;
+                }
+                most = most.max(c);
+                if c <= slack + self.cell {
+                    break;
+                }
+                s += self.cell;
+            }
+        }
+        2.0 * (most - slack).max(0.0)
+    }
+
     /// The least clearance along the segment from `a` to `b`, sampled
     /// every half cell, m.
     pub fn least_along(&self, a: Vec2, b: Vec2) -> f64 {
@@ -271,6 +316,59 @@ fn grid(region: Aabb, cell: f64, most: usize) -> (Vec2, f64, usize, usize) {
 mod tests {
     use super::*;
     use crate::world::Obstacle;
+
+    #[test]
+    fn the_width_across_a_gap_is_never_more_than_it_is_and_near_it_on_its_axis() {
+        // Two discs 1.025 m apart along a line 35 degrees off the x axis
+        // (the oblique gap of `scenarios/oblique-gap.toml`).
+        let (a, b) = (Vec2::new(4.7675, 0.8768), Vec2::new(7.2325, -0.8768));
+        let disc = |center| Obstacle::Circle {
+            center,
+            radius: 1.0,
+        };
+        let world = Arc::new(World::new(vec![disc(a), disc(b)]));
+        let true_width = a.distance(b) - 2.0;
+        let region = Aabb::around([Vec2::new(-2.0, -6.0), Vec2::new(14.0, 6.0)]);
+        let known = ClearanceMap::lazy(world.clone(), region, 3.0);
+        let drawn = ClearanceMap::build(&world, region, 0.1, 3.0);
+        let mid = (a + b) * 0.5;
+        let axis = (b - a)
+            .normalized_or_zero()
+            .rotated(std::f64::consts::FRAC_PI_2);
+        for map in [&known, &drawn] {
+            // On the gap's axis, at its narrowest: within two cells.
+            let w = map.width_across(mid, axis);
+            assert!(w <= true_width && w > true_width - 2.0 * map.cell, "{w}");
+            // Across any way through the gap, anywhere near it: never more
+            // than from wall to wall along the cut.
+            for k in 0..24 {
+                let dir = axis.rotated((k as f64 - 12.0) * 5f64.to_radians());
+                for s in [-1.0, -0.5, 0.0, 0.5, 1.0] {
+                    let p = mid + axis * s;
+                    let w = map.width_across(p, dir);
+                    let across = Vec2::new(-dir.y, dir.x);
+                    let wall = |d: Vec2| {
+                        let ray = crate::geometry::Ray { origin: p, dir: d };
+                        [a, b]
+                            .iter()
+                            .filter_map(|&c| crate::geometry::ray_circle(&ray, c, 1.0))
+                            .fold(f64::INFINITY, f64::min)
+                    };
+                    let walls = wall(across) + wall(-across);
+                    assert!(w <= walls + 1e-9, "{k} {s}: {w} > {walls}");
+                }
+            }
+        }
+        // The map drawn from the world is exact; the one held whole is
+        // read at its cells' centres.
+        assert_eq!(known.clearance_at(mid).1, 0.0);
+        assert!(drawn.clearance_at(mid).1 > 0.0);
+        // A cut that opens to the cap on one side is unbounded.
+        assert_eq!(
+            known.width_across(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0)),
+            f64::INFINITY
+        );
+    }
 
     #[test]
     fn a_cells_clearance_is_the_distance_to_the_nearest_surface() {

@@ -200,6 +200,7 @@ mod tests {
                 followers: &stuck,
                 neighbours: &[],
                 route: None,
+                map: None,
                 squad: crate::robot::SquadId(0),
                 claims: &[],
             };
@@ -236,6 +237,7 @@ mod tests {
             followers: &out,
             neighbours: &[],
             route: None,
+            map: None,
             squad: crate::robot::SquadId(0),
             claims: &[],
         };
@@ -285,6 +287,7 @@ mod tests {
             followers: &[],
             neighbours: &[],
             route: None,
+            map: None,
             squad: crate::robot::SquadId(0),
             claims: &[],
         };

@@ -82,8 +82,9 @@ impl Crossing {
         self.depth = 0.0;
         self.ahead = None;
         // What fits every gap of the chain so far.
+        self.map_width = self.map_width.min(input.width_on_map(&next));
         let certain = next.least_width(input.pose.pos, ray_spacing(input.scan));
-        self.least_width = self.least_width.min(certain);
+        self.least_width = self.least_width.min(certain.min(self.map_width));
         self.chained = true;
         self.want = Some(input.fit.choose(self.least_width));
         self.apply_want(input.t, params);

@@ -76,10 +76,12 @@ impl Crossing {
         })
     }
 
-    /// The width of `gap` for certain from the leader, m, in its lane if
-    /// it has taken one.
+    /// The width of `gap` for certain from the leader (at its scan's
+    /// resolution, and no wider than on its map), m, in its lane if it
+    /// has taken one.
     pub(super) fn usable_width(&self, gap: &Gap, input: &PilotInput) -> f64 {
-        let certain = gap.least_width(input.pose.pos, ray_spacing(input.scan));
+        let scanned = gap.least_width(input.pose.pos, ray_spacing(input.scan));
+        let certain = scanned.min(self.map_width);
         match self.lane {
             Some(_) => right_lane(certain).1,
             None => certain,
@@ -143,8 +145,8 @@ impl Crossing {
         passable: f64,
         input: &PilotInput,
     ) -> bool {
-        let certain = gap.least_width(input.pose.pos, ray_spacing(input.scan));
-        let (offset, lane) = right_lane(certain);
+        let scanned = gap.least_width(input.pose.pos, ray_spacing(input.scan));
+        let (offset, lane) = right_lane(scanned.min(self.map_width));
         if lane < passable || other.inside && !other.lane {
             return false;
         }

@@ -34,6 +34,7 @@ mod chain;
 mod exit;
 mod held;
 mod lanes;
+mod width;
 pub use exit::WAIT_S as STRAGGLER_WAIT_S;
 
 pub use super::detour::detour_bearing;
@@ -43,6 +44,7 @@ use super::recall::Recall;
 use crate::formation::passage::{Commanded, PassageFit};
 use crate::formation::trail::{Trail, TrailMode};
 use crate::geometry::{nearest_on_segment, wrap_angle, Vec2};
+use crate::navigation::map::ClearanceMap;
 use crate::robot::{Pose, SquadId};
 use crate::sensing::Beam;
 use crate::world::ObstacleId;
@@ -182,6 +184,9 @@ pub struct PilotInput<'a> {
     /// not go through is not in the way (a cul-de-sac's mouth, a pair the
     /// route goes round).
     pub route: Option<&'a [Vec2]>,
+    /// The map the route was planned on, if any: a gap's width on it
+    /// ([`PilotInput::width_on_map`]).
+    pub map: Option<&'a ClearanceMap>,
     /// The leader's squad, and the gaps other squads' leaders are crossing
     /// as it hears them ([`lanes`]).
     pub squad: SquadId,
@@ -211,6 +216,9 @@ pub struct Crossing {
     /// The least width of the passage's gaps so far, m, and whether it
     /// has more than one.
     least_width: f64,
+    /// The width on the leader's map of the gap it crosses (the least of
+    /// a chain's), m, read when the crossing starts or chains on.
+    map_width: f64,
     chained: bool,
     confirm: u32,
     candidate: Option<(ObstacleId, ObstacleId)>,
@@ -277,6 +285,7 @@ impl Default for Crossing {
             passage: None,
             want: None,
             least_width: f64::INFINITY,
+            map_width: f64::INFINITY,
             chained: false,
             confirm: 0,
             candidate: None,
@@ -525,7 +534,7 @@ impl Crossing {
         if self.confirm >= params.confirm_scans && input.t - self.last_switch_t >= params.hold_s {
             // Chosen for the width the gap has for certain from here (in
             // the lane on the right, where a squad crosses it the other way).
-            self.lane = None;
+            (self.lane, self.map_width) = (None, input.width_on_map(&best.gap));
             if let Some(other) = Self::opposing(&best.gap, input) {
                 if !self.take_lane(&best.gap, other, passable, input) && !self.waited_out(input.t) {
                     // One lane, and the other squad is crossing it.

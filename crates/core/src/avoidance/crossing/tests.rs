@@ -90,6 +90,7 @@ pub(super) fn input<'a>(
         followers,
         neighbours: &[],
         route: None,
+        map: None,
         squad: crate::robot::SquadId(0),
         claims: &[],
     }
@@ -309,6 +310,7 @@ fn a_crossing_in_the_travel_formation_is_left_once_the_target_stays_behind() {
             followers,
             neighbours: &[],
             route: None,
+            map: None,
             squad: crate::robot::SquadId(0),
             claims: &[],
         };
