@@ -7,13 +7,13 @@
 //! leaves it where the way to its target no longer cuts the ring: squads
 //! that met at one point follow one another round the ring instead.
 //!
-//! Two squads head on (their ways nearly opposite, each ahead of the
-//! other, nearer than one's width to the other's way) pass side by side:
-//! each keeps to its right by half of what their widths need
+//! Two squads head on (their ways within 35 degrees of opposite, each
+//! ahead of the other, no third squad as near) pass side by side: each
+//! keeps to its right by half of what their widths still need
 //! ([`pass_right`]), so that neither threads its squad through the other.
 //! Both leaders measure the same offset between them, so they agree on
-//! the side without a word: on the right, unless they are already more
-//! than half of the way to passing on the left.
+//! the side without a word: each with the other on its left, unless the
+//! other is already more than half of the way past on its right.
 //!
 //! Squads meet where their ways cross if they come there at about one time
 //! (at one speed). Every leader that hears the same squads finds the same
