@@ -104,7 +104,8 @@ impl Simulation {
                 if !ekf {
                     return;
                 }
-                let anchor = (r.role == Role::Follower)
+                // The leader is measured only when the scanner reads.
+                let anchor = (scan_now && r.role == Role::Follower)
                     .then(|| Anchor::heard(mind.inbox, robots, now, max_age))
                     .flatten();
                 let ranges = (sensor_range, neighbour_range);
@@ -157,7 +158,7 @@ fn measure(
             loc.update(p, m);
         }
     }
-    if let Some(a) = anchor.filter(|_| scan_now) {
+    if let Some(a) = anchor {
         if a.truth.distance(truth.pos) <= neighbour && world.in_sight(truth.pos, a.truth) {
             let (range, bearing) = Localizer::measure(p, truth, a.truth, g);
             let m = Measurement::RangeBearing {
