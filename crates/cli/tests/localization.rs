@@ -159,3 +159,31 @@ fn a_sweeps_localization_key_reaches_every_run_and_its_table() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+#[test]
+fn a_sweeps_beacons_reach_every_run() {
+    let d = common::scratch("loc", "sweep-beacons");
+    std::fs::create_dir_all(&*d).unwrap();
+    let f = d.join("s.toml");
+    let rms = |beacons: &str| -> Vec<f64> {
+        std::fs::write(
+            &f,
+            format!("methods = [\"paper\"]\ninstances = 2\nduration = 60.0\nlocalization = {{ kind = \"ekf\" }}\n{beacons}[[families]]\nname = \"open\"\nkind = \"open\"\n"),
+        )
+        .unwrap();
+        let out = d.join("out");
+        let _ = std::fs::remove_dir_all(&out);
+        formica(&["sweep", f.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+        let table = std::fs::read_to_string(out.join("results.csv")).unwrap();
+        let mut lines = table.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = head.iter().position(|c| *c == "position_rms").unwrap();
+        lines.map(|l| l.split(',').nth(col).unwrap().parse().unwrap()).collect()
+    };
+    let alone = rms("");
+    let seen = rms("beacons = [[-6.0, 3.5], [0.0, -3.5], [6.0, 3.5], [12.0, -3.5], [18.0, 3.5]]\n");
+    assert_eq!(alone.len(), 2);
+    for (a, b) in alone.iter().zip(&seen) {
+        assert!(b < &(0.5 * a), "position RMS {b} with beacons, {a} without");
+    }
+}

@@ -127,34 +127,67 @@ impl Estimate {
         sd_bearing: f64,
         correlated: bool,
     ) {
-        let d = at - self.pose.pos;
-        let q = d.dot(d).max(1e-12);
-        let r = q.sqrt();
-        // In the robot's state, and in the point's position.
-        let h = [[-d.x / r, -d.y / r, 0.0], [d.y / q, -d.x / q, -1.0]];
-        let hl = [[d.x / r, d.y / r], [-d.y / q, d.x / q]];
-        let mut rm = [[sd_range * sd_range, 0.0], [0.0, sd_bearing * sd_bearing]];
-        for a in 0..2 {
-            for b in 0..2 {
-                for i in 0..2 {
-                    for j in 0..2 {
-                        rm[a][b] += hl[a][i] * at_cov[i][j] * hl[b][j];
-                    }
-                }
+        // The second order for a point known exactly (a beacon); the
+        // leader's spread is mostly its own error, which a follower
+        // anchored to it shares: counted again there, it costs the
+        // followers accuracy (robustness.md: position RMS 0.44 m to 1.4
+        // m in the gap worlds with beacons) and earns no consistency.
+        let spread = if correlated {
+            None
+        } else {
+            Some(self.pos_cov())
+        };
+        let model =
+            |about: Pose| range_bearing_model(about, spread, at, at_cov, sd_range, sd_bearing);
+        let m = model(self.pose);
+        let z = [range, bearing];
+        let (sp, sr) = if correlated {
+            let w = self.ci_weight(&m);
+            (1.0 / w, 1.0 / (1.0 - w))
+        } else {
+            (1.0, 1.0)
+        };
+        let first = self.updated(&m, z, sp, sr, None);
+        if linear_enough(self.pose, first.pose, m.predicted[0]) {
+            *self = first;
+            return;
+        }
+        *self = self.iterated(first, model, z, (sp, sr));
+    }
+
+    /// The iterated EKF's update (Bell and Cathey 1993: Gauss-Newton on
+    /// the prior and the measurement), for a step too long for the model
+    /// linearised at the prior (a robot that has dead-reckoned far and
+    /// sees a beacon again): the model linearised afresh about each
+    /// iterate until the iterate stops moving, the covariance from the
+    /// last. Linearised only at the prior, a long step leaves a
+    /// covariance that the measurement never earned (the direction round
+    /// the beacon, which one range and bearing cannot see, shrunk as if
+    /// it could): the filter grows sure of a wrong pose.
+    fn iterated(
+        &self,
+        first: Estimate,
+        model: impl Fn(Pose) -> Model,
+        z: [f64; 2],
+        (sp, sr): (f64, f64),
+    ) -> Estimate {
+        let mut post = first;
+        for _ in 0..IEKF_ITERATIONS {
+            let about = post.pose;
+            let off = [
+                self.pose.pos.x - about.pos.x,
+                self.pose.pos.y - about.pos.y,
+                wrap_angle(self.pose.theta - about.theta),
+            ];
+            let next = self.updated(&model(about), z, sp, sr, Some(off));
+            let moved = (next.pose.pos - about.pos).length()
+                + wrap_angle(next.pose.theta - about.theta).abs();
+            post = next;
+            if moved < 1e-6 {
+                break;
             }
         }
-        let m = Model {
-            predicted: [r, wrap_angle(d.y.atan2(d.x) - self.pose.theta)],
-            h,
-            r: rm,
-            angle: [false, true],
-        };
-        let z = [range, bearing];
-        if correlated {
-            self.update_ci(&m, z);
-        } else {
-            *self = self.updated(&m, z, 1.0, 1.0);
-        }
+        post
     }
 
     /// Update from a position fix `z` of standard deviation `sd` m each axis.
@@ -165,16 +198,17 @@ impl Estimate {
             r: [[sd * sd, 0.0], [0.0, sd * sd]],
             angle: [false, false],
         };
-        *self = self.updated(&m, [z.x, z.y], 1.0, 1.0);
+        *self = self.updated(&m, [z.x, z.y], 1.0, 1.0, None);
     }
 
-    /// Covariance intersection: of ω in {0.1, 0.3, 0.5, 0.7, 0.9} (any
-    /// ω in (0, 1) is consistent; the best of these is within a few per
-    /// cent of the best of all), the update whose
+    /// Covariance intersection's weight: of ω in {0.1, 0.3, 0.5, 0.7,
+    /// 0.9} (any ω in (0, 1) is consistent; the best of these is within a
+    /// few per cent of the best of all), the one whose update's
     /// posterior covariance has the least trace. The trace of each is
     /// `tr(P)/ω − tr(P Hᵀ S⁻¹ H P)/ω²` with `S = H P Hᵀ/ω + R/(1−ω)`, a
-    /// 2 x 2 inverse a weight; only the chosen one is carried out.
-    fn update_ci(&mut self, m: &Model, z: [f64; 2]) {
+    /// 2 x 2 inverse a weight; only the chosen one is carried out (the
+    /// prior's covariance scaled by `1/ω`, the measurement's by `1/(1−ω)`).
+    fn ci_weight(&self, m: &Model) -> f64 {
         let p = &self.cov;
         let mut pht = [[0.0; 2]; 3];
         for (i, row) in pht.iter_mut().enumerate() {
@@ -219,12 +253,14 @@ impl Estimate {
                 (least, w) = (t, x);
             }
         }
-        *self = self.updated(m, z, 1.0 / w, 1.0 / (1.0 - w));
+        w
     }
 
     /// The EKF update with the prior's covariance scaled by `sp` and the
-    /// measurement's by `sr` (1 and 1: the plain update).
-    fn updated(&self, m: &Model, z: [f64; 2], sp: f64, sr: f64) -> Estimate {
+    /// measurement's by `sr` (1 and 1: the plain update); `m` linearised
+    /// at the prior, or about another pose that the prior is `off` from
+    /// (the iterated update's innovation `z − h(x̂ᵢ) − H (x̂ − x̂ᵢ)`).
+    fn updated(&self, m: &Model, z: [f64; 2], sp: f64, sr: f64, off: Option<[f64; 3]>) -> Estimate {
         let p = self.cov.map(|row| row.map(|x| x * sp));
         let r = m.r.map(|row| row.map(|x| x * sr));
         // S = H P Hᵀ + R, K = P Hᵀ S⁻¹.
@@ -252,6 +288,9 @@ impl Estimate {
         let mut nu = [0.0; 2];
         for a in 0..2 {
             nu[a] = z[a] - m.predicted[a];
+            if let Some(o) = off {
+                nu[a] -= m.h[a][0] * o[0] + m.h[a][1] * o[1] + m.h[a][2] * o[2];
+            }
             if m.angle[a] {
                 nu[a] = wrap_angle(nu[a]);
             }
@@ -305,6 +344,106 @@ impl Estimate {
             + 2.0 * (e[0] * e[1] * c01 + e[0] * e[2] * c02 + e[1] * e[2] * c12);
         q / det
     }
+}
+
+/// The most Gauss-Newton steps of the iterated update.
+const IEKF_ITERATIONS: usize = 8;
+
+/// Whether an update's step from `prior` to `post`, for a point at
+/// `range` m, is short enough for the model linearised at the prior: the
+/// position moved by at most 5 % of the range and the heading by at most
+/// 0.05 rad (a bearing's second-order term is then below a few tenths of
+/// a per cent of the step).
+fn linear_enough(prior: Pose, post: Pose, range: f64) -> bool {
+    (post.pos - prior.pos).length() <= 0.05 * range
+        && wrap_angle(post.theta - prior.theta).abs() <= 0.05
+}
+
+/// Range and bearing from a robot at `about` to a point believed at `at`
+/// within `at_cov`: the predicted value, the Jacobian in the robot's
+/// state, and the measurement's covariance with the point's uncertainty
+/// added through the Jacobian in the point's position.
+///
+/// With `spread`, the robot's position covariance, to second order (the
+/// Gaussian second-order filter: Athans, Wishner and Bertolini 1968;
+/// Bar-Shalom, Li and Kirubarajan 2001, 10.3): with `Hₐ` each
+/// component's Hessian in the offset, the covariance gains
+/// `½ tr(Hₐ D H_b D)` for the offset's spread `D`. Negligible for a robot
+/// that knows where it is (centimetres at metres); for one that has
+/// dead-reckoned metres off and sees a beacon again, it is the range's
+/// curvature across that spread, which a first-order update ignores: it
+/// takes the tangent for the circle round the beacon and grows sure of a
+/// pose metres off it. (The prediction's own second-order term, `½
+/// tr(Hₐ D)`, is left out: where the spread rivals the range it is no
+/// longer small and threw estimates kilometres off.)
+fn range_bearing_model(
+    about: Pose,
+    spread: Option<[[f64; 2]; 2]>,
+    at: Vec2,
+    at_cov: [[f64; 2]; 2],
+    sd_range: f64,
+    sd_bearing: f64,
+) -> Model {
+    let d = at - about.pos;
+    let q = d.dot(d).max(1e-12);
+    let r = q.sqrt();
+    // In the robot's state, and in the point's position.
+    let h = [[-d.x / r, -d.y / r, 0.0], [d.y / q, -d.x / q, -1.0]];
+    let hl = [[d.x / r, d.y / r], [-d.y / q, d.x / q]];
+    let mut rm = [[sd_range * sd_range, 0.0], [0.0, sd_bearing * sd_bearing]];
+    for a in 0..2 {
+        for b in 0..2 {
+            for i in 0..2 {
+                for j in 0..2 {
+                    rm[a][b] += hl[a][i] * at_cov[i][j] * hl[b][j];
+                }
+            }
+        }
+    }
+    let predicted = [r, wrap_angle(d.y.atan2(d.x) - about.theta)];
+    if let Some(p) = spread {
+        // The Hessians in the offset: the range's (I − u uᵀ)/r, the
+        // bearing's.
+        let (u, v) = (d.x / r, d.y / r);
+        let (c, s) = (2.0 * d.x * d.y / (q * q), (d.y * d.y - d.x * d.x) / (q * q));
+        let hess = [
+            [[v * v / r, -u * v / r], [-u * v / r, u * u / r]],
+            [[c, s], [s, -c]],
+        ];
+        let hd = hess.map(|h| mul2(h, add2(p, at_cov)));
+        for a in 0..2 {
+            for b in 0..2 {
+                let m = mul2(hd[a], hd[b]);
+                rm[a][b] += 0.5 * (m[0][0] + m[1][1]);
+            }
+        }
+    }
+    Model {
+        predicted,
+        h,
+        r: rm,
+        angle: [false, true],
+    }
+}
+
+fn add2(a: [[f64; 2]; 2], b: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
+    [
+        [a[0][0] + b[0][0], a[0][1] + b[0][1]],
+        [a[1][0] + b[1][0], a[1][1] + b[1][1]],
+    ]
+}
+
+fn mul2(a: [[f64; 2]; 2], b: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
+    [
+        [
+            a[0][0] * b[0][0] + a[0][1] * b[1][0],
+            a[0][0] * b[0][1] + a[0][1] * b[1][1],
+        ],
+        [
+            a[1][0] * b[0][0] + a[1][1] * b[1][0],
+            a[1][0] * b[0][1] + a[1][1] * b[1][1],
+        ],
+    ]
 }
 
 #[cfg(test)]
@@ -464,6 +603,68 @@ mod tests {
         assert!(within >= 0.95, "fix: {within}");
     }
 
+    /// A robot lost by a metre and half a radian measures a beacon 4 m
+    /// off, scan after scan from where it stands: over many draws of the
+    /// truth from its prior and of the measurements, the first update's
+    /// NEES averages about 3 (2.4: a little cautious) and the error shrinks. Ten updates from one
+    /// place are overconfident still (the direction round the beacon,
+    /// which one place cannot see, shrinks as the linearisation moves),
+    /// but a tenth as much as to first order (linearised once at the
+    /// prior, no second-order term).
+    #[test]
+    fn a_lost_robot_that_sees_a_beacon_grows_no_surer_than_it_should() {
+        let at = Vec2::new(4.0, 0.0);
+        let (sr, sb) = (0.02, 1f64.to_radians());
+        let mut g = Rng::new(3);
+        let trials = 1000;
+        let (mut first_nees, mut nees, mut plain_nees) = (0.0, 0.0, 0.0);
+        let (mut before, mut after) = (0.0, 0.0);
+        for _ in 0..trials {
+            let mut prior = Estimate::new(Pose::new(0.0, 0.0, 0.0), 1.0, 0.5);
+            prior.cov[0][1] = 0.3;
+            prior.cov[1][0] = 0.3;
+            // The truth as the prior says it may be (a Cholesky factor).
+            let (a, b) = g.normal_pair();
+            let pos = Vec2::new(a, 0.3 * a + 0.91f64.sqrt() * b);
+            let truth = Pose::new(pos.x, pos.y, 0.5 * g.normal());
+            let d = at - truth.pos;
+            let (mut est, mut plain) = (prior, prior);
+            for scan in 0..10 {
+                let (nr, nb) = g.normal_pair();
+                let z = [
+                    d.length() + sr * nr,
+                    wrap_angle(d.y.atan2(d.x) - truth.theta + sb * nb),
+                ];
+                est.update_range_bearing(at, [[0.0; 2]; 2], z[0], z[1], sr, sb, false);
+                let m = range_bearing_model(plain.pose, None, at, [[0.0; 2]; 2], sr, sb);
+                plain = plain.updated(&m, z, 1.0, 1.0, None);
+                if scan == 0 {
+                    first_nees += est.nees(truth).min(1e6);
+                    after += (est.pose.pos - pos).dot(est.pose.pos - pos);
+                }
+            }
+            nees += est.nees(truth).min(1e6);
+            plain_nees += plain.nees(truth).min(1e6);
+            before += pos.dot(pos);
+        }
+        let n = trials as f64;
+        let (first_nees, nees, plain_nees) = (first_nees / n, nees / n, plain_nees / n);
+        assert!(
+            (2.0..4.0).contains(&first_nees),
+            "first update: mean NEES {first_nees}"
+        );
+        assert!(
+            after < 0.6 * before,
+            "RMS {} from {}",
+            (after / n).sqrt(),
+            (before / n).sqrt()
+        );
+        assert!(
+            nees < 0.1 * plain_nees,
+            "ten updates: NEES {nees}, first order {plain_nees}"
+        );
+    }
+
     #[test]
     fn the_weights_trace_is_the_updates_trace() {
         let mut e = Estimate::new(Pose::new(0.3, -0.2, 0.4), 0.3, 0.05);
@@ -482,17 +683,19 @@ mod tests {
             }
         };
         for w in CI_WEIGHTS {
-            let t = trace(&e.updated(&m(&e), [1.0, 0.1], 1.0 / w, 1.0 / (1.0 - w)).cov);
+            let t = trace(
+                &e.updated(&m(&e), [1.0, 0.1], 1.0 / w, 1.0 / (1.0 - w), None)
+                    .cov,
+            );
             if t < best.0 {
                 best = (t, w);
             }
         }
-        let mut ci = e;
-        ci.update_ci(&m(&e), [1.0, 0.1]);
-        let w = best.1;
-        let want = e.updated(&m(&e), [1.0, 0.1], 1.0 / w, 1.0 / (1.0 - w));
+        let w = e.ci_weight(&m(&e));
+        assert_eq!(w, best.1);
+        let ci = e.updated(&m(&e), [1.0, 0.1], 1.0 / w, 1.0 / (1.0 - w), None);
+        let want = e.updated(&m(&e), [1.0, 0.1], 1.0 / best.1, 1.0 / (1.0 - best.1), None);
         assert!((trace(&ci.cov) - trace(&want.cov)).abs() < 1e-12);
-        assert_eq!(ci.pose, want.pose);
     }
 
     #[test]

@@ -90,28 +90,40 @@ impl Default for LocalizationParams {
 
 impl LocalizationParams {
     /// The encoders as the filter models them, for steps of at most
-    /// `step_m` m: the systematic errors, which it cannot know, taken as
-    /// a random error that stays coherent over the time between absolute
-    /// corrections (`fix_interval`, or 5 s without fixes), `horizon_steps`
-    /// steps. A wheel off by `e·d` each step is off by `N·e·d` after N:
-    /// a white error of variance `N·(e·d)²` a step gives that spread at
-    /// N steps, so the filter does not trust odometry more than it
-    /// deserves over that horizon (over a longer one, dead reckoning's
-    /// coherent drift still outgrows it).
-    pub fn filter_encoders(&self, step_m: f64, horizon_steps: f64) -> Encoders {
+    /// `step_m` m, the `n`-th step since the robot last measured
+    /// something outside itself (a beacon, a fix, its leader): the
+    /// systematic errors, which it cannot know, taken as a random error
+    /// whose variance grows with the steps since. A wheel off by `e·d`
+    /// each step is off by `n·e·d` after `n`, a variance of `n²(e·d)²`;
+    /// a white error of variance `(2n − 1)(e·d)²` at its `n`-th step sums
+    /// to just that (`Σ (2k − 1) = n²`): so the filter trusts its dead
+    /// reckoning as little as a coherent drift deserves however long it
+    /// goes uncorrected. Never less than `horizon` times `(e·d)²`
+    /// ([`LocalizationParams::horizon_steps`]): corrected often, the
+    /// estimate still lags a drift that the corrections do not take away
+    /// (the wheels stay as they are; only states for them would track
+    /// it), and a variance reset with every correction made the filter
+    /// overconfident (robustness.md). Taken on each wheel, the error
+    /// overstates the heading's drift (by four to seven times on a long
+    /// straight run) to cover the position's, which a coherent heading
+    /// error makes grow faster than any white one could (modelled on the
+    /// heading alone, the filter was overconfident everywhere).
+    pub fn filter_encoders(&self, step_m: f64, horizon: f64, n: u32) -> Encoders {
         let e = &self.encoders;
         let sys = 0.5 * e.wheel_radius_error.abs() + e.track_error.abs();
+        let coherent = horizon.max(2.0 * f64::from(n.max(1)) - 1.0);
         Encoders {
-            // k² |d| + N (sys d)² ≤ (k² + N sys² step) |d|.
-            k: (e.k * e.k + horizon_steps.max(1.0) * sys * sys * step_m).sqrt(),
+            // k² |d| + (2n − 1) (sys d)² ≤ (k² + (2n − 1) sys² step) |d|.
+            k: (e.k * e.k + coherent * sys * sys * step_m).sqrt(),
             wheel_radius_error: 0.0,
             track_error: 0.0,
             ..*e
         }
     }
 
-    /// The horizon of [`LocalizationParams::filter_encoders`] for steps
-    /// of `dt` s, in steps.
+    /// The least horizon of [`LocalizationParams::filter_encoders`] for
+    /// steps of `dt` s, in steps: the time between absolute fixes
+    /// (`fix_interval`, or 5 s without fixes).
     pub fn horizon_steps(&self, dt: f64) -> f64 {
         let horizon_s = if self.fix_interval_s > 0.0 {
             self.fix_interval_s
@@ -138,12 +150,14 @@ pub enum Measurement {
     Fix(Vec2),
 }
 
-/// One robot's localization: its estimate and the true pose it last
-/// reckoned from (to read the encoders of the motion since).
+/// One robot's localization: its estimate, the true pose it last
+/// reckoned from (to read the encoders of the motion since) and the steps
+/// since it last measured something outside itself.
 #[derive(Clone, Copy, Debug)]
 pub struct Localizer {
     pub estimate: Estimate,
     last_truth: Pose,
+    unaided: u32,
 }
 
 impl Localizer {
@@ -159,17 +173,18 @@ impl Localizer {
         Localizer {
             estimate: Estimate::new(pose, p.start_sigma_m, p.start_sigma_rad),
             last_truth: truth,
+            unaided: 0,
         }
     }
 
-    /// The robot moved to `truth` by a command of speed `v`: its encoders
-    /// read the motion since the last step (noise from `g`), and the
-    /// estimate is predicted with the filter's model of them (`model`:
-    /// [`LocalizationParams::filter_encoders`]).
+    /// The robot moved to `truth` by a command of speed `v`, steps of at
+    /// most `step_m` m: its encoders read the motion since the last step
+    /// (noise from `g`), and the estimate is predicted with the filter's
+    /// model of them ([`LocalizationParams::filter_encoders`]).
     pub fn predict(
         &mut self,
         p: &LocalizationParams,
-        model: &Encoders,
+        (step_m, horizon): (f64, f64),
         (truth, v): (Pose, f64),
         g: &mut Rng,
     ) {
@@ -177,11 +192,14 @@ impl Localizer {
         self.last_truth = truth;
         let (n_r, n_l) = g.normal_pair();
         let ticks = p.encoders.read(ds, dth, n_r, n_l);
-        self.estimate.predict(model, ticks);
+        self.unaided = self.unaided.saturating_add(1);
+        let model = p.filter_encoders(step_m, horizon, self.unaided);
+        self.estimate.predict(&model, ticks);
     }
 
     /// The estimate updated from `m`.
     pub fn update(&mut self, p: &LocalizationParams, m: Measurement) {
+        self.unaided = 0;
         match m {
             Measurement::RangeBearing {
                 at,
@@ -258,5 +276,48 @@ impl Frame {
     pub fn pose(&self, p: Pose) -> Pose {
         let at = self.point(p.pos);
         Pose::new(at.x, at.y, self.angle(p.theta))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::{integrate, Command};
+
+    /// Dead reckoning with the default wheels (their systematic errors
+    /// the filter cannot know) over two minutes, one hundred runs: the
+    /// covariance keeps up with the coherent drift, so the NEES stays
+    /// at or below 3 to the end. With the variance of a 5 s horizon
+    /// only (before), the last minute's mean NEES was in the tens.
+    #[test]
+    fn dead_reckoning_stays_consistent_with_wheels_it_cannot_know() {
+        let p = LocalizationParams::default();
+        let dt = 0.05;
+        let horizon = p.horizon_steps(dt);
+        let steps = 2400;
+        let (mut late, mut within, mut n) = (0.0, 0usize, 0usize);
+        for run in 0..100 {
+            let mut g = Rng::stream(17, run);
+            let mut truth = Pose::new(0.0, 0.0, 0.0);
+            let mut loc = Localizer::new(&p, truth, &mut g);
+            for step in 0..steps {
+                let omega = 0.2 * (step as f64 * dt / 7.0).sin();
+                truth = integrate(truth, Command::new(0.5, omega), dt);
+                loc.predict(&p, (0.5 * dt, horizon), (truth, 0.5), &mut g);
+                if step >= steps / 2 {
+                    late += loc.estimate.nees(truth);
+                    let d = loc.estimate.pose.pos - truth.pos;
+                    let c = loc.estimate.cov;
+                    within += usize::from(d.x * d.x <= 9.0 * c[0][0] && d.y * d.y <= 9.0 * c[1][1]);
+                    n += 1;
+                }
+            }
+        }
+        let late = late / n as f64;
+        assert!(late <= 3.5, "mean NEES over the last minute {late}");
+        assert!(
+            within as f64 >= 0.95 * n as f64,
+            "{within} of {n} within 3 sigma"
+        );
     }
 }

@@ -87,7 +87,7 @@ impl Simulation {
         let (robots, now, world) = (&self.robots[..], self.t, &*self.world);
         let max_age = (self.cfg.noise.comm_delay_steps + 1) as f64 * self.cfg.dt;
         let step_m = self.cfg.robot.limits.v_max * self.cfg.dt;
-        let model = p.filter_encoders(step_m, p.horizon_steps(self.cfg.dt));
+        let horizon = p.horizon_steps(self.cfg.dt);
         self.localizers
             .par_iter_mut()
             .zip(self.robots.par_iter())
@@ -100,7 +100,7 @@ impl Simulation {
                 }
                 let truth = r.state.pose;
                 let mut g = Rng::stream(seed ^ 0x10CA, (i as u64) << 32 | step);
-                loc.predict(p, &model, (truth, r.state.cmd.v), &mut g);
+                loc.predict(p, (step_m, horizon), (truth, r.state.cmd.v), &mut g);
                 if !ekf {
                     return;
                 }

@@ -56,6 +56,11 @@ pub struct SweepFile {
     /// "ekf", fix_interval = 1.0 }`): its keys as the scenario file's.
     #[serde(default)]
     pub localization: Option<toml::Table>,
+    /// Landmarks at known places in every run (`[[beacons]]`), as
+    /// `[[x, y], …]` in the families' frame (they start near the origin
+    /// and head along +x).
+    #[serde(default)]
+    pub beacons: Vec<[f64; 2]>,
     pub families: Vec<FamilyDef>,
 }
 
@@ -270,9 +275,7 @@ pub fn check(sweep: &SweepFile) -> Result<(), String> {
         }
         for index in 0..f.instances.unwrap_or(sweep.instances).min(3) {
             let mut inst = instance(f, index, sweep.duration);
-            if let Some(l) = &sweep.localization {
-                inst.toml += &format!("[localization]\n{l}");
-            }
+            localize(&mut inst.toml, sweep);
             if let Err(e) = crate::parse(&inst.toml, &format!("families[{i}]"), "check") {
                 return Err(format!("families[{i}] ({}), world {index}: {e}", f.name));
             }
@@ -362,13 +365,21 @@ pub fn instances(sweep: &SweepFile) -> Vec<Instance> {
                 if let Some(map) = f.map.as_ref().or(sweep.map.as_ref()) {
                     inst.toml += &format!("[navigation]\nmap = \"{map}\"\n");
                 }
-                if let Some(l) = &sweep.localization {
-                    inst.toml += &format!("[localization]\n{l}");
-                }
+                localize(&mut inst.toml, sweep);
                 inst
             })
         })
         .collect()
+}
+
+/// A run's `[localization]` and `[[beacons]]` from the sweep's.
+fn localize(toml: &mut String, sweep: &SweepFile) {
+    if let Some(l) = &sweep.localization {
+        *toml += &format!("[localization]\n{l}");
+    }
+    for [x, y] in &sweep.beacons {
+        *toml += &format!("\n[[beacons]]\nat = [{x:?}, {y:?}]\n");
+    }
 }
 
 /// The sweep fuzz target: read `text` as a sweep file and, if it is one
