@@ -173,12 +173,20 @@ fn a_sweeps_beacons_reach_every_run() {
         .unwrap();
         let out = d.join("out");
         let _ = std::fs::remove_dir_all(&out);
-        formica(&["sweep", f.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
+        formica(&[
+            "sweep",
+            f.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ]);
         let table = std::fs::read_to_string(out.join("results.csv")).unwrap();
         let mut lines = table.lines();
         let head: Vec<&str> = lines.next().unwrap().split(',').collect();
         let col = head.iter().position(|c| *c == "position_rms").unwrap();
-        lines.map(|l| l.split(',').nth(col).unwrap().parse().unwrap()).collect()
+        lines
+            .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+            .collect()
     };
     let alone = rms("");
     let seen = rms("beacons = [[-6.0, 3.5], [0.0, -3.5], [6.0, 3.5], [12.0, -3.5], [18.0, 3.5]]\n");

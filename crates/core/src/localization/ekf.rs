@@ -90,16 +90,15 @@ impl Estimate {
             [1.0 / enc.track_m, -1.0 / enc.track_m],
         ];
         let (vr, vl) = enc.variance(t);
+        // The upper triangle (P symmetric, u₃ = 0), then mirrored.
         let q = &self.cov;
         let mut p = [[0.0; 3]; 3];
-        for (i, row) in p.iter_mut().enumerate() {
-            for (j, x) in row.iter_mut().enumerate() {
-                *x = q[i][j] + u[i] * q[2][j] + q[i][2] * u[j] + q[2][2] * u[i] * u[j];
-            }
-        }
-        for (a, ga) in g.iter().enumerate() {
-            for (b, gb) in g.iter().enumerate() {
-                p[a][b] += ga[0] * vr * gb[0] + ga[1] * vl * gb[1];
+        for i in 0..3 {
+            for j in i..3 {
+                let fpf = q[i][j] + u[i] * q[2][j] + q[i][2] * u[j] + q[2][2] * u[i] * u[j];
+                let gqg = g[i][0] * vr * g[j][0] + g[i][1] * vl * g[j][1];
+                p[i][j] = fpf + gqg;
+                p[j][i] = p[i][j];
             }
         }
         self.cov = p;
@@ -232,7 +231,12 @@ impl Estimate {
         let tr = trace(p);
         let posterior_trace = |w: f64| {
             let (iw, iv) = (1.0 / w, 1.0 / (1.0 - w));
-            let s = [0, 1].map(|a| [0, 1].map(|b| hph[a][b] * iw + m.r[a][b] * iv));
+            let mut s = [[0.0; 2]; 2];
+            for a in 0..2 {
+                for b in 0..2 {
+                    s[a][b] = hph[a][b] * iw + m.r[a][b] * iv;
+                }
+            }
             let det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
             if !(det.is_finite() && det.abs() > 1e-18) {
                 return f64::INFINITY;
@@ -261,8 +265,18 @@ impl Estimate {
     /// at the prior, or about another pose that the prior is `off` from
     /// (the iterated update's innovation `z − h(x̂ᵢ) − H (x̂ − x̂ᵢ)`).
     fn updated(&self, m: &Model, z: [f64; 2], sp: f64, sr: f64, off: Option<[f64; 3]>) -> Estimate {
-        let p = self.cov.map(|row| row.map(|x| x * sp));
-        let r = m.r.map(|row| row.map(|x| x * sr));
+        let mut p = self.cov;
+        for row in &mut p {
+            for x in row {
+                *x *= sp;
+            }
+        }
+        let mut r = m.r;
+        for row in &mut r {
+            for x in row {
+                *x *= sr;
+            }
+        }
         // S = H P Hᵀ + R, K = P Hᵀ S⁻¹.
         let mut pht = [[0.0; 2]; 3];
         for (i, row) in pht.iter_mut().enumerate() {
@@ -284,7 +298,12 @@ impl Estimate {
             [s[1][1] / det, -s[0][1] / det],
             [-s[1][0] / det, s[0][0] / det],
         ];
-        let k: [[f64; 2]; 3] = pht.map(|row| [0, 1].map(|b| row[0] * si[0][b] + row[1] * si[1][b]));
+        let mut k = [[0.0; 2]; 3];
+        for (row, ph) in k.iter_mut().zip(&pht) {
+            for (b, x) in row.iter_mut().enumerate() {
+                *x = ph[0] * si[0][b] + ph[1] * si[1][b];
+            }
+        }
         let mut nu = [0.0; 2];
         for a in 0..2 {
             nu[a] = z[a] - m.predicted[a];
@@ -295,7 +314,10 @@ impl Estimate {
                 nu[a] = wrap_angle(nu[a]);
             }
         }
-        let dx: [f64; 3] = k.map(|row| row[0] * nu[0] + row[1] * nu[1]);
+        let mut dx = [0.0; 3];
+        for (x, row) in dx.iter_mut().zip(&k) {
+            *x = row[0] * nu[0] + row[1] * nu[1];
+        }
         // P − K S Kᵀ = P − K (P Hᵀ)ᵀ, made symmetric.
         let mut cov = p;
         for (i, row) in cov.iter_mut().enumerate() {

@@ -151,19 +151,22 @@ pub enum Measurement {
 }
 
 /// One robot's localization: its estimate, the true pose it last
-/// reckoned from (to read the encoders of the motion since) and the steps
-/// since it last measured something outside itself.
-#[derive(Clone, Copy, Debug)]
+/// reckoned from (to read the encoders of the motion since), the steps
+/// since it last measured something outside itself, and its own random
+/// stream (its sensors' noise, drawn in step order whatever the threads).
+#[derive(Clone, Debug)]
 pub struct Localizer {
     pub estimate: Estimate,
     last_truth: Pose,
     unaided: u32,
+    pub rng: Rng,
 }
 
 impl Localizer {
     /// A robot starting at `truth`, knowing it to within the start's
-    /// standard deviations (its first estimate drawn from them by `g`).
-    pub fn new(p: &LocalizationParams, truth: Pose, g: &mut Rng) -> Localizer {
+    /// standard deviations (its first estimate drawn from them by `g`,
+    /// which then draws its sensors' noise).
+    pub fn new(p: &LocalizationParams, truth: Pose, mut g: Rng) -> Localizer {
         let (nx, ny) = g.normal_pair();
         let pose = Pose::new(
             truth.pos.x + p.start_sigma_m * nx,
@@ -174,23 +177,23 @@ impl Localizer {
             estimate: Estimate::new(pose, p.start_sigma_m, p.start_sigma_rad),
             last_truth: truth,
             unaided: 0,
+            rng: g,
         }
     }
 
     /// The robot moved to `truth` by a command of speed `v`, steps of at
     /// most `step_m` m: its encoders read the motion since the last step
-    /// (noise from `g`), and the estimate is predicted with the filter's
+    /// (noise from its stream), and the estimate is predicted with the filter's
     /// model of them ([`LocalizationParams::filter_encoders`]).
     pub fn predict(
         &mut self,
         p: &LocalizationParams,
         (step_m, horizon): (f64, f64),
         (truth, v): (Pose, f64),
-        g: &mut Rng,
     ) {
         let (ds, dth) = odometry::motion_made(self.last_truth, truth, v);
         self.last_truth = truth;
-        let (n_r, n_l) = g.normal_pair();
+        let (n_r, n_l) = self.rng.normal_pair();
         let ticks = p.encoders.read(ds, dth, n_r, n_l);
         self.unaided = self.unaided.saturating_add(1);
         let model = p.filter_encoders(step_m, horizon, self.unaided);
@@ -297,13 +300,12 @@ mod tests {
         let steps = 2400;
         let (mut late, mut within, mut n) = (0.0, 0usize, 0usize);
         for run in 0..100 {
-            let mut g = Rng::stream(17, run);
             let mut truth = Pose::new(0.0, 0.0, 0.0);
-            let mut loc = Localizer::new(&p, truth, &mut g);
+            let mut loc = Localizer::new(&p, truth, Rng::stream(17, run));
             for step in 0..steps {
                 let omega = 0.2 * (step as f64 * dt / 7.0).sin();
                 truth = integrate(truth, Command::new(0.5, omega), dt);
-                loc.predict(&p, (0.5 * dt, horizon), (truth, 0.5), &mut g);
+                loc.predict(&p, (0.5 * dt, horizon), (truth, 0.5));
                 if step >= steps / 2 {
                     late += loc.estimate.nees(truth);
                     let d = loc.estimate.pose.pos - truth.pos;

@@ -5,9 +5,9 @@
 //! neighbour range (against the estimate the leader's broadcast gave, as
 //! the communication channel delivers it: late by `comm_delay`, or not at
 //! all when the packet is lost or the leader out of range), and an
-//! absolute fix every `fix_interval`. Robots in parallel, each
-//! its own random stream, so the estimates are the same whatever the
-//! thread count.
+//! absolute fix every `fix_interval`. Robots in parallel, each drawing
+//! from its own random stream in step order, so the estimates are the
+//! same whatever the thread count.
 
 use rayon::prelude::*;
 
@@ -71,9 +71,9 @@ impl Simulation {
         let (seed, step) = (self.cfg.seed, self.steps);
         while self.localizers.len() < self.robots.len() {
             let i = self.localizers.len();
-            let mut g = Rng::stream(seed ^ 0x10CA_1157, i as u64);
+            let g = Rng::stream(seed ^ 0x10CA_1157, i as u64);
             let truth = self.robots[i].state.pose;
-            self.localizers.push(Localizer::new(p, truth, &mut g));
+            self.localizers.push(Localizer::new(p, truth, g));
         }
         let ekf = p.kind == LocalizationKind::Ekf;
         let fix_every = (p.fix_interval_s / self.cfg.dt).round().max(1.0) as u64;
@@ -92,15 +92,13 @@ impl Simulation {
             .par_iter_mut()
             .zip(self.robots.par_iter())
             .zip(self.minds.par_iter())
-            .enumerate()
             .with_min_len(256)
-            .for_each(|(i, ((loc, r), mind))| {
+            .for_each(|((loc, r), mind)| {
                 if r.role == Role::Lost {
                     return;
                 }
                 let truth = r.state.pose;
-                let mut g = Rng::stream(seed ^ 0x10CA, (i as u64) << 32 | step);
-                loc.predict(p, (step_m, horizon), (truth, r.state.cmd.v), &mut g);
+                loc.predict(p, (step_m, horizon), (truth, r.state.cmd.v));
                 if !ekf {
                     return;
                 }
@@ -109,21 +107,17 @@ impl Simulation {
                     .then(|| Anchor::heard(mind.inbox, robots, now, max_age))
                     .flatten();
                 let ranges = (sensor_range, neighbour_range);
-                measure(
-                    p,
-                    world,
-                    loc,
-                    truth,
-                    anchor,
-                    ranges,
-                    (scan_now, fix_now),
-                    &mut g,
-                );
+                measure(p, world, loc, truth, anchor, ranges, (scan_now, fix_now));
             });
-        let tally = &mut self.loc_tally;
-        for (loc, r) in self.localizers.iter().zip(&self.robots) {
-            if r.role != Role::Lost {
-                tally.add(&loc.estimate, r.state.pose);
+        // The run's error tally at the scanner's rate (successive steps'
+        // errors are all but the same: a sample a step costs as much as
+        // the updates and tells no more).
+        if scan_now {
+            let tally = &mut self.loc_tally;
+            for (loc, r) in self.localizers.iter().zip(&self.robots) {
+                if r.role != Role::Lost {
+                    tally.add(&loc.estimate, r.state.pose);
+                }
             }
         }
     }
@@ -142,12 +136,11 @@ fn measure(
     anchor: Option<Anchor>,
     (sensor, neighbour): (f64, f64),
     (scan_now, fix_now): (bool, bool),
-    g: &mut Rng,
 ) {
     let beacons = if scan_now { &p.beacons[..] } else { &[] };
     for &b in beacons {
         if b.distance(truth.pos) <= sensor && world.in_sight(truth.pos, b) {
-            let (range, bearing) = Localizer::measure(p, truth, b, g);
+            let (range, bearing) = Localizer::measure(p, truth, b, &mut loc.rng);
             let m = Measurement::RangeBearing {
                 at: b,
                 cov: [[0.0; 2]; 2],
@@ -160,7 +153,7 @@ fn measure(
     }
     if let Some(a) = anchor {
         if a.truth.distance(truth.pos) <= neighbour && world.in_sight(truth.pos, a.truth) {
-            let (range, bearing) = Localizer::measure(p, truth, a.truth, g);
+            let (range, bearing) = Localizer::measure(p, truth, a.truth, &mut loc.rng);
             let m = Measurement::RangeBearing {
                 at: a.pos,
                 cov: a.cov,
@@ -172,7 +165,7 @@ fn measure(
         }
     }
     if fix_now {
-        let (nx, ny) = g.normal_pair();
+        let (nx, ny) = loc.rng.normal_pair();
         let z = truth.pos + Vec2::new(nx, ny) * p.fix_sigma_m;
         loc.update(p, Measurement::Fix(z));
     }
