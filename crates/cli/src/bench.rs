@@ -353,14 +353,13 @@ fn squads_extra(
     sim.replace_method(untimed);
     // The safety layer's part: the safe method's time less the time of
     // what it wraps, and less the clock's own part of each inner timing
-    // (an interval round nothing).
-    let empty = {
-        let k = 10_000u32;
-        let total: u128 = (0..k)
-            .map(|_| std::hint::black_box(Instant::now()).elapsed().as_nanos())
-            .sum();
-        total as f64 / k as f64
-    };
+    // (an interval round nothing, at its least: the mean of such
+    // intervals on a loaded machine took more than the safety layer
+    // itself and left nothing).
+    let empty = (0..10_000)
+        .map(|_| std::hint::black_box(Instant::now()).elapsed().as_nanos())
+        .min()
+        .unwrap_or(0) as f64;
     let (outer_ns, _) = outer.read();
     let (inner_ns, calls) = inner.read();
     let spent = (outer_ns as f64 - inner_ns as f64 - calls as f64 * empty).max(0.0);

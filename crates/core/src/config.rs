@@ -174,7 +174,8 @@ pub struct SimConfig {
     /// A formation has settled when the cruise formation is in force and
     /// every follower is within this distance of its slot, m.
     pub settle_tolerance_m: f64,
-    /// Longest time the run goes on after the last catch, s.
+    /// Longest time the run goes on after each leader has stayed near its
+    /// target since its catch, s.
     pub after_catch_s: f64,
     /// A squad that has not come `stall_progress_m` nearer its target
     /// for `stall_window_s` is reported as stalled (a deadlock or a local

@@ -412,9 +412,9 @@ impl Paper {
     }
 
     /// Stuck, with a route (`routed`): the route alone for a while, in
-    /// place of `plan`'s goal. Not while the leader waits for its
-    /// followers (the governor, `slow`, at its least), nor while it gives
-    /// way to another squad.
+    /// place of `plan`'s goal. Not while it gives way to another squad;
+    /// waiting for its followers (the governor, `slow`, at its least),
+    /// only after a longer wait.
     fn recover(
         &self,
         mem: &mut LeaderMemory,
@@ -425,8 +425,9 @@ impl Paper {
     ) {
         let pos = view.readings.pose.pos;
         let to_target = pos.distance(view.target.pose.pos);
-        let held = !routed || mem.crossing.giving_way() || slow <= self.params.min_speed_factor;
-        match mem.recovery.watch(view.t, pos, to_target, held) {
+        let held = !routed || mem.crossing.giving_way();
+        let waiting = slow <= self.params.min_speed_factor;
+        match mem.recovery.watch(view.t, pos, to_target, (held, waiting)) {
             Headway::Local => {}
             Headway::Stuck => {
                 plan.events.push(CrossingEvent::Recovering);

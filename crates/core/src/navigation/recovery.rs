@@ -24,6 +24,13 @@ pub const FOLLOW_S: f64 = 5.0;
 /// Within this distance of its target, m, a leader is not stuck: it is
 /// there, or waits for its squad to form round it.
 pub const ARRIVED_M: f64 = 2.0;
+/// How long a leader may wait for its followers without headway, s,
+/// before it counts as stuck all the same: a wait that never ends is a
+/// stall. Found on a fresh world (`rooms-17`, seed 4): a leader pressed
+/// against a wall its target had passed through, waiting for followers
+/// whose slots lay beyond the wall, for a minute and more, the
+/// followers on routes round to slots they never reached.
+pub const WAIT_S: f64 = 30.0;
 
 /// A leader's headway, watched.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -59,8 +66,15 @@ pub enum Headway {
 impl Recovery {
     /// The watch at time `t`, the leader at `pos`, `to_target` m from its
     /// target; `held` while it may stand still (it gives way, or has no
-    /// route to follow): the watch starts afresh.
-    pub fn watch(&mut self, t: f64, pos: Vec2, to_target: f64, held: bool) -> Headway {
+    /// route to follow): the watch starts afresh; `waiting` while it
+    /// waits for its followers: stuck only after [`WAIT_S`].
+    pub fn watch(
+        &mut self,
+        t: f64,
+        pos: Vec2,
+        to_target: f64,
+        (held, waiting): (bool, bool),
+    ) -> Headway {
         if t < self.until {
             return Headway::Following;
         }
@@ -71,7 +85,7 @@ impl Recovery {
             self.since = t;
             return Headway::Local;
         }
-        if t - self.since < STUCK_S {
+        if t - self.since < if waiting { WAIT_S } else { STUCK_S } {
             return Headway::Local;
         }
         self.until = t + FOLLOW_S;
@@ -95,7 +109,7 @@ mod tests {
         while t < 30.0 {
             // Creeping: less than the stuck distance in the stuck time.
             let pos = at + Vec2::new(0.02 * t, 0.0);
-            match r.watch(t, pos, 10.0, false) {
+            match r.watch(t, pos, 10.0, (false, false)) {
                 Headway::Stuck => {
                     first.get_or_insert(t);
                 }
@@ -112,7 +126,7 @@ mod tests {
     }
 
     #[test]
-    fn a_leader_that_moves_waits_or_has_arrived_is_not_stuck() {
+    fn a_leader_that_moves_is_held_or_has_arrived_is_not_stuck() {
         for (speed, to_target, held) in [(0.05, 10.0, false), (0.0, 1.0, false), (0.0, 10.0, true)]
         {
             let mut r = Recovery::default();
@@ -120,12 +134,26 @@ mod tests {
             while t < 40.0 {
                 let pos = Vec2::new(speed * t, 0.0);
                 assert_eq!(
-                    r.watch(t, pos, to_target, held),
+                    r.watch(t, pos, to_target, (held, false)),
                     Headway::Local,
                     "{speed} {to_target} {held} at {t}"
                 );
                 t += 0.05;
             }
         }
+    }
+
+    #[test]
+    fn a_wait_for_followers_without_headway_ends_as_stuck() {
+        let mut r = Recovery::default();
+        let (mut t, mut first) = (0.0, None);
+        while t < 40.0 {
+            if r.watch(t, Vec2::new(3.0, 1.0), 10.0, (false, true)) == Headway::Stuck {
+                first.get_or_insert(t);
+            }
+            t += 0.05;
+        }
+        let first = first.expect("stuck at last");
+        assert!((first - WAIT_S).abs() < 0.1, "{first}");
     }
 }

@@ -421,8 +421,9 @@ fn crossing_event(e: &CrossingEvent, sq: &Squad) -> (EventKind, String) {
         CrossingEvent::Recovering => (
             EventKind::Recovering,
             format!(
-                "no headway for {:.0} s: following its route alone for {:.0} s",
+                "no headway for {:.0} s ({:.0} s waiting for its followers): following its route alone for {:.0} s",
                 crate::navigation::recovery::STUCK_S,
+                crate::navigation::recovery::WAIT_S,
                 crate::navigation::recovery::FOLLOW_S
             ),
         ),

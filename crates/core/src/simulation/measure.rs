@@ -80,6 +80,11 @@ impl Simulation {
                     sq.caught_at = Some(t);
                     caught = Some(d);
                 }
+                if sq.caught_at.is_some() && d <= crate::navigation::recovery::ARRIVED_M {
+                    sq.held_since.get_or_insert(t);
+                } else {
+                    sq.held_since = None;
+                }
                 let stalled = stall(sq, p, d, t, cfg);
                 SquadMarks { caught, stalled }
             })

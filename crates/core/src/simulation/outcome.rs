@@ -8,8 +8,13 @@ use super::Simulation;
 impl Simulation {
     /// Whether the run is over: out of time, or (with `stop_on_stall`) a
     /// squad stalled and every other caught, or (with `stop_on_catch`)
-    /// every target caught and every formation settled, or `after_catch_s`
-    /// since the last catch.
+    /// every target caught and every formation settled, or every leader
+    /// near its target for `after_catch_s` since its catch (a target that
+    /// got away after the catch keeps the run going, unless the formation
+    /// settles meanwhile). Requiring the leader near its target for the
+    /// settled formation too was tried: runs whose leader settles its
+    /// squad short of a target it cannot come nearer went on to the end
+    /// and came apart (fresh worlds: 475 of 500 against 480).
     pub fn done(&self) -> bool {
         if self.t >= self.cfg.duration - 1e-9 {
             return true;
@@ -26,15 +31,14 @@ impl Simulation {
         if !self.cfg.stop_on_catch || self.squads.iter().any(|s| s.caught_at.is_none()) {
             return false;
         }
-        let last = self
-            .squads
-            .iter()
-            .filter_map(|s| s.caught_at)
-            .fold(0.0, f64::max);
         let settled = self.squads.iter().all(|s| {
             s.active.formation == s.cruise && s.max_slot_error <= self.cfg.settle_tolerance_m
         });
-        settled || self.t - last >= self.cfg.after_catch_s - 1e-9
+        let waited = |s: &Squad| {
+            s.held_since
+                .is_some_and(|h| self.t - h >= self.cfg.after_catch_s - 1e-9)
+        };
+        settled || self.squads.iter().all(waited)
     }
 
     /// The outcome so far.

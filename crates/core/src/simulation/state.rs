@@ -87,6 +87,11 @@ pub struct Squad {
     pub scale: f64,
     pub rotation: f64,
     pub caught_at: Option<f64>,
+    /// Since when the leader has stayed near its target (within
+    /// [`crate::navigation::recovery::ARRIVED_M`]) since its catch: the
+    /// run's `after_catch` counts from it, so a target that gets away
+    /// after an early catch keeps the run going.
+    pub held_since: Option<f64>,
     /// The gap the leader is crossing, if any, and its claim on it as the
     /// other leaders hear it.
     pub gap: Option<Gap>,
@@ -156,6 +161,7 @@ impl Squad {
             scale: 1.0,
             rotation: 0.0,
             caught_at: None,
+            held_since: None,
             gap: None,
             claim: None,
             max_slot_error: 0.0,
