@@ -90,31 +90,35 @@ impl Default for LocalizationParams {
 
 impl LocalizationParams {
     /// The encoders as the filter models them, for steps of at most
-    /// `step_m` m, the `n`-th step since the robot last measured
-    /// something outside itself (a beacon, a fix, its leader): the
-    /// systematic errors, which it cannot know, taken as a random error
-    /// whose variance grows with the steps since. A wheel off by `e·d`
-    /// each step is off by `n·e·d` after `n`, a variance of `n²(e·d)²`;
-    /// a white error of variance `(2n − 1)(e·d)²` at its `n`-th step sums
-    /// to just that (`Σ (2k − 1) = n²`): so the filter trusts its dead
-    /// reckoning as little as a coherent drift deserves however long it
-    /// goes uncorrected. Never less than `horizon` times `(e·d)²`
-    /// ([`LocalizationParams::horizon_steps`]): corrected often, the
-    /// estimate still lags a drift that the corrections do not take away
-    /// (the wheels stay as they are; only states for them would track
-    /// it), and a variance reset with every correction made the filter
-    /// overconfident (robustness.md). Taken on each wheel, the error
-    /// overstates the heading's drift (by four to seven times on a long
-    /// straight run) to cover the position's, which a coherent heading
-    /// error makes grow faster than any white one could (modelled on the
-    /// heading alone, the filter was overconfident everywhere).
-    pub fn filter_encoders(&self, step_m: f64, horizon: f64, n: u32) -> Encoders {
+    /// `step_m` m, a step whose wheels read `d` m of travel (the mean of
+    /// the two) after `travel` m since the robot last measured something
+    /// outside itself (a beacon, a fix, its leader): the systematic
+    /// errors, which it cannot know, taken as a random error whose
+    /// variance grows with the travel since. Wheels off by `e` a metre
+    /// are off by `e·D` after `D` m, a variance of `(e·D)²`; a white
+    /// error of variance `e²((D + d)² − D²) = e²(2D + d)·d` at each step
+    /// sums to just that: so the filter trusts its dead reckoning as
+    /// little as a coherent drift deserves however long it goes
+    /// uncorrected, and a robot that stands, or jiggles on the spot, adds
+    /// next to nothing (counted in steps, a robot waiting a minute by its
+    /// target grew a 30 m spread it had not earned). Never less than
+    /// `horizon` steps of `step_m` ([`LocalizationParams::horizon_steps`]):
+    /// corrected often, the estimate still lags a drift that the
+    /// corrections do not take away (the wheels stay as they are; only
+    /// states for them would track it), and a variance reset with every
+    /// correction made the filter overconfident (robustness.md). Taken on
+    /// each wheel, the error overstates the heading's drift (by four to
+    /// seven times on a long straight run) to cover the position's, which
+    /// a coherent heading error makes grow faster than any white one
+    /// could (modelled on the heading alone, the filter was overconfident
+    /// everywhere).
+    pub fn filter_encoders(&self, step_m: f64, horizon: f64, (travel, d): (f64, f64)) -> Encoders {
         let e = &self.encoders;
         let sys = 0.5 * e.wheel_radius_error.abs() + e.track_error.abs();
-        let coherent = horizon.max(2.0 * f64::from(n.max(1)) - 1.0);
+        let coherent = (horizon * step_m).max(2.0 * travel + d);
         Encoders {
-            // k² |d| + (2n − 1) (sys d)² ≤ (k² + (2n − 1) sys² step) |d|.
-            k: (e.k * e.k + coherent * sys * sys * step_m).sqrt(),
+            // k² |w| + sys² (2D + d) |w| for a wheel's travel w.
+            k: (e.k * e.k + coherent * sys * sys).sqrt(),
             wheel_radius_error: 0.0,
             track_error: 0.0,
             ..*e
@@ -151,14 +155,14 @@ pub enum Measurement {
 }
 
 /// One robot's localization: its estimate, the true pose it last
-/// reckoned from (to read the encoders of the motion since), the steps
-/// since it last measured something outside itself, and its own random
+/// reckoned from (to read the encoders of the motion since), its wheels'
+/// travel since it last measured something outside itself, and its own random
 /// stream (its sensors' noise, drawn in step order whatever the threads).
 #[derive(Clone, Debug)]
 pub struct Localizer {
     pub estimate: Estimate,
     last_truth: Pose,
-    unaided: u32,
+    unaided: f64,
     pub rng: Rng,
 }
 
@@ -176,7 +180,7 @@ impl Localizer {
         Localizer {
             estimate: Estimate::new(pose, p.start_sigma_m, p.start_sigma_rad),
             last_truth: truth,
-            unaided: 0,
+            unaided: 0.0,
             rng: g,
         }
     }
@@ -195,14 +199,15 @@ impl Localizer {
         self.last_truth = truth;
         let (n_r, n_l) = self.rng.normal_pair();
         let ticks = p.encoders.read(ds, dth, n_r, n_l);
-        self.unaided = self.unaided.saturating_add(1);
-        let model = p.filter_encoders(step_m, horizon, self.unaided);
+        let d = 0.5 * (ticks.right.abs() + ticks.left.abs());
+        let model = p.filter_encoders(step_m, horizon, (self.unaided, d));
+        self.unaided += d;
         self.estimate.predict(&model, ticks);
     }
 
     /// The estimate updated from `m`.
     pub fn update(&mut self, p: &LocalizationParams, m: Measurement) {
-        self.unaided = 0;
+        self.unaided = 0.0;
         match m {
             Measurement::RangeBearing {
                 at,
