@@ -117,24 +117,8 @@ fn a_sweeps_localization_key_reaches_every_run_and_its_table() {
     )
     .unwrap();
     let out = d.join("out");
-    formica(&[
-        "sweep",
-        f.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
-    let table = std::fs::read_to_string(out.join("results.csv")).unwrap();
-    let mut lines = table.lines();
-    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let (rms, nees) = (
-        head.iter().position(|c| *c == "position_rms").unwrap(),
-        head.iter().position(|c| *c == "nees").unwrap(),
-    );
-    for l in lines {
-        let cells: Vec<&str> = l.split(',').collect();
-        assert!(cells[rms].parse::<f64>().unwrap() > 0.0, "{l}");
-        assert!(cells[nees].parse::<f64>().unwrap() > 0.0, "{l}");
+    for row in sweep_columns(&f, &out, &["position_rms", "nees"]) {
+        assert!(row.iter().all(|x| *x > 0.0), "{row:?}");
     }
     // A bad key in it is named.
     std::fs::write(
@@ -173,20 +157,8 @@ fn a_sweeps_beacons_reach_every_run() {
         .unwrap();
         let out = d.join("out");
         let _ = std::fs::remove_dir_all(&out);
-        formica(&[
-            "sweep",
-            f.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "-q",
-        ]);
-        let table = std::fs::read_to_string(out.join("results.csv")).unwrap();
-        let mut lines = table.lines();
-        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let col = head.iter().position(|c| *c == "position_rms").unwrap();
-        lines
-            .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
-            .collect()
+        let rows = sweep_columns(&f, &out, &["position_rms"]);
+        rows.into_iter().map(|r| r[0]).collect()
     };
     let alone = rms("");
     let seen = rms("beacons = [[-6.0, 3.5], [0.0, -3.5], [6.0, 3.5], [12.0, -3.5], [18.0, 3.5]]\n");
@@ -194,4 +166,29 @@ fn a_sweeps_beacons_reach_every_run() {
     for (a, b) in alone.iter().zip(&seen) {
         assert!(b < &(0.5 * a), "position RMS {b} with beacons, {a} without");
     }
+}
+
+/// Runs the sweep file `f` into `out` and gives each row's `cols` of
+/// its `results.csv`.
+fn sweep_columns(f: &std::path::Path, out: &std::path::Path, cols: &[&str]) -> Vec<Vec<f64>> {
+    formica(&[
+        "sweep",
+        f.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    let table = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let mut lines = table.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at: Vec<usize> = cols
+        .iter()
+        .map(|c| head.iter().position(|h| h == c).unwrap())
+        .collect();
+    lines
+        .map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            at.iter().map(|&i| cells[i].parse().unwrap()).collect()
+        })
+        .collect()
 }
