@@ -7,7 +7,10 @@ Families: `rooms` (1-3 walls of thin segments, tilted, each with a door
 polygons), `stars` (only star polygons), `multi` (2-3 squads from around
 the clutter to the far side) and `params` (a gap between two discs with
 robots, sensors and steps varied: dt 0.02-0.1 s, speeds, turn rates,
-rays, field of view, range). 3-30 robots, radius 0.1-0.25 m, spacing
+rays, field of view, range), `corridors` (a walled corridor 0.55-3.5 m
+wide with 1-3 bends of 25-80 degrees, wings across its mouth, the target
+at or walking along it) and `funnels` (two polygons converging to a
+throat 0.55-3 m wide, tilted, with or without wings). 3-30 robots, radius 0.1-0.25 m, spacing
 0.7-1.5 m (more for big robots), any built-in formation, passage lists,
 schedules that scale and turn the formation, fixed, line and polyline
 targets, known or sensed maps. Each world claims `caught = true` and its
@@ -17,7 +20,8 @@ always).
 
     python3 examples/worlds/fresh.py --worlds 20 --seed 1
 
-writes the worlds and runs under --out (default runs/fresh) and prints the
+writes the worlds and the failed runs under --out (default runs/fresh;
+--keep-all keeps every run) and prints the
 rate per family and the failures. Needs only the standard library and the
 `formica` binary (--formica; default this checkout's target/release/formica,
 else formica on PATH).
@@ -28,10 +32,11 @@ import json
 import math
 import os
 import random
+import shutil
 import subprocess
 import sys
 
-FAMILIES = ["rooms", "clutter", "stars", "multi", "params"]
+FAMILIES = ["rooms", "clutter", "stars", "multi", "params", "corridors", "funnels"]
 FAMILY_SALT = {f: 101 * (k + 1) for k, f in enumerate(FAMILIES)}
 
 
@@ -49,6 +54,61 @@ def star(rng, c, r):
 
 def far(p, q, d): return math.hypot(p[0]-q[0], p[1]-q[1]) > d
 
+def segment(a, b):
+    return f'kind = "segment"\nfrom = {pt(a)}\nto = {pt(b)}'
+
+def offset(line, d):
+    """The polyline `line` offset by d to its left, mitred at its bends."""
+    out = []
+    for k, p in enumerate(line):
+        ns = []
+        segs = [(line[j], line[j+1]) for j in (k-1, k) if 0 <= j < len(line)-1]
+        for a, b in segs:
+            l = math.hypot(b[0]-a[0], b[1]-a[1])
+            ns.append((-(b[1]-a[1])/l, (b[0]-a[0])/l))
+        m = (sum(n[0] for n in ns), sum(n[1] for n in ns))
+        ml = math.hypot(*m)
+        m = (m[0]/ml, m[1]/ml)
+        c = m[0]*ns[0][0] + m[1]*ns[0][1]
+        out.append((p[0] + m[0]*d/c, p[1] + m[1]*d/c))
+    return out
+
+def corridor(rng, radius, obstacles):
+    """A bent corridor with wings across its mouth: appends its walls, returns the goal."""
+    w = rng.uniform(2*radius+0.35, 3.5)
+    line = [(rng.uniform(3, 6), rng.uniform(-1, 1))]
+    h = 0.0
+    for _ in range(rng.randint(1, 3)):
+        l = rng.uniform(4, 9)
+        line.append((line[-1][0] + l*math.cos(h), line[-1][1] + l*math.sin(h)))
+        turn = math.radians(rng.uniform(25, 80)) * rng.choice([-1, 1])
+        h = max(-math.radians(80), min(math.radians(80), h + turn))
+    l = rng.uniform(3, 7)
+    line.append((line[-1][0] + l*math.cos(h), line[-1][1] + l*math.sin(h)))
+    for side in (1, -1):
+        wall = offset(line, side*w/2)
+        obstacles.extend(segment(a, b) for a, b in zip(wall, wall[1:]))
+        obstacles.append(segment(wall[0], (wall[0][0], side*25.0)))
+    end = line[-1]
+    goal = (end[0] + 4*math.cos(h), end[1] + 4*math.sin(h))
+    return goal, line[1:] + [goal]
+
+def funnel(rng, radius, L, obstacles):
+    """Two polygons converging to a throat, tilted: appends them, returns the goal."""
+    w = rng.uniform(2*radius+0.35, 3.0)
+    xt, yt = L/2, rng.uniform(-3, 3)
+    depth, mouth, throat = rng.uniform(2, 6), rng.uniform(3, 8), rng.uniform(0.3, 3)
+    tilt = rng.uniform(-0.5, 0.5)
+    def at(x, y):  # funnel frame (throat's entry at the origin, axis +x) to world
+        return (xt + x*math.cos(tilt) - y*math.sin(tilt), yt + x*math.sin(tilt) + y*math.cos(tilt))
+    for side in (1, -1):
+        pts = [(-depth, side*mouth), (0, side*w/2), (throat, side*w/2),
+               (throat, side*(w/2 + 1.5)), (-depth + 1.0, side*(mouth + 1.5))]
+        obstacles.append("kind = \"polygon\"\npoints = [" + ", ".join(pt(at(*q)) for q in pts) + "]")
+        if rng.random() < 0.7:
+            obstacles.append(segment(at(-depth, side*mouth), at(-depth, side*25.0)))
+    return at(throat + rng.uniform(4, 10), rng.uniform(-3, 3))
+
 def world(rng, family):
     """One world of `family`, drawn with `rng`: the scenario text."""
     radius = rng.choice([0.1, 0.15, 0.15, 0.2, 0.25])
@@ -62,6 +122,7 @@ def world(rng, family):
     keep = [((-3.0, 0.0), 5.0 + 0.25*robots), (goal, 2.5)]
     def clear(p, r):
         return all(far(p, c, r + rr) for c, rr in keep)
+    along = None  # corridors: the target's way down it
     if family == "rooms":
         walls = rng.randint(1, 3)
         for k in range(walls):
@@ -97,6 +158,10 @@ def world(rng, family):
         y = rng.uniform(-2, 2)
         obstacles.append(f'kind = "circle"\ncenter = {pt((x, y+w/2+r1))}\nradius = {fmt(r1)}')
         obstacles.append(f'kind = "circle"\ncenter = {pt((x, y-w/2-r2))}\nradius = {fmt(r2)}')
+    elif family == "corridors":
+        goal, along = corridor(rng, radius, obstacles)
+    elif family == "funnels":
+        goal = funnel(rng, radius, L, obstacles)
     nsq = rng.randint(2, 3) if family == "multi" else 1
     forms = ["triangle", "triangle", "wedge", "columns", "grid", "ring", "line"]
     rb_all = robots
@@ -112,7 +177,9 @@ def world(rng, family):
             g = (L/2 + (L/2+2)*math.cos(ang), (L/2+2)*math.sin(ang))
         rb = robots if nsq == 1 else rng.choice([3, 6, 10])
         tgt = rng.choice(["fixed", "line", "polyline"])
-        if tgt == "fixed":
+        if tgt != "fixed" and along:  # down the corridor, from its mouth
+            target = f'{{ path = "polyline", points = [{", ".join(pt(q) for q in along)}], speed = {fmt(rng.uniform(0.15, 0.5))} }}'
+        elif tgt == "fixed":
             target = f'{{ path = "fixed", point = {pt(g)} }}'
         elif tgt == "line":
             target = f'{{ path = "line", from = {pt(((lo[0]+hi[0])/2+4, (lo[1]+hi[1])/2))}, to = {pt(g)}, speed = {fmt(rng.uniform(0.15, 0.5))} }}'
@@ -175,6 +242,8 @@ def main():
     ap.add_argument("--out", default=os.path.join("runs", "fresh"))
     ap.add_argument("--formica", default=default_formica())
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--keep-all", action="store_true",
+                    help="keep every run's folder (by default only the failures' are kept)")
     a = ap.parse_args()
     families = [f for f in a.families.split(",") if f]
     bad = [f for f in families if f not in FAMILIES]
@@ -196,6 +265,9 @@ def main():
         futs = {pool.submit(run, a.formica, p, o): (fam, k) for fam, k, p, o in jobs}
         for n, fut in enumerate(concurrent.futures.as_completed(futs), 1):
             results[futs[fut]] = fut.result()
+            fam, k = futs[fut]
+            if results[(fam, k)][0] and not a.keep_all:
+                shutil.rmtree(os.path.join(a.out, "runs", f"{fam}-{k}"), ignore_errors=True)
             print(f"\r{n}/{len(jobs)} worlds run", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
     total = 0

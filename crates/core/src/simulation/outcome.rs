@@ -4,6 +4,7 @@ use crate::metrics::Summary;
 
 use super::state::Squad;
 use super::Simulation;
+use crate::formation::trail::TrailMode;
 
 impl Simulation {
     /// Whether the run is over: out of time, or (with `stop_on_stall`) a
@@ -31,8 +32,14 @@ impl Simulation {
         if !self.cfg.stop_on_catch || self.squads.iter().any(|s| s.caught_at.is_none()) {
             return false;
         }
+        // Held along the leader's trail (round a bend), its points are
+        // not the formation's slots: not settled (a line of eight round
+        // a corridor's bend ended at the catch, bent round the corner;
+        // `scenarios/line-round-a-bend.toml`).
         let settled = self.squads.iter().all(|s| {
-            s.active.formation == s.cruise && s.max_slot_error <= self.cfg.settle_tolerance_m
+            s.active.formation == s.cruise
+                && s.max_slot_error <= self.cfg.settle_tolerance_m
+                && s.broadcast.is_none_or(|m| m.trail != TrailMode::Follow)
         });
         let waited = |s: &Squad| {
             s.held_since
