@@ -332,6 +332,9 @@ fn take_effect(
     if left.is_some() {
         sq.last_change_t = t;
     }
+    if sq.broadcast.is_none_or(|m| m.trail != d.trail) {
+        sq.trail_since = t;
+    }
     sq.active = d.formation;
     sq.gap = d.gap;
     sq.claim = d.claim;

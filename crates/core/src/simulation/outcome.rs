@@ -35,11 +35,14 @@ impl Simulation {
         // Held along the leader's trail (round a bend), its points are
         // not the formation's slots: not settled (a line of eight round
         // a corridor's bend ended at the catch, bent round the corner;
-        // `scenarios/line-round-a-bend.toml`).
+        // `scenarios/line-round-a-bend.toml`); nor just after, while the
+        // followers' reports still answer the trail (a line that had
+        // just come out ended 0.78 m off).
         let settled = self.squads.iter().all(|s| {
             s.active.formation == s.cruise
                 && s.max_slot_error <= self.cfg.settle_tolerance_m
                 && s.broadcast.is_none_or(|m| m.trail != TrailMode::Follow)
+                && self.t - s.trail_since >= self.cfg.settle_s
         });
         let waited = |s: &Squad| {
             s.held_since

@@ -113,6 +113,9 @@ pub struct Squad {
     pub(super) outbox: VecDeque<Option<LeaderMsg>>,
     pub(super) reports: Vec<Report>,
     pub(super) last_change_t: f64,
+    /// Since when the leader has told its followers what it tells them
+    /// now of its trail (off, recorded, followed).
+    pub(super) trail_since: f64,
     /// Its leader's command and trace row this step, from the decide
     /// phase to the control phase.
     pub(super) lead: Option<(Command, RobotSample)>,
@@ -175,6 +178,7 @@ impl Squad {
             outbox: VecDeque::new(),
             reports: Vec::new(),
             last_change_t: 0.0,
+            trail_since: 0.0,
             lead: None,
             lead_ids: Vec::new(),
             route: Default::default(),
