@@ -459,6 +459,7 @@ impl Method for Paper {
             radius: view.body.radius,
             scan: view.readings.scan,
             target: aim.unwrap_or(view.target.pose.pos),
+            target_still: view.target.v < STILL_TARGET_MPS,
             corridor_half: fit.corridor_half(),
             fit,
             followers: &followers,

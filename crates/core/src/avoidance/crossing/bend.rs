@@ -203,6 +203,7 @@ mod tests {
                 map: None,
                 squad: crate::robot::SquadId(0),
                 claims: &[],
+                target_still: true,
             };
             let plan = c.plan(&input, &p);
             ended |= plan
@@ -240,6 +241,7 @@ mod tests {
             map: None,
             squad: crate::robot::SquadId(0),
             claims: &[],
+            target_still: true,
         };
         let plan = c.plan(&input, &p);
         assert!(
@@ -290,6 +292,7 @@ mod tests {
             map: None,
             squad: crate::robot::SquadId(0),
             claims: &[],
+            target_still: true,
         };
         assert!(Crossing::walled_in(&input(0.75)));
         // A corridor wider than the formation is no passage.

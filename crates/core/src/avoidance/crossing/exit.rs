@@ -115,15 +115,36 @@ impl Crossing {
 const AT_TARGET_M: f64 = 1.0;
 
 impl PilotInput<'_> {
-    /// Whether the leader is at its target.
+    /// Whether the leader is held at its target: at a still one. A target
+    /// that moves leads the squad on, the followers with it (a target
+    /// walking down a corridor was caught in it, and the crossing ended
+    /// 15 s later with 19 followers in the corridor, told to take the
+    /// triangle's slots).
     pub(super) fn at_target(&self) -> bool {
-        self.target.distance(self.pose.pos) < AT_TARGET_M
+        self.target_still && self.target.distance(self.pose.pos) < AT_TARGET_M
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::input;
     use super::*;
+    use crate::geometry::Vec2;
+    use crate::robot::Pose;
+
+    #[test]
+    fn a_leader_is_held_only_at_a_still_target() {
+        let pose = Pose::new(0.0, 0.0, 0.0);
+        let near = Vec2::new(0.5, 0.0);
+        let at = |target, target_still| PilotInput {
+            target,
+            target_still,
+            ..input(pose, &[], 0.0, &[])
+        };
+        assert!(at(near, true).at_target());
+        assert!(!at(near, false).at_target(), "a moving target leads on");
+        assert!(!at(Vec2::new(3.0, 0.0), true).at_target(), "too far");
+    }
 
     #[test]
     fn the_wait_counts_only_at_the_bound_and_with_followers_left() {

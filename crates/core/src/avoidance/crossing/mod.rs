@@ -169,6 +169,8 @@ pub struct PilotInput<'a> {
     pub radius: f64,
     pub scan: &'a [Beam],
     pub target: Vec2,
+    /// Whether the target stands still (the squad waits at it).
+    pub target_still: bool,
     /// Half the width of the corridor the cruise formation sweeps, m
     /// (its half-width plus a robot radius and margin):
     /// `fit.corridor_half()`, computed once.

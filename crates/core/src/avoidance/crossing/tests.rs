@@ -93,6 +93,7 @@ pub(super) fn input<'a>(
         map: None,
         squad: crate::robot::SquadId(0),
         claims: &[],
+        target_still: true,
     }
 }
 
@@ -313,6 +314,7 @@ fn a_crossing_in_the_travel_formation_is_left_once_the_target_stays_behind() {
             map: None,
             squad: crate::robot::SquadId(0),
             claims: &[],
+            target_still: true,
         };
         c.plan(&input, &p)
     };
