@@ -5,7 +5,8 @@ paper's method with its navigation layer on them.
 Families: `rooms` (1-3 walls of thin segments, tilted, each with a door
 0.65-3.5 m wide; walls may cross), `clutter` (8-30 discs and concave star
 polygons), `stars` (only star polygons), `multi` (2-3 squads from around
-the clutter to the far side) and `params` (a gap between two discs with
+the clutter to the far side, every goal and spawn box kept clear of it),
+`params` (a gap between two discs with
 robots, sensors and steps varied: dt 0.02-0.1 s, speeds, turn rates,
 rays, field of view, range), `corridors` (a walled corridor 0.55-3.5 m
 wide with 1-3 bends of 25-80 degrees, wings across its mouth, the target
@@ -120,6 +121,13 @@ def world(rng, family):
     spawn_box = ((-4.0, -3.0), (0.0, 3.0))
     goal = (L, rng.uniform(-6, 6))
     keep = [((-3.0, 0.0), 5.0 + 0.25*robots), (goal, 2.5)]
+    # Several squads: from around the clutter to the far side, each goal
+    # kept as clear as the single squad's, and each spawn box.
+    nsq = rng.randint(2, 3) if family == "multi" else 1
+    angles = [2*math.pi*s/nsq + rng.uniform(-0.3, 0.3) for s in range(nsq)] if nsq > 1 else []
+    for ang in angles:
+        keep.append(((L/2 + (L/2+2)*math.cos(ang), (L/2+2)*math.sin(ang)), 2.5))
+        keep.append(((L/2 - (L/2+2)*math.cos(ang), -(L/2+2)*math.sin(ang)), 4.3))
     def clear(p, r):
         return all(far(p, c, r + rr) for c, rr in keep)
     along = None  # corridors: the target's way down it
@@ -162,7 +170,6 @@ def world(rng, family):
         goal, along = corridor(rng, radius, obstacles)
     elif family == "funnels":
         goal = funnel(rng, radius, L, obstacles)
-    nsq = rng.randint(2, 3) if family == "multi" else 1
     forms = ["triangle", "triangle", "wedge", "columns", "grid", "ring", "line"]
     rb_all = robots
     f = rng.choice(forms)
@@ -171,7 +178,7 @@ def world(rng, family):
             lo, hi = (-6.0 - 0.15*rb_all, -3.0 - 0.05*rb_all), (0.0, 3.0 + 0.05*rb_all)
             g = goal
         else:
-            ang = 2*math.pi*s/nsq + rng.uniform(-0.3, 0.3)
+            ang = angles[s]
             cx, cy = L/2 - (L/2+2)*math.cos(ang), -(L/2+2)*math.sin(ang)
             lo, hi = (cx-3, cy-3), (cx+3, cy+3)
             g = (L/2 + (L/2+2)*math.cos(ang), (L/2+2)*math.sin(ang))
