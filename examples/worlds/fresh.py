@@ -6,13 +6,13 @@ Families: `rooms` (1-3 walls of thin segments, tilted, each with a door
 0.65-3.5 m wide; walls may cross), `clutter` (8-30 discs and concave star
 polygons), `stars` (only star polygons), `multi` (2-3 squads from around
 the clutter to the far side, every goal and spawn box kept clear of it),
-`params` (a gap between two discs with
-robots, sensors and steps varied: dt 0.02-0.1 s, speeds, turn rates,
-rays, field of view, range), `corridors` (a walled corridor 0.55-3.5 m
-wide with 1-3 bends of 25-80 degrees, wings across its mouth, the target
-at or walking along it) and `funnels` (two polygons converging to a
-throat 0.55-3 m wide, tilted, with or without wings). 3-30 robots, radius 0.1-0.25 m, spacing
-0.7-1.5 m (more for big robots), any built-in formation, passage lists,
+`params` (a gap between two discs with robots, sensors and steps varied:
+dt 0.02-0.1 s, speeds, turn rates, rays, field of view, range),
+`corridors` (a walled corridor 0.55-3.5 m wide with 1-3 bends of 25-80
+degrees, wings across its mouth, the target at or walking along it) and
+`funnels` (two polygons converging to a throat 0.55-3 m wide, tilted,
+with or without wings). 3-30 robots, radius 0.1-0.25 m, spacing 0.7-1.5
+m (more for big robots), any built-in formation, passage lists,
 schedules that scale and turn the formation, fixed, line and polyline
 targets, known or sensed maps. Each world claims `caught = true` and its
 formation restored at the end (`final_formation`), judged by `formica run
@@ -110,6 +110,12 @@ def funnel(rng, radius, L, obstacles):
             obstacles.append(segment(at(-depth, side*mouth), at(-depth, side*25.0)))
     return at(throat + rng.uniform(4, 10), rng.uniform(-3, 3))
 
+def ends(L, ang):
+    """A squad of `multi` at angle `ang`: its spawn box's centre and its goal,
+    across the clutter from each other."""
+    c, s = math.cos(ang), math.sin(ang)
+    return (L/2 - (L/2+2)*c, -(L/2+2)*s), (L/2 + (L/2+2)*c, (L/2+2)*s)
+
 def world(rng, family):
     """One world of `family`, drawn with `rng`: the scenario text."""
     radius = rng.choice([0.1, 0.15, 0.15, 0.2, 0.25])
@@ -126,8 +132,8 @@ def world(rng, family):
     nsq = rng.randint(2, 3) if family == "multi" else 1
     angles = [2*math.pi*s/nsq + rng.uniform(-0.3, 0.3) for s in range(nsq)] if nsq > 1 else []
     for ang in angles:
-        keep.append(((L/2 + (L/2+2)*math.cos(ang), (L/2+2)*math.sin(ang)), 2.5))
-        keep.append(((L/2 - (L/2+2)*math.cos(ang), -(L/2+2)*math.sin(ang)), 4.3))
+        start, end = ends(L, ang)
+        keep += [(end, 2.5), (start, 4.3)]
     def clear(p, r):
         return all(far(p, c, r + rr) for c, rr in keep)
     along = None  # corridors: the target's way down it
@@ -141,8 +147,8 @@ def world(rng, family):
             dx, dy = math.sin(tilt), math.cos(tilt)
             a = (x + dx*(y0+door/2), dy*(y0+door/2))
             b = (x + dx*(y0-door/2), dy*(y0-door/2))
-            obstacles.append(f'kind = "segment"\nfrom = {pt(a)}\nto = {pt((a[0]+dx*(30-a[1]), 30))}')
-            obstacles.append(f'kind = "segment"\nfrom = {pt(b)}\nto = {pt((b[0]+dx*(-30-b[1]), -30))}')
+            obstacles.append(segment(a, (a[0]+dx*(30-a[1]), 30)))
+            obstacles.append(segment(b, (b[0]+dx*(-30-b[1]), -30)))
     elif family in ("clutter", "stars", "multi"):
         n = rng.randint(8, 30)
         for _ in range(n):
@@ -178,10 +184,8 @@ def world(rng, family):
             lo, hi = (-6.0 - 0.15*rb_all, -3.0 - 0.05*rb_all), (0.0, 3.0 + 0.05*rb_all)
             g = goal
         else:
-            ang = angles[s]
-            cx, cy = L/2 - (L/2+2)*math.cos(ang), -(L/2+2)*math.sin(ang)
+            (cx, cy), g = ends(L, angles[s])
             lo, hi = (cx-3, cy-3), (cx+3, cy+3)
-            g = (L/2 + (L/2+2)*math.cos(ang), (L/2+2)*math.sin(ang))
         rb = robots if nsq == 1 else rng.choice([3, 6, 10])
         tgt = rng.choice(["fixed", "line", "polyline"])
         if tgt != "fixed" and along:  # down the corridor, from its mouth
