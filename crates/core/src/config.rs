@@ -145,10 +145,17 @@ pub enum MethodSpec {
 impl SimConfig {
     /// The safety layer's parameters as the robots use them: a robot
     /// unsure of its own position by σ (`[noise] pose_sigma`) keeps 3σ
-    /// more margin.
+    /// more margin; one that estimates its pose grows it by its own
+    /// spread ([`SafetyParams::believed`]) no further than its proximity
+    /// sensor and neighbour range reach.
     pub fn safety_params(&self) -> crate::avoidance::safety::SafetyParams {
         let mut safety = self.safety;
         safety.margin_m += 3.0 * self.noise.pose_sigma_m;
+        let r = &self.robot;
+        let step = r.limits.v_max * self.dt;
+        let sees = (r.proximity_range_m - r.radius - step)
+            .min(r.neighbour_range_m - 2.0 * (r.radius + step));
+        safety.belief_cap_m = (sees - safety.margin_m).max(0.0);
         safety
     }
 }

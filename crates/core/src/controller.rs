@@ -37,6 +37,10 @@ use crate::world::SurfacePoint;
 pub struct Readings<'a> {
     /// Its pose, as its localisation reports it.
     pub pose: Pose,
+    /// How unsure of its position it is: the standard deviation along its
+    /// estimate's worst axis, m (0 unless the robots estimate their poses,
+    /// `[localization]`).
+    pub pose_sd_m: f64,
     /// The command it carried out last step.
     pub prev_cmd: Command,
     /// Range-sensor rays (empty for a robot without one).
@@ -695,6 +699,7 @@ pub struct Safe<M> {
 
 impl<M> Safe<M> {
     fn filter(&self, cmd: Command, body: &Body, r: &Readings) -> Command {
+        let params = &self.params.believed(r.pose_sd_m);
         let at = safety::Situation {
             pose: r.pose,
             radius: body.radius,
@@ -704,15 +709,15 @@ impl<M> Safe<M> {
             near: r.near,
             neighbours: r.neighbours,
         };
-        let cmd = match &self.params.robots {
-            _ if !self.params.enabled => cmd,
+        let cmd = match &params.robots {
+            _ if !params.enabled => cmd,
             AmongRobots::Filter => cmd,
-            AmongRobots::Orca(o) => safety::orca_command(&self.params, o, &at, cmd),
+            AmongRobots::Orca(o) => safety::orca_command(params, o, &at, cmd),
             AmongRobots::Reciprocal(r) => {
-                safety::reciprocal_command(&self.params, r, (body.id, body.squad), &at, cmd)
+                safety::reciprocal_command(params, r, (body.id, body.squad), &at, cmd)
             }
         };
-        safety::filter(&self.params, &at, cmd).cmd
+        safety::filter(params, &at, cmd).cmd
     }
 }
 

@@ -427,6 +427,9 @@ pub struct Safety {
     pub passing_side_deg: Option<f64>,
     /// m; default half the robot radius.
     pub orca_ahead: Option<f64>,
+    /// Standard deviations of a robot's position estimate added to its
+    /// margin (`[localization]`).
+    pub belief_sigmas: f64,
 }
 
 impl Default for Safety {
@@ -439,6 +442,7 @@ impl Default for Safety {
             orca_horizon: 3.0,
             passing_side_deg: None,
             orca_ahead: None,
+            belief_sigmas: core.belief_sigmas,
         }
     }
 }

@@ -133,3 +133,71 @@ fn a_beacon_out_of_sight_is_not_measured() {
         loc(&none).rms_position_error_m
     );
 }
+
+#[test]
+fn the_margin_grows_with_the_estimates_spread() {
+    // `[safety] belief_sigmas = 3`: a robot keeps the margin plus three
+    // standard deviations of its position estimate (at most what its
+    // proximity sensor reaches) from every obstacle surface. The filter's
+    // guarantee, step by step: a robot ends each step at least that far
+    // off, or no closer than it began. With no fix the filter's spread
+    // grows to decimetres over the paper's run.
+    let text = paper_with("kind = \"ekf\"").replacen(
+        "[navigation]",
+        "[safety]\nbelief_sigmas = 3.0\n\n[navigation]",
+        1,
+    );
+    let sc = formica_scenario::parse(&text, "t.toml", "t").unwrap();
+    let safety = sc.config.safety_params();
+    let r = sc.config.robot.radius;
+    let mut sim = Simulation::new(sc.config);
+    sim.set_rows(false);
+    let clear = |sim: &Simulation, p: formica_core::robot::Pose| sim.world().clearance(p.pos) - r;
+    let (mut widest, mut steps) = (0.0_f64, 0);
+    while !sim.done() && steps < 4000 {
+        let before = sim.poses();
+        // The robots' filters start at their first step.
+        let grown: Vec<f64> = (0..before.len())
+            .map(|i| {
+                sim.localizers()
+                    .get(i)
+                    .map_or(0.0, |l| l.estimate.worst_sd())
+            })
+            .map(|sd| safety.believed(sd).margin_m)
+            .collect();
+        let roles = sim.roles();
+        sim.step();
+        steps += 1;
+        for (i, after) in sim.poses().into_iter().enumerate() {
+            if roles[i] == formica_core::simulation::Role::Lost {
+                continue;
+            }
+            let (was, now) = (clear(&sim, before[i]), clear(&sim, after));
+            widest = widest.max(grown[i] - safety.margin_m);
+            assert!(
+                now >= grown[i].min(was) - 1e-9,
+                "robot {i} at step {steps}: {now:.4} m clear, was {was:.4}, keeps {:.4}",
+                grown[i]
+            );
+        }
+    }
+    // The spread did grow the margin (by a decimetre or more), and the
+    // robots kept it.
+    assert!(widest > 0.1, "the margin grew by at most {widest} m");
+    let s = sim.summary();
+    assert!(s.min_obstacle_clearance > safety.margin_m + 0.05, "{s:?}");
+    assert_eq!(s.collisions, 0, "{s:?}");
+}
+
+#[test]
+fn belief_sigmas_without_an_estimate_is_refused() {
+    let text = formica_scenario::PAPER_SIX_ROBOTS.replacen(
+        "[navigation]",
+        "[safety]\nbelief_sigmas = 3.0\n\n[navigation]",
+        1,
+    );
+    let err = formica_scenario::parse(&text, "t.toml", "t").unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("safety.belief_sigmas"), "{msg}");
+    assert!(msg.contains("[localization]"), "{msg}");
+}

@@ -105,6 +105,7 @@ pub(super) fn crowd(
         enabled: true,
         margin_m: 0.05,
         robots: safety::AmongRobots::Filter,
+        ..SafetyParams::default()
     };
     let mut pose: Vec<Pose> = start
         .iter()

@@ -36,6 +36,13 @@ pub struct SafetyParams {
     pub margin_m: f64,
     /// How robots keep clear of robots before the filter.
     pub robots: AmongRobots,
+    /// How many standard deviations of its position estimate a robot
+    /// keeps on top of the margin (`[safety] belief_sigmas`), see
+    /// [`SafetyParams::believed`].
+    pub belief_sigmas: f64,
+    /// The most the margin grows by, m: beyond it the robot's sensors
+    /// would not see what it keeps clear of.
+    pub belief_cap_m: f64,
 }
 
 /// How a robot keeps clear of other robots before the filter.
@@ -65,6 +72,24 @@ impl Default for SafetyParams {
             enabled: true,
             margin_m: 0.02,
             robots: AmongRobots::Filter,
+            belief_sigmas: 0.0,
+            belief_cap_m: 0.0,
+        }
+    }
+}
+
+impl SafetyParams {
+    /// The parameters for a robot whose position estimate has standard
+    /// deviation `sd_m` (along its worst axis): the margin grown by
+    /// `belief_sigmas`·`sd_m`, at most `belief_cap_m`, so that what the
+    /// layer guarantees (no overlap, the margin kept) holds of everything
+    /// the robot believes within that many sigma of where it believes
+    /// itself.
+    pub fn believed(&self, sd_m: f64) -> SafetyParams {
+        let grown = (self.belief_sigmas * sd_m).min(self.belief_cap_m);
+        SafetyParams {
+            margin_m: self.margin_m + grown.max(0.0),
+            ..*self
         }
     }
 }
@@ -315,6 +340,23 @@ mod tests {
     use crate::rng::Rng;
     use crate::robot::integrate;
     use crate::world::ObstacleId;
+
+    #[test]
+    fn the_margin_grows_with_the_spread_up_to_its_cap() {
+        let p = SafetyParams {
+            belief_sigmas: 3.0,
+            belief_cap_m: 0.5,
+            ..SafetyParams::default()
+        };
+        assert_eq!(p.believed(0.0).margin_m, p.margin_m);
+        assert!((p.believed(0.1).margin_m - (p.margin_m + 0.3)).abs() < 1e-12);
+        assert_eq!(p.believed(2.0).margin_m, p.margin_m + 0.5);
+        // Off (the default): no spread moves it.
+        assert_eq!(
+            SafetyParams::default().believed(9.0),
+            SafetyParams::default()
+        );
+    }
 
     #[test]
     fn passing_over_far_neighbours_never_changes_the_command() {

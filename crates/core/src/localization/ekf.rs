@@ -66,6 +66,16 @@ impl Estimate {
         [0, 1, 2].map(|k| self.cov[k][k].max(0.0).sqrt())
     }
 
+    /// The position's standard deviation along its worst axis (the root
+    /// of its covariance's larger eigenvalue), m.
+    pub fn worst_sd(&self) -> f64 {
+        let [[a, b], [_, c]] = self.pos_cov();
+        let mid = 0.5 * (a + c);
+        (mid + (0.25 * (a - c) * (a - c) + b * b).sqrt())
+            .max(0.0)
+            .sqrt()
+    }
+
     /// The position's covariance.
     pub fn pos_cov(&self) -> [[f64; 2]; 2] {
         [
@@ -508,6 +518,18 @@ mod tests {
     use super::*;
     use crate::localization::odometry::{advance, motion_between};
     use crate::rng::Rng;
+
+    #[test]
+    fn the_worst_axis_of_a_tilted_spread() {
+        // sd 0.3 m along 30 degrees, 0.1 m across it.
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let (a, b) = (0.09, 0.01);
+        let mut e = Estimate::new(Pose::new(0.0, 0.0, 0.0), 0.0, 0.1);
+        e.cov[0][0] = a * c * c + b * s * s;
+        e.cov[1][1] = a * s * s + b * c * c;
+        (e.cov[0][1], e.cov[1][0]) = ((a - b) * c * s, (a - b) * c * s);
+        assert!((e.worst_sd() - 0.3).abs() < 1e-12, "{}", e.worst_sd());
+    }
 
     fn enc(k: f64) -> Encoders {
         Encoders {

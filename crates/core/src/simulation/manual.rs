@@ -75,7 +75,7 @@ pub(super) fn manual_command(
         near: r.near,
         neighbours: r.neighbours,
     };
-    safety::filter(params, &at, asked).cmd
+    safety::filter(&params.believed(r.pose_sd_m), &at, asked).cmd
 }
 
 impl Simulation {

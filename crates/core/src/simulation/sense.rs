@@ -50,6 +50,9 @@ pub(super) struct Perception {
     /// Where each robot believes what it senses (with `[localization]`
     /// other than the truth; empty otherwise).
     frames: Vec<Frame>,
+    /// How unsure of its position each robot is, m (its estimate's worst
+    /// axis; empty unless `frames` is not).
+    spreads: Vec<f64>,
     /// Each squad's disc as its leader broadcasts it to the others, by
     /// squad (with `[safety] robots = "reciprocal"`; empty otherwise;
     /// radius 0: a squad with no robot left), and the grid of their
@@ -194,6 +197,7 @@ impl Perception {
     pub(super) fn readings<'a>(&self, i: usize, state: &State, senses: &'a Senses) -> Readings<'a> {
         Readings {
             pose: self.estimates.get(i).copied().unwrap_or(state.pose),
+            pose_sd_m: self.spreads.get(i).copied().unwrap_or(0.0),
             prev_cmd: state.cmd,
             scan: &senses.scan,
             near: &senses.near,
@@ -260,14 +264,17 @@ impl Simulation {
             roles,
             squads,
             frames,
+            spreads,
             ..
         } = &mut self.perception;
         let localized = &self.localizers;
         frames.clear();
+        spreads.clear();
         if !localized.is_empty() {
             let truth = self.robots.iter().map(|r| r.state.pose);
             let belief = localized.iter().map(|l| l.estimate.pose);
             frames.extend(truth.zip(belief).map(|(t, b)| Frame::new(t, b)));
+            spreads.extend(localized.iter().map(|l| l.estimate.worst_sd()));
         }
         let noise = self.cfg.noise;
         let (seed, step) = (self.cfg.seed, self.steps);

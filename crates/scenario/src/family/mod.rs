@@ -56,6 +56,10 @@ pub struct SweepFile {
     /// "ekf", fix_interval = 1.0 }`): its keys as the scenario file's.
     #[serde(default)]
     pub localization: Option<toml::Table>,
+    /// Every run's `[safety]`, as an inline table (`{ belief_sigmas = 3
+    /// }`): its keys as the scenario file's.
+    #[serde(default)]
+    pub safety: Option<toml::Table>,
     /// Landmarks at known places in every run (`[[beacons]]`), as
     /// `[[x, y], …]` in the families' frame (they start near the origin
     /// and head along +x).
@@ -372,8 +376,12 @@ pub fn instances(sweep: &SweepFile) -> Vec<Instance> {
         .collect()
 }
 
-/// A run's `[localization]` and `[[beacons]]` from the sweep's.
+/// A run's `[safety]`, `[localization]` and `[[beacons]]` from the
+/// sweep's.
 fn localize(toml: &mut String, sweep: &SweepFile) {
+    if let Some(s) = &sweep.safety {
+        *toml += &format!("[safety]\n{s}");
+    }
     if let Some(l) = &sweep.localization {
         *toml += &format!("[localization]\n{l}");
     }

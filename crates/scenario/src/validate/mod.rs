@@ -314,6 +314,8 @@ pub(crate) fn build(file: schema::File, fallback_name: &str) -> Check<Scenario> 
             enabled: file.safety.enabled,
             margin_m: non_negative("safety.margin", file.safety.margin)?,
             robots: robots_among,
+            belief_sigmas: non_negative("safety.belief_sigmas", file.safety.belief_sigmas)?,
+            belief_cap_m: 0.0,
         },
         catch_radius: positive("sim.catch_radius", file.sim.catch_radius)?,
         stop_on_catch: file.sim.stop_on_catch,
@@ -334,6 +336,7 @@ pub(crate) fn build(file: schema::File, fallback_name: &str) -> Check<Scenario> 
         navigation: navigation(&file.navigation)?,
         localization: localization(&file.localization, &file.beacons, file.noise.pose_sigma)?,
     };
+    believed_margin(&config)?;
     expect(&file.expect, &config)?;
     let seed_places = file.swarm.is_some()
         || (file.squads.iter()).any(|s| matches!(s.spawn, schema::Spawn::Random { .. }));
@@ -348,6 +351,21 @@ pub(crate) fn build(file: schema::File, fallback_name: &str) -> Check<Scenario> 
         warnings: Vec::new(),
         seed_places,
     })
+}
+
+/// `[safety] belief_sigmas` grows a robot's margin with its estimate's
+/// spread: with the truth there is none, and the key would be unused.
+fn believed_margin(config: &SimConfig) -> Check<()> {
+    use formica_core::localization::LocalizationKind;
+    let k = config.safety.belief_sigmas;
+    if k > 0.0 && config.localization.kind == LocalizationKind::Truth {
+        return invalid(
+            "safety.belief_sigmas",
+            k,
+            "0 unless [localization] kind is \"odometry\" or \"ekf\" (with the truth a robot's position has no spread to keep clear of)",
+        );
+    }
+    Ok(())
 }
 
 fn noise(n: &schema::NoiseDef, dt: f64) -> Check<formica_core::config::Noise> {
