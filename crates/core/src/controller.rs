@@ -259,7 +259,7 @@ const REJOIN_SHARE: f64 = 0.6;
 pub const CATCH_UP_MARGIN_MPS: f64 = 0.1;
 
 /// Below this speed (m/s) a target counts as still: the squad waits at it.
-const STILL_TARGET_MPS: f64 = 1e-3;
+pub const STILL_TARGET_MPS: f64 = 1e-3;
 
 /// Within this distance of a still target (m) the leader waits at it.
 const REST_RANGE_M: f64 = 0.5;

@@ -4,6 +4,7 @@ use crate::metrics::Summary;
 
 use super::state::Squad;
 use super::Simulation;
+use crate::controller::STILL_TARGET_MPS;
 use crate::formation::trail::TrailMode;
 
 impl Simulation {
@@ -12,10 +13,14 @@ impl Simulation {
     /// every target caught and every formation settled, or every leader
     /// near its target for `after_catch_s` since its catch (a target that
     /// got away after the catch keeps the run going, unless the formation
-    /// settles meanwhile). Requiring the leader near its target for the
-    /// settled formation too was tried: runs whose leader settles its
-    /// squad short of a target it cannot come nearer went on to the end
-    /// and came apart (fresh worlds: 475 of 500 against 480).
+    /// settles meanwhile). At a still target the formation has settled
+    /// only with the leader near it (within 2 m, as `after_catch` counts):
+    /// a long line pulled out of a passage past its target settled there,
+    /// 20-50 m off, and the run ended as a success (fresh worlds, seeds
+    /// 1-5, with the convoy exit: 683 of 700 with this rule, 685 without
+    /// it, the two lost were settled 30 and 50 m from their targets; it
+    /// cost 5 of 500 before the convoy). Asking it of the leader for 5 s
+    /// cost 14 more (corridors).
     pub fn done(&self) -> bool {
         if self.t >= self.cfg.duration - 1e-9 {
             return true;
@@ -43,6 +48,7 @@ impl Simulation {
                 && s.max_slot_error <= self.cfg.settle_tolerance_m
                 && s.broadcast.is_none_or(|m| m.trail != TrailMode::Follow)
                 && self.t - s.trail_since >= self.cfg.settle_s
+                && (s.held_since.is_some() || s.target_now.v >= STILL_TARGET_MPS)
         });
         let waited = |s: &Squad| {
             s.held_since

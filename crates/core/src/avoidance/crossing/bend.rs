@@ -100,7 +100,7 @@ impl Crossing {
             events.push(CrossingEvent::Ended { left_behind: left });
             self.stragglers_since = None;
             self.stage = Stage::Free;
-            self.bent = false;
+            (self.bent, self.convoy) = (false, false);
             self.exit_heading = None;
             if self.passage.is_some() {
                 self.last_switch_t = input.t;
@@ -110,8 +110,10 @@ impl Crossing {
         // Out of the passage with followers still in it: on the way it
         // came out, as a straight crossing goes on along its gap's axis,
         // rather than stopping at a target near the mouth with the line's
-        // tail inside.
-        self.exit_heading = if leader_out {
+        // tail inside. A convoy heads for its target, and goes on so only
+        // once it is held there.
+        let on = !self.convoy || self.exit_heading.is_some() || input.at_target();
+        self.exit_heading = if leader_out && on {
             self.exit_heading.or(Some(pose.theta))
         } else {
             None

@@ -26,6 +26,10 @@ pub(super) const SLACK_M: f64 = 2.0;
 /// to drop out when stuck (rejoin's 5 s) and to come the slack.
 pub const WAIT_S: f64 = 15.0;
 
+/// A formation reaching farther than this behind its leader, m, leaves a
+/// passage as a convoy ([`Crossing::leave_as_convoy`]).
+pub const CONVOY_M: f64 = 10.0;
+
 impl Crossing {
     /// Crossed in the travel formation (nothing to switch back), a gap the
     /// target has stayed `behind` for the hold time, further than the
@@ -52,6 +56,24 @@ impl Crossing {
         self.stage = Stage::Free;
         events.push(CrossingEvent::Ended { left_behind: 0 });
         Some(self.free_goal(input, params, events))
+    }
+
+    /// Whether the commanded formation reaches farther than [`CONVOY_M`]
+    /// past the passage's end `clear`: the leader would drive that far on
+    /// along the gap's axis, whatever the way to its target.
+    pub(super) fn long(&self, input: &PilotInput, clear: f64) -> bool {
+        self.axis_bound(clear, input) - clear - SLACK_M > CONVOY_M
+    }
+
+    /// The leader is out of a straight passage with followers still in
+    /// it, and its formation is long: rather than drive its whole reach on
+    /// along the gap's axis (tens of metres away from the target for a
+    /// line of 30), it heads for its target (or its route's carrot) and
+    /// the followers come through on its trail, as round a bend; the
+    /// crossing ends when every one is out along the trail ([`super::bend`]).
+    pub(super) fn leave_as_convoy(&mut self) {
+        (self.bent, self.convoy) = (true, true);
+        self.exit_arc = self.trail.length();
     }
 
     /// How far past the gap's midline, m, the leader drives along its
@@ -144,6 +166,62 @@ mod tests {
         assert!(at(near, true).at_target());
         assert!(!at(near, false).at_target(), "a moving target leads on");
         assert!(!at(Vec2::new(3.0, 0.0), true).at_target(), "too far");
+    }
+
+    /// The leader driven down the axis of a 0.8 m gap between two discs
+    /// (at x = 5) to x = 9, a follower left at the mouth, the target off
+    /// the axis at (12, 4), with the tests' squad (`long`: the line of
+    /// twelve at 1.5 m, 18 m long; else two robots): the last plan.
+    fn out_of_the_gap(long: bool) -> crate::avoidance::crossing::Plan {
+        use super::super::tests::{fit, scan, two_circles};
+        use crate::formation::{trail::TrailMode, Formation, Shape};
+        let w = two_circles(0.8);
+        let params = CrossingParams::default();
+        let mut fit = fit(1.3);
+        if long {
+            let line = Formation::build("line", &Shape::Line, 12, 1.5);
+            let table = [fit.table[0].clone(), line];
+            fit.table = Box::leak(Box::new(table));
+        }
+        let mut c = Crossing::default();
+        let stuck = [Vec2::new(2.0, 0.0)];
+        let mut last = None;
+        for k in 0..=160 {
+            let pose = Pose::new(1.0 + 0.05 * k as f64, 0.0, 0.0);
+            let s = scan(&w, pose);
+            let input = PilotInput {
+                target: Vec2::new(12.0, 4.0),
+                fit,
+                ..input(pose, &s, 0.05 * k as f64, &stuck)
+            };
+            let plan = c.plan(&input, &params);
+            if k == 0 {
+                assert_eq!(plan.trail, TrailMode::Off);
+            }
+            last = Some(plan);
+        }
+        assert_ne!(c.stage, Stage::Free, "the follower is not through");
+        last.unwrap()
+    }
+
+    #[test]
+    fn a_long_formation_leaves_a_passage_as_a_convoy() {
+        use crate::formation::trail::TrailMode;
+        let heading = |plan: &crate::avoidance::crossing::Plan| match plan.goal {
+            Goal::Waypoint(p) => p.theta,
+            Goal::Target => (Vec2::new(12.0, 4.0) - Vec2::new(9.0, 0.0)).angle(),
+        };
+        // Two robots: on along the gap's axis, the follower placed by
+        // eq 15 (the trail only recorded).
+        let short = out_of_the_gap(false);
+        assert_eq!(short.trail, TrailMode::Record, "{short:?}");
+        assert!(heading(&short).abs() < 1e-9, "{short:?}");
+        // The line of 18 m would drive that far on along the axis: it
+        // heads for the target, its followers on its trail.
+        let long = out_of_the_gap(true);
+        assert_eq!(long.trail, TrailMode::Follow, "{long:?}");
+        assert!(heading(&long) > 0.5, "toward (12, 4): {long:?}");
+        assert!(long.formation.is_some(), "still in the line");
     }
 
     #[test]

@@ -259,6 +259,8 @@ pub struct Crossing {
     exit_arc: f64,
     /// The leader's heading when it came out of a bent passage.
     exit_heading: Option<f64>,
+    /// A long formation leaves the passage as a convoy ([`exit`]).
+    convoy: bool,
     /// Backing off a gap refused at its mouth.
     back_off: Option<back_off::BackOff>,
     /// Since when the target has been behind the gap being crossed.
@@ -307,6 +309,7 @@ impl Default for Crossing {
             masked_ids: Vec::new(),
             trail: Trail::default(),
             bent: false,
+            convoy: false,
             exit_arc: 0.0,
             exit_heading: None,
             back_off: None,
@@ -555,7 +558,7 @@ impl Crossing {
             self.depth = 0.0;
             self.ahead = None;
             self.trail.clear();
-            self.bent = false;
+            (self.bent, self.convoy) = (false, false);
             self.exit_heading = None;
             self.passage = line.then_some(choice);
             self.want = self.passage;
@@ -759,6 +762,10 @@ impl Crossing {
             && (self.passage.is_none() || input.t - self.last_switch_t >= params.hold_s)
         {
             return self.end_through(gap, left, input, params, events);
+        }
+        if self.stage == Stage::Through && s > clear && left > 0 && self.long(input, clear) {
+            self.leave_as_convoy();
+            return self.bent_goal(input, params, events);
         }
         if self.stage == Stage::Through
             && s > input.radius
