@@ -48,3 +48,57 @@ target = { path = "polyline", points = [[0.0, 0.0], [24.0, 0.0]], speed = 2.0, s
     assert!(s.sim_time > 13.0 + 5.0, "over at {} s", s.sim_time);
     assert!(s.sim_time < 200.0, "over at {} s", s.sim_time);
 }
+
+#[test]
+fn a_formation_settled_away_from_a_still_target_is_not_done() {
+    // Ten robots catch a still target; then their leader is put 6 m from
+    // it and held there (stopped from outside, step by step) for 60 s:
+    // its followers settle round it, and the run goes on, for its squad
+    // is not at its target. Let go, the leader comes back and the run
+    // ends settled with the leader near the target.
+    let text = r#"
+name = "away"
+seed = 1
+[sim]
+dt = 0.05
+duration = 300.0
+after_catch = 200.0
+[robot]
+max_speed = 1.0
+[[squads]]
+robots = 10
+formation = "triangle"
+spawn = { kind = "random", min = [-6.0, -3.0], max = [-2.0, 3.0] }
+target = { path = "fixed", point = [0.0, 0.0] }
+"#;
+    use formica_core::robot::{Command, Pose};
+    let sc = formica_scenario::parse(text, "t.toml", "t").unwrap();
+    let mut sim = Simulation::new(sc.config);
+    sim.set_rows(false);
+    while sim.squads()[0].caught_at.is_none() {
+        assert!(!sim.done(), "over before the catch");
+        sim.step();
+    }
+    let leader = sim.squads()[0].leader.unwrap();
+    sim.set_pose(leader, Pose::new(6.0, 0.0, 0.0));
+    let mut settled = 0;
+    for _ in 0..1200 {
+        sim.command(leader, Command::STOP, true).unwrap();
+        sim.step();
+        assert!(!sim.done(), "over at {} s, the leader 6 m off", sim.time());
+        settled += usize::from(sim.squads()[0].max_slot_error <= 0.1);
+    }
+    // The formation did settle out there (so the old rule would have
+    // ended the run).
+    assert!(settled > 100, "settled {settled} steps of 1200");
+    while !sim.done() {
+        sim.step();
+    }
+    let s = sim.summary();
+    assert!(s.sim_time < 300.0, "{s:?}");
+    let (pose, _) = sim.robot(leader).unwrap();
+    assert!(
+        pose.pos.length() <= 2.0,
+        "ended with the leader at {pose:?}"
+    );
+}

@@ -59,10 +59,19 @@ impl Crossing {
     }
 
     /// Whether the commanded formation reaches farther than [`CONVOY_M`]
-    /// past the passage's end `clear`: the leader would drive that far on
-    /// along the gap's axis, whatever the way to its target.
-    pub(super) fn long(&self, input: &PilotInput, clear: f64) -> bool {
-        self.axis_bound(clear, input) - clear - SLACK_M > CONVOY_M
+    /// behind its leader: it would drive that far on along the gap's axis
+    /// past the passage ([`Self::axis_bound`]), whatever the way to its
+    /// target.
+    pub(super) fn long(&self, input: &PilotInput) -> bool {
+        self.commanded_reach(input) > CONVOY_M
+    }
+
+    /// How far behind its leader the commanded formation reaches, m: the
+    /// passage's formation, or the travel formation, at its scale.
+    fn commanded_reach(&self, input: &PilotInput) -> f64 {
+        let c = self.passage.unwrap_or(input.fit.travel);
+        let reach = input.fit.table.get(c.formation).map_or(0.0, |f| f.reach());
+        reach * c.scale
     }
 
     /// The leader is out of a straight passage with followers still in
@@ -80,9 +89,7 @@ impl Crossing {
     /// axis: `clear` (past the passage itself), the commanded
     /// formation's reach at its scale and [`SLACK_M`].
     pub(super) fn axis_bound(&self, clear: f64, input: &PilotInput) -> f64 {
-        let c = self.passage.unwrap_or(input.fit.travel);
-        let reach = input.fit.table.get(c.formation).map_or(0.0, |f| f.reach());
-        clear + reach * c.scale + SLACK_M
+        clear + self.commanded_reach(input) + SLACK_M
     }
 
     /// The leader, `s` m past the gap's midline, at the axis bound or

@@ -763,7 +763,7 @@ impl Crossing {
         {
             return self.end_through(gap, left, input, params, events);
         }
-        if self.stage == Stage::Through && s > clear && left > 0 && self.long(input, clear) {
+        if self.stage == Stage::Through && s > clear && left > 0 && self.long(input) {
             self.leave_as_convoy();
             return self.bent_goal(input, params, events);
         }
