@@ -111,7 +111,7 @@ fn obstacles_entity(data: &RunData) -> Value {
 }
 
 /// Each robot its own entity (so that each can be shown or hidden), and
-/// the target's.
+/// each squad's target (`target`, `target_1`, ...).
 /// `(world, sensor)`: what a leader's rays are re-cast with in a run
 /// that recorded no scans.
 fn robot_entities(
@@ -163,8 +163,14 @@ fn robot_entities(
         e.insert("texts".into(), json!([text]));
         out.push(Value::Object(e));
     }
-    if let Some(t) = data.target_at(0, f.t) {
-        let mut e = entity(f.t, "target");
+    for (s, t) in data.targets_at(f.t) {
+        // Squad 0's is "target"; each other squad's "target_<squad>".
+        let id = if s == 0 {
+            "target".to_string()
+        } else {
+            format!("target_{s}")
+        };
+        let mut e = entity(f.t, &id);
         e.insert("spheres".into(), json!([{"pose": pose(t.x, t.y, r, t.theta), "size": {"x": 2.0 * r, "y": 2.0 * r, "z": 2.0 * r}, "color": color(0.86, 0.12, 0.12, 1.0)}]));
         out.push(Value::Object(e));
     }

@@ -501,12 +501,12 @@ fn marker_array(data: &RunData, f: &Frame) -> Cdr {
             vec![],
         ));
     }
-    if let Some(t) = data.target_at(0, f.t) {
+    for (s, t) in data.targets_at(f.t) {
         let d = 2.0 * r;
         all.push((
             Marker {
                 ns: "target",
-                id: 0,
+                id: s as i32,
                 kind: SPHERE,
                 pose: (t.x, t.y, t.theta),
                 scale: (d, d, d),

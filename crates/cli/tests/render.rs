@@ -218,3 +218,48 @@ fn render_refuses_a_folder_that_is_not_a_run() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a run folder"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn every_squads_target_is_in_the_viewer() {
+    // Two squads bound for each other's side: the viewer carries both
+    // targets, each where its target.csv rows put it (it carried squad
+    // 0's alone, and the other squad seemed to chase nothing).
+    let out = std::env::temp_dir().join(format!("formica-render-{}-squads", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/squads-head-on.toml"
+    );
+    let o = Command::new(env!("CARGO_BIN_EXE_formica"))
+        .args([
+            "run",
+            scenario,
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+            "--no-gif",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(out.join("viewer.html")).unwrap();
+    let start = html.find("id=\"run-data\"").unwrap();
+    let body = &html[start..];
+    let (a, b) = (body.find('>').unwrap() + 1, body.find("</script>").unwrap());
+    let data: serde_json::Value = serde_json::from_str(&body[a..b]).unwrap();
+    let targets = data["targets"].as_array().unwrap();
+    assert_eq!(targets.len(), 2);
+    // The first frame's targets against target.csv's first rows.
+    let csv = std::fs::read_to_string(out.join("target.csv")).unwrap();
+    for (s, line) in csv.lines().skip(1).take(2).enumerate() {
+        let f: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+        assert_eq!(f[1] as usize, s, "{line}");
+        let x = targets[s][0][0].as_f64().unwrap();
+        let y = targets[s][1][0].as_f64().unwrap();
+        assert!(
+            (x - f[2]).abs() < 1e-3 && (y - f[3]).abs() < 1e-3,
+            "{s}: {x}, {y} vs {line}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

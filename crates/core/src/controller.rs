@@ -99,6 +99,9 @@ pub struct Report {
     pub pos: Vec2,
     /// Distance to its commanded slot point, m.
     pub slot_error: f64,
+    /// Dropped out of formation, on its own route back to its slot
+    /// (`simulation/rejoin.rs`): the leader does not wait for it.
+    pub rejoining: bool,
 }
 
 /// The squad's formations and what the scenario commands of them now.
@@ -311,10 +314,16 @@ pub struct Paper {
 
 impl Paper {
     /// The leader waits for a formation that has fallen apart: the factor
-    /// (`min_speed_factor` to 1) by which it slows down.
-    fn governor(&self, reports: &[Report]) -> f64 {
+    /// (`min_speed_factor` to 1) by which it slows down. Not for a
+    /// follower that has dropped out and comes back on its own route: a
+    /// convoy of 20 crawled at a tenth of its speed for 200 s while two
+    /// followers, behind a wall, looked for its end on their own routes.
+    pub fn governor(&self, reports: &[Report]) -> f64 {
         let p = &self.params;
-        let worst = reports.iter().map(|r| r.slot_error).fold(0.0, f64::max);
+        let worst = (reports.iter())
+            .filter(|r| !r.rejoining)
+            .map(|r| r.slot_error)
+            .fold(0.0, f64::max);
         let f = 1.0 - (worst - p.wait_error_m) / (p.stop_error_m - p.wait_error_m);
         f.clamp(p.min_speed_factor, 1.0)
     }
@@ -348,15 +357,17 @@ impl Paper {
             return None;
         }
         if let Some(map) = view.map {
-            fit.note_map(map, target.pos, reach);
+            fit.note_map(map, target.pos, reach, view.t);
         }
-        if !resting || pose.pos.distance(target.pos) > REST_RANGE_M {
+        let d = pose.pos.distance(target.pos);
+        fit.arrived |= resting && d <= crate::formation::fit::ARRIVED_M;
+        if !resting || d > REST_RANGE_M {
             return fit.heading;
         }
         let clear = view.body.radius + self.params.crossing.margin_m;
         let plan = (view.plan.scale, view.plan.rotation);
         let chosen = fit.choose(f, plan, target, clear, self.params.crossing.shrink_to);
-        (chosen != target.theta).then_some(chosen)
+        (chosen != target.theta || fit.offset.is_some()).then_some(chosen)
     }
 
     /// What the leader's passages may be crossed in.
@@ -483,6 +494,10 @@ impl Method for Paper {
         let rest = self.rest_heading(&mut mem.fit, view, resting);
         if let Some(theta) = rest {
             reference.pose.theta = theta;
+            // Where it fits only aside of the target, aside.
+            if resting {
+                reference.pose.pos += mem.fit.offset.unwrap_or(Vec2::ZERO);
+            }
         }
         // Turned to it, the followers take the slots afresh: a slot may
         // now lie on the far side of the leader from its follower.

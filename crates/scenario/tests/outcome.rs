@@ -6,6 +6,27 @@
 
 use formica_core::simulation::Simulation;
 
+/// Ten robots in a triangle after a still target at the origin, 300 s.
+fn still_target(seed: u64, after_catch: f64) -> String {
+    format!(
+        r#"
+name = "still"
+seed = {seed}
+[sim]
+dt = 0.05
+duration = 300.0
+after_catch = {after_catch}
+[robot]
+max_speed = 1.0
+[[squads]]
+robots = 10
+formation = "triangle"
+spawn = {{ kind = "random", min = [-6.0, -3.0], max = [-2.0, 3.0] }}
+target = {{ path = "fixed", point = [0.0, 0.0] }}
+"#
+    )
+}
+
 fn run(text: &str) -> formica_core::metrics::Summary {
     let sc = formica_scenario::parse(text, "t.toml", "t").unwrap();
     let mut sim = Simulation::new(sc.config);
@@ -56,23 +77,9 @@ fn a_formation_settled_away_from_a_still_target_is_not_done() {
     // its followers settle round it, and the run goes on, for its squad
     // is not at its target. Let go, the leader comes back and the run
     // ends settled with the leader near the target.
-    let text = r#"
-name = "away"
-seed = 1
-[sim]
-dt = 0.05
-duration = 300.0
-after_catch = 200.0
-[robot]
-max_speed = 1.0
-[[squads]]
-robots = 10
-formation = "triangle"
-spawn = { kind = "random", min = [-6.0, -3.0], max = [-2.0, 3.0] }
-target = { path = "fixed", point = [0.0, 0.0] }
-"#;
+    let text = still_target(1, 200.0);
     use formica_core::robot::{Command, Pose};
-    let sc = formica_scenario::parse(text, "t.toml", "t").unwrap();
+    let sc = formica_scenario::parse(&text, "t.toml", "t").unwrap();
     let mut sim = Simulation::new(sc.config);
     sim.set_rows(false);
     while sim.squads()[0].caught_at.is_none() {
@@ -101,4 +108,32 @@ target = { path = "fixed", point = [0.0, 0.0] }
         pose.pos.length() <= 2.0,
         "ended with the leader at {pose:?}"
     );
+}
+
+#[test]
+fn a_leader_turning_at_a_still_target_has_not_settled() {
+    // Ten robots catch a still target, their formation settled round it:
+    // the run is over, and a step more leaves it so. Had the leader begun
+    // a turn on that step, its followers' slots were measured where its
+    // last heading put them, within the tolerance, and the old rule ended
+    // the run then (fresh worlds, rooms-14 of seed 4: a triangle 0.36 m
+    // off its slots at the end). Turning, it has not settled.
+    let text = still_target(2, 250.0);
+    use formica_core::robot::Command;
+    let sc = formica_scenario::parse(&text, "t.toml", "t").unwrap();
+    let tolerance = sc.config.settle_tolerance_m;
+    let mut sim = Simulation::new(sc.config);
+    sim.set_rows(false);
+    while !sim.done() {
+        sim.step();
+    }
+    assert!(sim.squads()[0].caught_at.is_some(), "{:?}", sim.summary());
+    let mut still = sim.clone();
+    still.step();
+    assert!(still.done(), "a step more, still over");
+    let leader = sim.squads()[0].leader.unwrap();
+    sim.command(leader, Command::new(0.0, 2.0), true).unwrap();
+    sim.step();
+    assert!(sim.squads()[0].max_slot_error <= tolerance);
+    assert!(!sim.done(), "over at {} s, its leader turning", sim.time());
 }

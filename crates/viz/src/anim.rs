@@ -139,7 +139,6 @@ struct Scene<'a> {
     sensor: RangeSensor,
     xs: (f64, f64),
     ys: (f64, f64),
-    tpath: Vec<(f64, f64)>,
     trail_s: f64,
 }
 
@@ -168,9 +167,12 @@ fn draw_frame<DB: DrawingBackend>(
         .draw()
         .map_err(draw_err)?;
     draw_obstacles(&mut chart, data, 1)?;
-    chart
-        .draw_series(LineSeries::new(sc.tpath.iter().copied(), TARGET.mix(0.3)))
-        .map_err(draw_err)?;
+    for (_, track) in data.target_tracks() {
+        let path = track.iter().map(|t| (t.x, t.y));
+        chart
+            .draw_series(LineSeries::new(path, TARGET.mix(0.3)))
+            .map_err(draw_err)?;
+    }
     for row in &f.robots {
         let color = if row.role == Role::Leader {
             LEADER
@@ -215,7 +217,7 @@ fn draw_frame<DB: DrawingBackend>(
                 .map_err(draw_err)?;
         }
     }
-    if let Some(t) = data.target_at(0, f.t) {
+    for (_, t) in data.targets_at(f.t) {
         draw_robot(&mut chart, (t.x, t.y, t.theta), r, TARGET, 1.0, 1)?;
     }
     for row in &f.robots {
@@ -252,12 +254,6 @@ pub fn animation(
         sensor: sensor_of(data),
         xs,
         ys,
-        tpath: data
-            .targets
-            .iter()
-            .filter(|t| t.squad == 0)
-            .map(|t| (t.x, t.y))
-            .collect(),
         trail_s: opts.trail_s,
     };
     let frames = pick_frames(data, opts);

@@ -36,6 +36,9 @@ pub struct RunData {
     /// m/s): 0 for `trace.csv` (shortest round-trip decimals), a few f32
     /// ulps of the largest coordinate for `trace.bin`.
     pub resolution: f64,
+    /// `targets` by squad, made when first asked for
+    /// ([`RunData::target_tracks`]).
+    tracks: std::sync::OnceLock<Vec<(u32, Vec<TargetRow>)>>,
 }
 
 fn pt(v: &Value) -> Option<(f64, f64)> {
@@ -94,6 +97,7 @@ impl RunData {
             estimates: files.estimates,
             scans: files.scans,
             resolution,
+            tracks: Default::default(),
         })
     }
 
@@ -157,13 +161,31 @@ impl RunData {
             .collect()
     }
 
+    /// Each squad's target samples in time order, squads in id order: a
+    /// run of several squads draws every target, not only squad 0's.
+    pub fn target_tracks(&self) -> &[(u32, Vec<TargetRow>)] {
+        self.tracks.get_or_init(|| {
+            let mut tracks: std::collections::BTreeMap<u32, Vec<TargetRow>> = Default::default();
+            for t in &self.targets {
+                tracks.entry(t.squad).or_default().push(*t);
+            }
+            for track in tracks.values_mut() {
+                track.sort_by(|a, b| a.t.total_cmp(&b.t));
+            }
+            tracks.into_iter().collect()
+        })
+    }
+
     /// The target of `squad` at the sample nearest `t`.
     pub fn target_at(&self, squad: u32, t: f64) -> Option<TargetRow> {
-        self.targets
-            .iter()
-            .filter(|r| r.squad == squad)
-            .min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))
-            .copied()
+        let tracks = self.target_tracks();
+        let (_, track) = tracks.iter().find(|(s, _)| *s == squad)?;
+        nearest(track, t)
+    }
+
+    /// Every squad's target at the sample nearest `t`, squads in id order.
+    pub fn targets_at(&self, t: f64) -> impl Iterator<Item = (u32, TargetRow)> + '_ {
+        (self.target_tracks().iter()).filter_map(move |(s, track)| Some((*s, nearest(track, t)?)))
     }
 
     /// Intervals [start, end] between `crossing_started` and
@@ -242,5 +264,16 @@ impl RunData {
             _ => (-2.0, 2.0),
         };
         (span(&xs), span(&ys))
+    }
+}
+
+/// The sample of a target's `track` (in time order) nearest `t`.
+pub fn nearest(track: &[TargetRow], t: f64) -> Option<TargetRow> {
+    let k = track.partition_point(|r| r.t < t);
+    let after = track.get(k);
+    let before = k.checked_sub(1).and_then(|j| track.get(j));
+    match (before, after) {
+        (Some(b), Some(a)) => Some(if t - b.t <= a.t - t { *b } else { *a }),
+        (b, a) => b.or(a).copied(),
     }
 }

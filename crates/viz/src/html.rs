@@ -12,7 +12,7 @@ use std::path::Path;
 
 use serde_json::{json, Value};
 
-use crate::data::RunData;
+use crate::data::{nearest, RunData};
 use crate::{finish, tmp_path, VizError};
 
 /// Most frames embedded in the viewer.
@@ -56,8 +56,10 @@ pub fn viewer_data(data: &RunData) -> Value {
     let mut forms: Vec<String> = Vec::new();
     let ids = data.ids();
     let mut robots: BTreeMap<String, BTreeMap<&str, Vec<Value>>> = BTreeMap::new();
-    let (mut tx, mut ty, mut tth, mut gx, mut gy, mut ts) =
-        (vec![], vec![], vec![], vec![], vec![], vec![]);
+    let (mut gx, mut gy, mut ts) = (vec![], vec![], vec![]);
+    // Every squad's target: x, y and heading at each frame picked.
+    let tracks = data.target_tracks();
+    let mut targets = vec![[vec![], vec![], vec![]]; tracks.len()];
     // Each robot's estimate at each recorded time, if it localized.
     let estimates: std::collections::HashMap<(u32, u64), _> = (data.estimates.iter())
         .map(|e| ((e.id, e.t.to_bits()), e))
@@ -66,10 +68,12 @@ pub fn viewer_data(data: &RunData) -> Value {
     for (pk, &fi) in picked.iter().enumerate() {
         let f = &data.frames[fi];
         ts.push(q(f.t));
-        let t = data.target_at(0, f.t);
-        tx.push(qo(t.map(|t| t.x)));
-        ty.push(qo(t.map(|t| t.y)));
-        tth.push(qo(t.map(|t| t.theta)));
+        for ((_, track), [tx, ty, tth]) in tracks.iter().zip(&mut targets) {
+            let t = nearest(track, f.t);
+            tx.push(qo(t.map(|t| t.x)));
+            ty.push(qo(t.map(|t| t.y)));
+            tth.push(qo(t.map(|t| t.theta)));
+        }
         let gap = f.leader(0).and_then(|l| l.gap);
         gx.push(qo(gap.map(|g| g.0)));
         gy.push(qo(gap.map(|g| g.1)));
@@ -125,7 +129,7 @@ pub fn viewer_data(data: &RunData) -> Value {
         "forms": forms,
         "t": ts,
         "robots": robots,
-        "target": {"x": tx, "y": ty, "th": tth},
+        "targets": targets,
         "gap": {"x": gx, "y": gy},
         "events": data.events.iter().map(|e| json!([e.t, e.kind, e.detail])).collect::<Vec<_>>(),
     })

@@ -39,9 +39,42 @@ pub struct RestFit {
     reassigned: bool,
     /// How many cells had been seen when it was chosen.
     seen_at_choice: usize,
-    /// Whether the leader's map round the target is among what was seen.
-    mapped: bool,
+    /// The version of the leader's map round the target taken among what
+    /// was seen ([`ClearanceMap::version`]).
+    mapped: Option<u64>,
+    /// When it was taken, s.
+    mapped_t: f64,
+    /// Where the leader waits, from the target, where the formation fits
+    /// at no heading and scale round the target itself ([`SHIFTS_M`]).
+    pub offset: Option<Vec2>,
+    /// Whether the leader has been within [`ARRIVED_M`] of the still
+    /// target: only then may it wait off it.
+    pub arrived: bool,
+    /// Whether it had when the rest held was chosen.
+    arrived_at_choice: bool,
 }
+
+/// How far from a still target (m) the leader may wait, nearest first,
+/// where its formation fits at no heading and scale round the target (a
+/// ring of 20 among discs had three slots inside them at every heading;
+/// 1.5 m aside, it fits). Each at eight bearings round the target's own
+/// heading. Within the 2 m at which a run counts its leader as at the
+/// target ([`crate::navigation::recovery::ARRIVED_M`]).
+const SHIFTS_M: [f64; 3] = [0.5, 1.0, 1.5];
+
+/// The farthest from the target (m) the leader's map is taken in
+/// ([`RestFit::note_map`]): each take reads every 0.1 m cell of a square
+/// this far round it, and a fuzzed formation reaching kilometres had the
+/// fuzz run crawl (slots farther out are kept clear of what the scans saw).
+const MAP_WITHIN_M: f64 = 30.0;
+
+/// The map is taken in again at most this often, s, while it changes (a
+/// sensed map may change every step).
+const RETAKE_S: f64 = 1.0;
+
+/// Within this distance of a still target (m) the leader has arrived at
+/// it (well inside the default catch radius, 0.3 m).
+pub const ARRIVED_M: f64 = 0.1;
 
 fn cell_of(p: Vec2) -> (i32, i32) {
     ((p.x / CELL_M).floor() as i32, (p.y / CELL_M).floor() as i32)
@@ -77,42 +110,62 @@ impl RestFit {
         clear: f64,
         shrink_to: f64,
     ) -> f64 {
-        let blocked = |fit: &Self, h: f64, s: f64| {
-            fit.blocked_slots(formation, (s, rotation), Pose { theta: h, ..at }, clear)
+        let blocked = |fit: &Self, h: f64, s: f64, off: Option<Vec2>| {
+            let pos = at.pos + off.unwrap_or(Vec2::ZERO);
+            fit.blocked_slots(formation, (s, rotation), Pose { pos, theta: h }, clear)
         };
-        let held = self
-            .heading
-            .map(|h| (h, blocked(self, h, self.scale.unwrap_or(scale))));
+        let held = self.heading.map(|h| {
+            (
+                h,
+                blocked(self, h, self.scale.unwrap_or(scale), self.offset),
+            )
+        });
         match held {
             Some((h, 0)) => return h,
-            Some((h, _)) if self.cells.len() == self.seen_at_choice => return h,
+            Some((h, _))
+                if self.cells.len() == self.seen_at_choice
+                    && self.arrived == self.arrived_at_choice =>
+            {
+                return h
+            }
             _ => {}
         }
-        let (h, s) = self.rest_for(formation, (scale, rotation), at, clear, shrink_to);
+        let (h, s, off) = self.rest_for(formation, (scale, rotation), at, clear, shrink_to);
+        let off = (off != Vec2::ZERO).then_some(off);
         self.seen_at_choice = self.cells.len();
+        self.arrived_at_choice = self.arrived;
         if let Some((old, n)) = held {
-            if blocked(self, h, s) >= n {
+            if blocked(self, h, s, off) >= n {
                 return old;
             }
             self.reassigned = false;
         }
         self.heading = Some(h);
         self.scale = (s != scale).then_some(s);
+        self.offset = off;
         h
     }
 
     /// Takes the leader's map (`[navigation]`) within `within` m of a
-    /// still target at `centre` among what it has seen, once a rest:
-    /// every cell the map has an obstacle in. What its scans show of the
+    /// still target at `centre` (at most [`MAP_WITHIN_M`]) among what it
+    /// has seen, at time `t`: once a rest, and again when the map has
+    /// changed since, at most every [`RETAKE_S`] (a sensed map takes in
+    /// what the followers' proximity sensors read): every cell the map has
+    /// an obstacle in. What its scans show of the
     /// ground round the target is what lay in view on the way in; a ring's
     /// slots behind the leader fell inside a disc it never faced, and the
     /// formation was never restored. (A sensed map holds only what the
     /// scans showed, so it adds nothing wrong.)
-    pub fn note_map(&mut self, map: &ClearanceMap, centre: Vec2, within: f64) {
-        if self.mapped {
+    pub fn note_map(&mut self, map: &ClearanceMap, centre: Vec2, within: f64, t: f64) {
+        let due = match self.mapped {
+            None => true,
+            Some(v) => v != map.version && t - self.mapped_t >= RETAKE_S,
+        };
+        if !due {
             return;
         }
-        self.mapped = true;
+        (self.mapped, self.mapped_t) = (Some(map.version), t);
+        let within = within.min(MAP_WITHIN_M);
         let (lo, hi) = (
             cell_of(centre - Vec2::new(within, within)),
             cell_of(centre + Vec2::new(within, within)),
@@ -136,7 +189,10 @@ impl RestFit {
         self.heading = None;
         self.scale = None;
         self.reassigned = false;
-        self.mapped = false;
+        self.mapped = None;
+        self.offset = None;
+        self.arrived = false;
+        self.arrived_at_choice = false;
     }
 
     /// Whether the leader, at heading `theta`, has just turned to the
@@ -186,19 +242,35 @@ impl RestFit {
         at: Pose,
         clear: f64,
     ) -> usize {
-        formation
-            .slots
-            .iter()
-            .map(|&s| gradient::desired_point(at, gradient::commanded(s, scale, rotation)))
-            .filter(|&p| self.blocked(p, clear) || self.crossed(at.pos, p))
+        self.slot_blocks(formation, (scale, rotation), at, clear)
+            .filter(|&b| b)
             .count()
     }
 
-    /// The heading and scale to wait at: [`RestFit::heading_for`] at the
-    /// formation's scale; where no heading clears every slot there, the
-    /// largest scale, in tenths down to `shrink_to` of it (and no nearer
-    /// together than two robots' `clear`), at which one does; else the
-    /// heading with the fewest slots blocked, at its own scale.
+    /// For each slot of `formation` (at `scale`, `rotation`) of a leader
+    /// at `at`, whether it is blocked: near a surface seen, or beyond one
+    /// from the leader.
+    fn slot_blocks<'a>(
+        &'a self,
+        formation: &'a Formation,
+        (scale, rotation): (f64, f64),
+        at: Pose,
+        clear: f64,
+    ) -> impl Iterator<Item = bool> + 'a {
+        formation.slots.iter().map(move |&s| {
+            let p = gradient::desired_point(at, gradient::commanded(s, scale, rotation));
+            self.blocked(p, clear) || self.crossed(at.pos, p)
+        })
+    }
+
+    /// The heading, scale and offset from the target to wait at: the
+    /// heading nearest the target's own that clears every slot at the
+    /// formation's scale; where none does, the largest scale, in tenths
+    /// down to `shrink_to` of it (and no nearer together than two robots'
+    /// `clear`), at which one does; where none does, once the leader has
+    /// [`RestFit::arrived`], the same at the nearest of [`SHIFTS_M`] aside
+    /// whose way from the target is clear; else the heading with the
+    /// fewest slots blocked, at its own scale, on the target.
     pub fn rest_for(
         &self,
         formation: &Formation,
@@ -206,26 +278,53 @@ impl RestFit {
         at: Pose,
         clear: f64,
         shrink_to: f64,
-    ) -> (f64, f64) {
-        let fits = |s: f64| {
-            let h = self.heading_for(formation, (s, rotation), at, clear);
-            let pose = Pose { theta: h, ..at };
-            let free = self.blocked_slots(formation, (s, rotation), pose, clear) == 0;
-            (h, free)
-        };
-        let (full, free) = fits(scale);
-        if free {
-            return (full, scale);
-        }
+    ) -> (f64, f64, Vec2) {
         let least = least_scale(formation, scale, shrink_to, clear);
-        (1..10)
-            .map(|k| scale * (1.0 - 0.1 * k as f64))
-            .take_while(|&s| s >= least - 1e-12)
-            .find_map(|s| match fits(s) {
-                (h, true) => Some((h, s)),
-                _ => None,
+        let scales = std::iter::once(scale).chain(
+            (1..10)
+                .map(|k| scale * (1.0 - 0.1 * k as f64))
+                .take_while(|&s| s >= least - 1e-12),
+        );
+        let fit_at = |pos: Vec2| {
+            scales.clone().find_map(|s| {
+                let from = Pose { pos, ..at };
+                (self.clear_heading(formation, (s, rotation), from, clear)).map(|h| (h, s))
             })
-            .unwrap_or((full, scale))
+        };
+        if let Some((h, s)) = fit_at(at.pos) {
+            return (h, s, Vec2::ZERO);
+        }
+        let bearings = (0..8).map(|k| at.theta + k as f64 * std::f64::consts::FRAC_PI_4);
+        let shifts = SHIFTS_M
+            .iter()
+            .flat_map(|&r| bearings.clone().map(move |b| Vec2::from_polar(b, r)))
+            .filter(|&off| self.arrived && !self.blocked(at.pos + off, clear))
+            .filter(|&off| !self.crossed(at.pos, at.pos + off));
+        for off in shifts {
+            if let Some((h, s)) = fit_at(at.pos + off) {
+                return (h, s, off);
+            }
+        }
+        let full = self.heading_for(formation, (scale, rotation), at, clear);
+        (full, scale, Vec2::ZERO)
+    }
+
+    /// The heading nearest `at`'s own, outward in steps of 10 degrees, at
+    /// which no slot is blocked, if one is.
+    fn clear_heading(
+        &self,
+        formation: &Formation,
+        (scale, rotation): (f64, f64),
+        at: Pose,
+        clear: f64,
+    ) -> Option<f64> {
+        let free = |theta: f64| {
+            let pose = Pose { theta, ..at };
+            !(self.slot_blocks(formation, (scale, rotation), pose, clear)).any(|b| b)
+        };
+        (0..HEADINGS)
+            .map(|k| wrap_angle(at.theta + heading_offset(k)))
+            .find(|&h| free(h))
     }
 
     /// The heading to wait at for a leader at `at`: its own if every slot
@@ -245,9 +344,7 @@ impl RestFit {
             return at.theta;
         }
         for k in 1..HEADINGS {
-            // Outward from its own heading: +10, -10, +20, ...
-            let step = k.div_ceil(2) as f64 * std::f64::consts::TAU / HEADINGS as f64;
-            let off = if k % 2 == 1 { step } else { -step };
+            let off = heading_offset(k);
             let theta = wrap_angle(at.theta + off);
             let n = count(theta);
             if n < best.0 {
@@ -258,6 +355,17 @@ impl RestFit {
             }
         }
         best.2
+    }
+}
+
+/// The `k`th heading looked at, from the leader's own: outward, 0, +10,
+/// -10, +20, ... degrees.
+fn heading_offset(k: usize) -> f64 {
+    let step = k.div_ceil(2) as f64 * std::f64::consts::TAU / HEADINGS as f64;
+    if k % 2 == 1 {
+        step
+    } else {
+        -step
     }
 }
 
@@ -328,7 +436,7 @@ mod tests {
             0.0,
             "nothing seen"
         );
-        fit.note_map(&map, Vec2::ZERO, 4.0);
+        fit.note_map(&map, Vec2::ZERO, 4.0, 0.0);
         let cells = fit.cells.len();
         assert!(cells > 0 && fit.blocked_slots(&f, (1.0, 0.0), at, clear) > 0);
         let h = fit.choose(&f, (1.0, 0.0), at, clear, 0.6);
@@ -338,7 +446,7 @@ mod tests {
             fit.blocked_slots(&f, (s, 0.0), Pose { theta: h, ..at }, clear),
             0
         );
-        fit.note_map(&map, Vec2::ZERO, 4.0);
+        fit.note_map(&map, Vec2::ZERO, 4.0, 0.0);
         assert_eq!(fit.cells.len(), cells);
     }
 
@@ -401,14 +509,14 @@ mod tests {
         let fit = seen(&world, &[0.0, std::f64::consts::PI]);
         let f = Formation::build("triangle", &Shape::Triangle, 5, 1.0);
         let at = Pose::new(0.0, 0.0, 0.0);
-        let (h, s) = fit.rest_for(&f, (1.0, 0.0), at, 0.25, 0.6);
+        let (h, s, _) = fit.rest_for(&f, (1.0, 0.0), at, 0.25, 0.6);
         assert!((0.6..1.0).contains(&s), "shrunk: {s}");
         assert_eq!(
             fit.blocked_slots(&f, (s, 0.0), Pose { theta: h, ..at }, 0.25),
             0
         );
         // Not allowed to shrink: its own scale, the fewest blocked.
-        let (_, s1) = fit.rest_for(&f, (1.0, 0.0), at, 0.25, 1.0);
+        let (_, s1, _) = fit.rest_for(&f, (1.0, 0.0), at, 0.25, 1.0);
         assert_eq!(s1, 1.0);
     }
 
@@ -418,5 +526,76 @@ mod tests {
         fit.cells.insert(cell_of(Vec2::new(1.0, 1.0)));
         assert!(fit.blocked(Vec2::new(1.2, 1.0), 0.25));
         assert!(!fit.blocked(Vec2::new(1.6, 1.0), 0.25));
+    }
+
+    #[test]
+    fn where_it_fits_nowhere_round_the_target_the_leader_waits_beside_it() {
+        // A ring of 12 round a still target at the origin, a disc of 1 m
+        // on its east side: some slot lies in or near the disc at every
+        // heading, and at every scale down to 0.6, on the target itself.
+        // Arrived, the leader waits aside, west, where one fits.
+        let f = Formation::build("ring", &Shape::Ring, 12, 1.0);
+        let reach = f.reach();
+        let world = World::new(vec![Obstacle::Circle {
+            center: Vec2::new(reach, 0.0),
+            radius: 1.0,
+        }]);
+        let region = crate::geometry::Aabb {
+            min: Vec2::new(-10.0, -10.0),
+            max: Vec2::new(10.0, 10.0),
+        };
+        let map = ClearanceMap::of(&world, region, 3.0);
+        let (at, clear) = (Pose::new(0.0, 0.0, 0.0), 0.25);
+        let mut fit = RestFit::default();
+        fit.note_map(&map, Vec2::ZERO, reach + 2.0, 0.0);
+        fit.choose(&f, (1.0, 0.0), at, clear, 0.6);
+        assert_eq!(fit.offset, None, "not arrived: on the target");
+        let s = fit.scale.unwrap_or(1.0);
+        let h = fit.heading.unwrap();
+        assert!(fit.blocked_slots(&f, (s, 0.0), Pose { theta: h, ..at }, clear) > 0);
+        fit.arrived = true;
+        let h = fit.choose(&f, (1.0, 0.0), at, clear, 0.6);
+        let off = fit.offset.expect("it waits aside");
+        assert!(off.length() <= 1.5 + 1e-9 && off.x < 0.0, "{off:?}");
+        let s = fit.scale.unwrap_or(1.0);
+        let pose = Pose::new(off.x, off.y, h);
+        assert_eq!(fit.blocked_slots(&f, (s, 0.0), pose, clear), 0);
+        // The target moves again: nothing held.
+        fit.release();
+        assert_eq!((fit.offset, fit.arrived), (None, false));
+    }
+
+    #[test]
+    fn the_map_is_taken_in_near_the_target_and_not_every_step() {
+        // Discs 10 m and 40 m from the target; a formation said to reach
+        // a kilometre: only the near disc is taken in (a square 2 km
+        // across, cell by cell, had a fuzzed run crawl). The map changed,
+        // it is taken again only a second after the last take.
+        let world = World::new(vec![
+            Obstacle::Circle {
+                center: Vec2::new(10.0, 0.0),
+                radius: 0.5,
+            },
+            Obstacle::Circle {
+                center: Vec2::new(40.0, 0.0),
+                radius: 0.5,
+            },
+        ]);
+        let region = crate::geometry::Aabb {
+            min: Vec2::new(-50.0, -50.0),
+            max: Vec2::new(50.0, 50.0),
+        };
+        let mut map = ClearanceMap::of(&world, region, 3.0);
+        let mut fit = RestFit::default();
+        fit.note_map(&map, Vec2::ZERO, 1000.0, 0.0);
+        assert!(fit.blocked(Vec2::new(10.0, 0.0), 0.1), "the near disc");
+        assert!(!fit.blocked(Vec2::new(40.0, 0.0), 0.1), "beyond 30 m");
+        let first = map.version;
+        map.lower_round(Vec2::new(-10.0, 0.5));
+        assert!(map.version > first);
+        fit.note_map(&map, Vec2::ZERO, 1000.0, 0.5);
+        assert_eq!(fit.mapped, Some(first), "not again within a second");
+        fit.note_map(&map, Vec2::ZERO, 1000.0, 1.0);
+        assert_eq!(fit.mapped, Some(map.version), "taken again");
     }
 }

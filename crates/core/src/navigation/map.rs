@@ -49,6 +49,9 @@ pub struct ClearanceMap {
     pub cap: f64,
     /// Clearance at each cell's centre (m, 0 inside).
     clear: Cells,
+    /// How many times [`ClearanceMap::lower_round`] has lowered a cell:
+    /// whoever took the map in knows when to take it again.
+    pub version: u64,
 }
 
 impl std::fmt::Debug for ClearanceMap {
@@ -107,6 +110,7 @@ impl ClearanceMap {
             ny,
             cap,
             clear: Cells::Lazy { world, tx, tiles },
+            version: 0,
         }
     }
 
@@ -122,6 +126,7 @@ impl ClearanceMap {
             ny,
             cap,
             clear: Cells::Dense(vec![cap as f32; nx * ny]),
+            version: 0,
         }
     }
 
@@ -152,6 +157,7 @@ impl ClearanceMap {
                 }
             }
         }
+        self.version += u64::from(least.is_some());
         least
     }
 
@@ -174,6 +180,7 @@ impl ClearanceMap {
             ny,
             cap,
             clear: Cells::Dense(clear),
+            version: 0,
         }
     }
 

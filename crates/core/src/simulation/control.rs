@@ -255,5 +255,10 @@ fn follow(
     if let Some(sample) = row {
         *sample = RobotSample::follower(cx.t, RobotId(i as u32), r, sq, mind, cmd, &d);
     }
-    Report { pos, slot_error }
+    let rejoining = mind.rejoin.route.is_some();
+    Report {
+        pos,
+        slot_error,
+        rejoining,
+    }
 }

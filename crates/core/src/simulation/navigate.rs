@@ -14,7 +14,7 @@ use crate::navigation::route::clear_of;
 use crate::navigation::{Blocked, ClearanceMap, Planner, Route, RouteParams, SensedMap};
 use crate::robot::Pose;
 use crate::sensing::Beam;
-use crate::world::World;
+use crate::world::{SurfacePoint, World};
 
 use super::state::Squad;
 
@@ -76,6 +76,19 @@ pub(super) struct RouteState {
 }
 
 impl RouteState {
+    /// Whether the squad draws its own map (`map = "sensed"`, once made).
+    pub(super) fn draws(&self) -> bool {
+        self.sensed.is_some()
+    }
+
+    /// A follower's proximity reading (`near`, from `at`, within `range`
+    /// m) drawn on the squad's sensed map, if it draws one.
+    pub(super) fn note_near(&mut self, at: Vec2, range: f64, near: &[SurfacePoint]) {
+        if let Some(m) = self.sensed.as_deref_mut() {
+            m.note_near(at, range, near);
+        }
+    }
+
     /// A lost robot at `at`, which a robot's centre must keep `radius` m
     /// from, kept off the route from now on (planned again at once if it
     /// is new).

@@ -7,6 +7,10 @@ use super::Simulation;
 use crate::controller::STILL_TARGET_MPS;
 use crate::formation::trail::TrailMode;
 
+/// A leader at a still target turning faster than this, rad/s, has not
+/// settled: in one step of 0.05 s it swings a slot 10 m behind it by 2.5 cm.
+const SETTLED_TURN_RAD_S: f64 = 0.05;
+
 impl Simulation {
     /// Whether the run is over: out of time, or (with `stop_on_stall`) a
     /// squad stalled and every other caught, or (with `stop_on_catch`)
@@ -20,7 +24,10 @@ impl Simulation {
     /// 1-5, with the convoy exit: 683 of 700 with this rule, 685 without
     /// it, the two lost were settled 30 and 50 m from their targets; it
     /// cost 5 of 500 before the convoy). Asking it of the leader for 5 s
-    /// cost 14 more (corridors).
+    /// cost 14 more (corridors). Nor while the leader turns there (to the
+    /// heading its formation fits at): the slots were measured where its
+    /// last heading put them, and a run ended on the step its leader began
+    /// a turn of 2 rad/s, its far slots 0.36 m from their followers.
     pub fn done(&self) -> bool {
         if self.t >= self.cfg.duration - 1e-9 {
             return true;
@@ -48,13 +55,21 @@ impl Simulation {
                 && s.max_slot_error <= self.cfg.settle_tolerance_m
                 && s.broadcast.is_none_or(|m| m.trail != TrailMode::Follow)
                 && self.t - s.trail_since >= self.cfg.settle_s
-                && (s.held_since.is_some() || s.target_now.v >= STILL_TARGET_MPS)
+                && (s.held_since.is_some() && !self.turning(s)
+                    || s.target_now.v >= STILL_TARGET_MPS)
         });
         let waited = |s: &Squad| {
             s.held_since
                 .is_some_and(|h| self.t - h >= self.cfg.after_catch_s - 1e-9)
         };
         settled || self.squads.iter().all(waited)
+    }
+
+    /// Whether squad `s`'s leader turned faster than [`SETTLED_TURN_RAD_S`]
+    /// in the last step.
+    fn turning(&self, s: &Squad) -> bool {
+        s.leader
+            .is_some_and(|l| self.robots[l.index()].state.cmd.omega.abs() > SETTLED_TURN_RAD_S)
     }
 
     /// The outcome so far.

@@ -8,6 +8,7 @@
 //! takes its slot again once within [`REJOINED_M`] of it. Only with a map
 //! (`[navigation] map`): the paper's reactive followers have none.
 
+use crate::controller::STILL_TARGET_MPS;
 use crate::events::EventKind;
 use crate::geometry::Vec2;
 use crate::navigation::{Blocked, Route};
@@ -25,8 +26,27 @@ pub(super) const STUCK_S: f64 = 5.0;
 /// error goes (a slot that moves away as fast as it drives).
 pub(super) const STUCK_MOVE_M: f64 = 0.5;
 
+/// A follower this far from its slot point or more, m, at a still target
+/// its squad has caught, draws what its proximity sensor reads on its
+/// squad's sensed map ([`Simulation::draw_near`]); as does one that drops
+/// out, before it plans its way back. (Every follower off its slot drawing
+/// as it goes drew a corridor's walls as the squad crossed it, and the
+/// ways back planned on them ran 20 m round: fresh worlds, corridors-6 of
+/// seed 7.)
+const DRAWN_ERROR_M: f64 = 0.3;
+
+/// A follower nearer its slot point than [`STUCK_ERROR_M`] but this far
+/// or more, m, with a surface in the straight way there, at a still target
+/// its squad has caught, is stuck too (after [`STUCK_S`] with no headway):
+/// a follower pressed against a room's wall, its slot 0.9 m away on the
+/// far side, was never counted stuck, and the triangle was never restored
+/// (fresh worlds, rooms-0 of seed 8). (Counted so everywhere, it broke two
+/// crossings of columns among clutter: followers pressed on the corners of
+/// a passage dropped out of the trail.)
+pub(super) const WALLED_ERROR_M: f64 = 0.3;
+
 /// Within this distance of its slot point, m, a rejoining follower takes
-/// its slot again.
+/// its slot again (with no surface in the straight way there).
 pub(super) const REJOINED_M: f64 = 0.8;
 
 /// A rejoining follower's route is planned again this often, s (its slot
@@ -84,25 +104,65 @@ impl Simulation {
             };
             let pos = self.perception.believed(i, self.robots[i].state.pose).pos;
             let e = goal.distance(pos);
+            let sq = &self.squads[self.robots[i].squad.index()];
+            let waiting = sq.caught_at.is_some() && sq.target_now.v < STILL_TARGET_MPS;
+            if waiting && e >= DRAWN_ERROR_M {
+                self.draw_near(i, pos);
+            }
+            // Near its slot at a still target, a surface in the straight
+            // way there.
+            let walled = waiting
+                && (WALLED_ERROR_M..STUCK_ERROR_M).contains(&e)
+                && self.walled(i, pos, goal);
             let rj = &mut self.minds[i].rejoin;
             let moved = pos.distance(rj.anchor) > STUCK_MOVE_M;
-            if rj.route.is_none() && (e < rj.best - PROGRESS_M || e < STUCK_ERROR_M || moved) {
+            let near = e < STUCK_ERROR_M && !walled;
+            if rj.route.is_none() && (e < rj.best - PROGRESS_M || near || moved) {
                 rj.watch_from(t, e, pos);
             }
             let due = match rj.route {
-                Some(_) if e < REJOINED_M => {
+                Some(_) if e < REJOINED_M && !walled => {
                     rj.route = None;
                     rj.watch_from(t, e, pos);
                     false
                 }
                 Some(_) => t - rj.planned_t >= REPLAN_S - 1e-9,
-                None => e >= STUCK_ERROR_M && t - rj.since >= STUCK_S - 1e-9,
+                None => (e >= STUCK_ERROR_M || walled) && t - rj.since >= STUCK_S - 1e-9,
             };
             if due {
                 let blocked = lost.get_or_insert_with(|| self.lost_discs());
                 self.plan_rejoin(i, pos, goal, blocked);
             }
         }
+    }
+
+    /// Whether the straight way from follower `i` at `pos` to its slot
+    /// point `goal` crosses a surface on its squad's map (no room for a
+    /// robot's centre).
+    fn walled(&self, i: usize, pos: Vec2, goal: Vec2) -> bool {
+        let Some(nav) = self.navigator.as_ref() else {
+            return false;
+        };
+        let sq = &self.squads[self.robots[i].squad.index()];
+        (nav.map_of(&sq.route)).is_some_and(|m| m.least_along(pos, goal) < self.cfg.robot.radius)
+    }
+
+    /// What follower `i`, at `pos`, reads with its proximity sensor now,
+    /// drawn on its squad's map if the leader draws one: that map holds
+    /// what the leader's scans showed, and a follower left behind a disc
+    /// the leader never faced had its own way back planned through it; a
+    /// ring's slot inside a disc seen only from its far side was kept for
+    /// the rest of the run.
+    fn draw_near(&mut self, i: usize, pos: Vec2) {
+        let s = self.robots[i].squad.index();
+        if !self.squads[s].route.draws() {
+            return;
+        }
+        super::sense::with_senses(|senses| {
+            let range = self.cfg.robot.proximity_range_m;
+            (self.perception).sense_round(&self.world, &self.cfg.robot, i, senses);
+            self.squads[s].route.note_near(pos, range, &senses.near);
+        });
     }
 
     /// The lost robots, as discs a route keeps a robot's centre out of.
@@ -125,6 +185,7 @@ impl Simulation {
     /// there round `blocked`; dropping out is said once, when it starts.
     fn plan_rejoin(&mut self, i: usize, pos: Vec2, goal: Vec2, blocked: &[Blocked]) {
         let s = self.robots[i].squad.index();
+        self.draw_near(i, pos);
         let Some(nav) = self.navigator.as_ref() else {
             return;
         };
